@@ -1,0 +1,741 @@
+//! Scene description: the TOML schema every scene (built-in or from a file) follows, the
+//! `--set key=value` override mechanism, and validation that names the field and the allowed
+//! range. SI units throughout.
+//!
+//! Conventions shared by all built-in scenes (so studies can drive any of them):
+//! `resolution` (cells along `reference_length`), `end_time` (s), `shape_function`
+//! (`linear` | `gimp`) and `advection_order` (1 | 2).
+
+use crate::effects::{Effect, Effects};
+use crate::error::{SceneError, SceneErrors};
+use crate::grid::Grid;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// The scene schema version written by `mpmice show`.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A complete scene.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Schema version (currently 1).
+    #[serde(default = "format_version")]
+    pub format_version: u32,
+    /// Scene name (used in output and summaries).
+    pub name: String,
+    /// One-line description.
+    #[serde(default)]
+    pub description: String,
+    /// Number of grid axes resolved: 1, 2 (plane strain / planar flow) or 3.
+    pub dimension: usize,
+    /// Cells along `reference_length`; sets the grid spacing.
+    pub resolution: usize,
+    /// Length (m) that `resolution` cells span.
+    #[serde(default = "one")]
+    pub reference_length: f64,
+    /// End of the simulated time (s).
+    pub end_time: f64,
+    /// MPM shape functions.
+    #[serde(default)]
+    pub shape_function: ShapeFunction,
+    /// ICE advection order: 1 (donor cell) or 2 (limited linear reconstruction).
+    #[serde(default = "two_u8")]
+    pub advection_order: u8,
+    /// CFL-like factor applied to every physics' stable time step, in (0, 1).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// A fixed time step (s) instead of the CFL-based one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_dt: Option<f64>,
+    /// Upper bound on the time step (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_dt: Option<f64>,
+    /// The physical effects simulated; only their systems are scheduled.
+    pub effects: Vec<Effect>,
+    /// Gravity (m/s²); used only with the `gravity` effect.
+    #[serde(default)]
+    pub gravity: [f64; 3],
+    /// Mass-proportional damping of the MPM grid acceleration (1/s); used only with the
+    /// `artificial_damping` effect.
+    #[serde(default)]
+    pub damping: f64,
+    /// Reference pressure (Pa): solid stresses are gauge stresses relative to it.
+    #[serde(default = "p_atm")]
+    pub reference_pressure: f64,
+    /// Domain and its boundary conditions.
+    pub domain: Domain,
+    /// Materials, in exchange-coefficient order.
+    pub materials: Vec<MaterialSpec>,
+    /// Inter-material exchange coefficients.
+    #[serde(default)]
+    pub exchange: ExchangeSpec,
+    /// Output cadence.
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// Scene-specific analysis against an exact solution (interpreted by the scenario crate;
+    /// its `type` key selects the analysis).
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub analysis: toml::Table,
+}
+
+fn format_version() -> u32 {
+    FORMAT_VERSION
+}
+fn one() -> f64 {
+    1.0
+}
+fn two_u8() -> u8 {
+    2
+}
+fn two_usize() -> usize {
+    2
+}
+fn default_cfl() -> f64 {
+    0.4
+}
+fn p_atm() -> f64 {
+    101_325.0
+}
+fn t_room() -> f64 {
+    300.0
+}
+fn cv_default() -> f64 {
+    716.0
+}
+fn unit() -> f64 {
+    1.0
+}
+fn frames_default() -> usize {
+    20
+}
+fn yes() -> bool {
+    true
+}
+
+/// MPM shape (interpolation) functions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeFunction {
+    /// Piecewise linear (tent): 2 nodes per axis.
+    Linear,
+    /// Uniform GIMP (uGIMP): 3 nodes per axis.
+    #[default]
+    Gimp,
+}
+
+/// Domain box and boundary conditions.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Lower corner (m). Inactive axes: the slab's lower bound.
+    pub lower: [f64; 3],
+    /// Upper corner (m). Inactive axes: lower + thickness (1 m if equal to lower).
+    pub upper: [f64; 3],
+    /// Boundary condition per face.
+    #[serde(default)]
+    pub boundaries: BoundarySpec,
+}
+
+/// Boundary condition per domain face. Faces of inactive axes are ignored.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// Face at x = lower.x.
+    #[serde(default)]
+    pub x_lower: FaceBc,
+    /// Face at x = upper.x.
+    #[serde(default)]
+    pub x_upper: FaceBc,
+    /// Face at y = lower.y.
+    #[serde(default)]
+    pub y_lower: FaceBc,
+    /// Face at y = upper.y.
+    #[serde(default)]
+    pub y_upper: FaceBc,
+    /// Face at z = lower.z.
+    #[serde(default)]
+    pub z_lower: FaceBc,
+    /// Face at z = upper.z.
+    #[serde(default)]
+    pub z_upper: FaceBc,
+}
+
+impl Default for BoundarySpec {
+    fn default() -> Self {
+        Self {
+            x_lower: FaceBc::Symmetry,
+            x_upper: FaceBc::Symmetry,
+            y_lower: FaceBc::Symmetry,
+            y_upper: FaceBc::Symmetry,
+            z_lower: FaceBc::Symmetry,
+            z_upper: FaceBc::Symmetry,
+        }
+    }
+}
+
+impl BoundarySpec {
+    /// As an array indexed by [`crate::grid::Face::slot`].
+    pub fn as_array(&self) -> [FaceBc; 6] {
+        [
+            self.x_lower.clone(),
+            self.x_upper.clone(),
+            self.y_lower.clone(),
+            self.y_upper.clone(),
+            self.z_lower.clone(),
+            self.z_upper.clone(),
+        ]
+    }
+}
+
+/// Boundary condition of one face.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FaceBc {
+    /// Reflective / free-slip: normal velocity zero, zero normal gradient of scalars.
+    #[default]
+    Symmetry,
+    /// No-slip fixed wall: all velocity components zero, scalars zero-gradient.
+    Wall,
+    /// Zero normal gradient of everything (outflow, Neumann 0).
+    ZeroGradient,
+    /// Periodic (must be set on both faces of the axis).
+    Periodic,
+    /// Prescribed values in the ghost cells; unspecified variables are zero-gradient.
+    Dirichlet {
+        /// Pressure (Pa).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pressure: Option<f64>,
+        /// Velocity (m/s).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        velocity: Option<[f64; 3]>,
+        /// Temperature (K).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        temperature: Option<f64>,
+        /// Micro-density (kg/m³).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        density: Option<f64>,
+    },
+}
+
+/// One material.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Name.
+    pub name: String,
+    /// Reference micro-density ρ₀ (kg/m³). For fluids, the density where a region gives
+    /// neither density nor pressure.
+    pub density: f64,
+    /// Specific heat at constant volume c_v (J/(kg·K)).
+    #[serde(default = "cv_default")]
+    pub specific_heat: f64,
+    /// Constitutive model: makes this a solid (MPM) material.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ConstitutiveSpec>,
+    /// Equation of state: makes this a fluid (ICE) material.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eos: Option<EosSpec>,
+    /// Dynamic viscosity μ (Pa·s) of a fluid; used with the `viscosity` effect.
+    #[serde(default)]
+    pub viscosity: f64,
+    /// Particles per cell along each active axis (solids).
+    #[serde(default = "two_usize")]
+    pub particles_per_cell: usize,
+    /// Regions the material initially occupies, with their initial state.
+    pub regions: Vec<Region>,
+}
+
+/// Constitutive model of a solid.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ConstitutiveSpec {
+    /// Small-strain linear elasticity σ = λ tr(ε) I + 2μ ε, ε = sym(F) − I.
+    LinearElastic {
+        /// Young's modulus E (Pa), > 0.
+        youngs_modulus: f64,
+        /// Poisson's ratio ν in (−1, 0.5).
+        poisson_ratio: f64,
+    },
+    /// Compressible neo-Hookean (the paper's cylinder model).
+    NeoHookean {
+        /// Young's modulus E (Pa), > 0.
+        youngs_modulus: f64,
+        /// Poisson's ratio ν in (−1, 0.5).
+        poisson_ratio: f64,
+        /// Use the tension-safe equilibration EOS p = p_ref (ρ/ρ₀)^(K/p_ref) below ρ₀.
+        #[serde(default)]
+        modified_eos: bool,
+    },
+    /// A model registered at run time by name (see `mpmice_systems::models`).
+    Custom {
+        /// Registered name.
+        name: String,
+        /// Model parameters.
+        #[serde(default)]
+        params: toml::Table,
+    },
+}
+
+/// Equation of state of a fluid.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EosSpec {
+    /// p = (γ − 1) ρ e, e = c_v T.
+    IdealGas {
+        /// Ratio of specific heats γ > 1.
+        gamma: f64,
+    },
+    /// p = (γ − 1) ρ e − γ p∞, e = c_v T (+ p∞/ρ).
+    StiffenedGas {
+        /// γ > 1.
+        gamma: f64,
+        /// Stiffening pressure p∞ ≥ 0 (Pa).
+        p_inf: f64,
+    },
+}
+
+/// A region of initial material.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Geometry.
+    pub shape: Shape,
+    /// Uniform initial velocity (m/s).
+    #[serde(default)]
+    pub velocity: [f64; 3],
+    /// A spatially varying initial velocity, added to `velocity`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity_profile: Option<VelocityProfile>,
+    /// Temperature (K).
+    #[serde(default = "t_room")]
+    pub temperature: f64,
+    /// Fluid pressure (Pa); with `temperature` it sets the density through the EOS.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure: Option<f64>,
+    /// Fluid micro-density (kg/m³); with `pressure` it sets the temperature.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density: Option<f64>,
+    /// Fluid volume fraction in the region, in [0, 1].
+    #[serde(default = "unit")]
+    pub volume_fraction: f64,
+}
+
+/// Region geometry. In 2D, spheres are disks (distance in x–y); in 1D, intervals.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Shape {
+    /// Axis-aligned box.
+    Box {
+        /// Lower corner (m).
+        lower: [f64; 3],
+        /// Upper corner (m).
+        upper: [f64; 3],
+    },
+    /// Sphere (disk in 2D).
+    Sphere {
+        /// Centre (m).
+        center: [f64; 3],
+        /// Radius (m), > 0.
+        radius: f64,
+    },
+    /// Spherical (cylindrical in 2D) shell r_i ≤ r ≤ r_o.
+    Annulus {
+        /// Centre (m).
+        center: [f64; 3],
+        /// Inner radius (m), ≥ 0.
+        inner_radius: f64,
+        /// Outer radius (m), > inner.
+        outer_radius: f64,
+    },
+    /// The whole domain.
+    Everywhere,
+}
+
+impl Shape {
+    /// Is the point inside, considering only the first `dim` axes?
+    pub fn contains(&self, p: DVec3, dim: usize) -> bool {
+        let r = |c: &[f64; 3]| -> f64 {
+            (0..dim).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt()
+        };
+        match self {
+            Shape::Box { lower, upper } => (0..dim).all(|d| p[d] >= lower[d] && p[d] < upper[d]),
+            Shape::Sphere { center, radius } => r(center) < *radius,
+            Shape::Annulus { center, inner_radius, outer_radius } => {
+                let rr = r(center);
+                rr >= *inner_radius && rr < *outer_radius
+            }
+            Shape::Everywhere => true,
+        }
+    }
+}
+
+/// A spatially varying initial velocity.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum VelocityProfile {
+    /// v_x = amplitude · sin(wavenumber · (x − origin)).
+    SineX {
+        /// Amplitude (m/s).
+        amplitude: f64,
+        /// Wavenumber (1/m).
+        wavenumber: f64,
+        /// Origin of the phase (m).
+        #[serde(default)]
+        origin: f64,
+    },
+}
+
+impl VelocityProfile {
+    /// Velocity at point p.
+    pub fn at(&self, p: DVec3) -> DVec3 {
+        match self {
+            VelocityProfile::SineX { amplitude, wavenumber, origin } => {
+                DVec3::new(amplitude * (wavenumber * (p.x - origin)).sin(), 0.0, 0.0)
+            }
+        }
+    }
+}
+
+/// Exchange coefficients, as upper-triangle lists in the order (0,1), (0,2), …, (1,2), …
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExchangeSpec {
+    /// Momentum exchange K_rs (kg/(m³·s)), 0 ≤ K ≤ 1e20.
+    #[serde(default)]
+    pub momentum: Vec<f64>,
+    /// Heat exchange H_rs (W/(m³·K)), 0 ≤ H ≤ 1e20.
+    #[serde(default)]
+    pub heat: Vec<f64>,
+}
+
+/// Output cadence.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Number of output frames over the run (plus the initial one); 0 writes only the final.
+    #[serde(default = "frames_default")]
+    pub frames: usize,
+    /// Write VTK files.
+    #[serde(default = "yes")]
+    pub vtk: bool,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self { frames: frames_default(), vtk: true }
+    }
+}
+
+impl Scene {
+    /// Parse from TOML text.
+    pub fn from_toml(text: &str) -> Result<Scene, SceneErrors> {
+        let value: toml::Table = toml::from_str(text)
+            .map_err(|e| SceneErrors(vec![SceneError::new("scene file", e.message().to_string())]))?;
+        Scene::from_table(value)
+    }
+
+    /// Deserialize from a TOML table (after overrides).
+    pub fn from_table(table: toml::Table) -> Result<Scene, SceneErrors> {
+        let text = toml::to_string(&table).map_err(|e| SceneErrors(vec![SceneError::new("scene", e.to_string())]))?;
+        toml::from_str::<Scene>(&text).map_err(|e| {
+            let field = e
+                .span()
+                .and_then(|s| text.get(..s.start))
+                .map(|before| locate_field(&text, before.len()))
+                .unwrap_or_else(|| "scene".to_string());
+            SceneErrors(vec![SceneError::new(field, e.message().to_string())])
+        })
+    }
+
+    /// Serialize as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("scene serializes")
+    }
+
+    /// As a TOML table (for overrides).
+    pub fn to_table(&self) -> toml::Table {
+        toml::Table::try_from(self).expect("scene converts")
+    }
+
+    /// Apply `key=value` overrides and re-validate the shape of the scene.
+    pub fn with_overrides(&self, sets: &[String]) -> Result<Scene, SceneErrors> {
+        let mut table = self.to_table();
+        for s in sets {
+            apply_override(&mut table, s).map_err(|e| SceneErrors(vec![e]))?;
+        }
+        Scene::from_table(table)
+    }
+
+    /// The effects as a set.
+    pub fn effect_set(&self) -> Effects {
+        Effects::from_list(&self.effects)
+    }
+
+    /// The grid implied by domain, dimension and resolution.
+    pub fn grid(&self) -> Grid {
+        let mut cells = [1usize; 3];
+        let mut dx = DVec3::ONE;
+        let lower = DVec3::from_array(self.domain.lower);
+        for d in 0..3 {
+            let extent = self.domain.upper[d] - self.domain.lower[d];
+            if d < self.dimension {
+                let n = ((extent / self.reference_length) * self.resolution as f64).round().max(1.0) as usize;
+                cells[d] = n;
+                dx[d] = extent / n as f64;
+            } else {
+                dx[d] = if extent > 0.0 { extent } else { 1.0 };
+            }
+        }
+        Grid::new(self.dimension, lower, dx, cells)
+    }
+
+    /// Check ranges and consistency; report every problem at once.
+    pub fn validate(&self) -> Result<(), SceneErrors> {
+        let mut errs = Vec::new();
+        let mut bad = |f: String, m: String| errs.push(SceneError::new(f, m));
+        if self.format_version != FORMAT_VERSION {
+            bad("format_version".into(), format!("must be {FORMAT_VERSION}, got {}", self.format_version));
+        }
+        if !(1..=3).contains(&self.dimension) {
+            bad("dimension".into(), format!("must be 1, 2 or 3, got {}", self.dimension));
+        }
+        if self.resolution == 0 || self.resolution > 100_000 {
+            bad("resolution".into(), format!("must be in [1, 100000], got {}", self.resolution));
+        }
+        if !(self.reference_length > 0.0 && self.reference_length.is_finite()) {
+            bad("reference_length".into(), format!("must be > 0 m, got {}", self.reference_length));
+        }
+        if !(self.end_time > 0.0 && self.end_time.is_finite()) {
+            bad("end_time".into(), format!("must be > 0 s, got {}", self.end_time));
+        }
+        if !(self.cfl > 0.0 && self.cfl < 1.0) {
+            bad("cfl".into(), format!("must be in (0, 1), got {}", self.cfl));
+        }
+        if !(1..=2).contains(&self.advection_order) {
+            bad("advection_order".into(), format!("must be 1 or 2, got {}", self.advection_order));
+        }
+        if let Some(dt) = self.fixed_dt
+            && !(dt > 0.0 && dt.is_finite())
+        {
+            bad("fixed_dt".into(), format!("must be > 0 s, got {dt}"));
+        }
+        if let Some(dt) = self.max_dt
+            && !(dt > 0.0)
+        {
+            bad("max_dt".into(), format!("must be > 0 s, got {dt}"));
+        }
+        if self.damping < 0.0 || !self.damping.is_finite() {
+            bad("damping".into(), format!("must be ≥ 0 1/s, got {}", self.damping));
+        }
+        if !(self.reference_pressure > 0.0) {
+            bad("reference_pressure".into(), format!("must be > 0 Pa, got {}", self.reference_pressure));
+        }
+        for d in 0..self.dimension.min(3) {
+            if !(self.domain.upper[d] > self.domain.lower[d]) {
+                bad(
+                    format!("domain.upper[{d}]"),
+                    format!("must be > domain.lower[{d}] = {}, got {}", self.domain.lower[d], self.domain.upper[d]),
+                );
+            }
+        }
+        let faces = self.domain.boundaries.as_array();
+        for d in 0..self.dimension.min(3) {
+            let (lo, hi) = (&faces[2 * d], &faces[2 * d + 1]);
+            if (*lo == FaceBc::Periodic) != (*hi == FaceBc::Periodic) {
+                let axis = ["x", "y", "z"][d];
+                bad(
+                    format!("domain.boundaries.{axis}_lower"),
+                    format!("periodic must be set on both {axis}_lower and {axis}_upper"),
+                );
+            }
+        }
+        if self.materials.is_empty() {
+            bad("materials".into(), "at least one material is required".into());
+        }
+        let has = |e: Effect| self.effects.contains(&e);
+        for (i, m) in self.materials.iter().enumerate() {
+            let f = |k: &str| format!("materials[{i}].{k}");
+            if !(m.density > 0.0 && m.density.is_finite()) {
+                bad(f("density"), format!("must be > 0 kg/m³, got {}", m.density));
+            }
+            if !(m.specific_heat > 0.0) {
+                bad(f("specific_heat"), format!("must be > 0 J/(kg·K), got {}", m.specific_heat));
+            }
+            if m.viscosity < 0.0 {
+                bad(f("viscosity"), format!("must be ≥ 0 Pa·s, got {}", m.viscosity));
+            }
+            match (&m.model, &m.eos) {
+                (None, None) => bad(f("model"), "a material needs either `model` (solid) or `eos` (fluid)".into()),
+                (Some(_), Some(_)) => bad(f("eos"), "a material has either `model` (solid) or `eos` (fluid), not both".into()),
+                _ => {}
+            }
+            if let Some(model) = &m.model {
+                if !has(Effect::SolidMechanics) {
+                    bad("effects".into(), format!("material `{}` is a solid: add \"solid_mechanics\"", m.name));
+                }
+                if !(1..=8).contains(&m.particles_per_cell) {
+                    bad(f("particles_per_cell"), format!("must be in [1, 8], got {}", m.particles_per_cell));
+                }
+                match model {
+                    ConstitutiveSpec::LinearElastic { youngs_modulus, poisson_ratio }
+                    | ConstitutiveSpec::NeoHookean { youngs_modulus, poisson_ratio, .. } => {
+                        if !(*youngs_modulus > 0.0 && youngs_modulus.is_finite()) {
+                            bad(f("model.youngs_modulus"), format!("must be > 0 Pa, got {youngs_modulus}"));
+                        }
+                        if !(*poisson_ratio > -1.0 && *poisson_ratio < 0.5) {
+                            bad(f("model.poisson_ratio"), format!("must be in (-1, 0.5), got {poisson_ratio}"));
+                        }
+                    }
+                    ConstitutiveSpec::Custom { .. } => {}
+                }
+            }
+            if let Some(eos) = &m.eos {
+                if !has(Effect::FluidFlow) {
+                    bad("effects".into(), format!("material `{}` is a fluid: add \"fluid_flow\"", m.name));
+                }
+                let (EosSpec::IdealGas { gamma } | EosSpec::StiffenedGas { gamma, .. }) = eos;
+                if !(*gamma > 1.0 && gamma.is_finite()) {
+                    bad(f("eos.gamma"), format!("must be > 1, got {gamma}"));
+                }
+                if let EosSpec::StiffenedGas { p_inf, .. } = eos
+                    && !(*p_inf >= 0.0)
+                {
+                    bad(f("eos.p_inf"), format!("must be ≥ 0 Pa, got {p_inf}"));
+                }
+            }
+            if m.regions.is_empty() {
+                bad(f("regions"), "at least one region is required".into());
+            }
+            for (j, r) in m.regions.iter().enumerate() {
+                let g = |k: &str| format!("materials[{i}].regions[{j}].{k}");
+                if !(r.temperature > 0.0) {
+                    bad(g("temperature"), format!("must be > 0 K, got {}", r.temperature));
+                }
+                if let Some(p) = r.pressure
+                    && !(p > 0.0)
+                {
+                    bad(g("pressure"), format!("must be > 0 Pa, got {p}"));
+                }
+                if let Some(rho) = r.density
+                    && !(rho > 0.0)
+                {
+                    bad(g("density"), format!("must be > 0 kg/m³, got {rho}"));
+                }
+                if !(0.0..=1.0).contains(&r.volume_fraction) {
+                    bad(g("volume_fraction"), format!("must be in [0, 1], got {}", r.volume_fraction));
+                }
+                match &r.shape {
+                    Shape::Sphere { radius, .. } if !(*radius > 0.0) => {
+                        bad(g("shape.radius"), format!("must be > 0 m, got {radius}"))
+                    }
+                    Shape::Annulus { inner_radius, outer_radius, .. }
+                        if !(*inner_radius >= 0.0 && outer_radius > inner_radius) =>
+                    {
+                        bad(g("shape.outer_radius"), "need 0 ≤ inner_radius < outer_radius".into())
+                    }
+                    Shape::Box { lower, upper } if (0..self.dimension.min(3)).any(|d| upper[d] <= lower[d]) => {
+                        bad(g("shape.upper"), "must exceed shape.lower on every active axis".into())
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let n = self.materials.len();
+        let pairs = n * n.saturating_sub(1) / 2;
+        for (key, list) in [("momentum", &self.exchange.momentum), ("heat", &self.exchange.heat)] {
+            if !list.is_empty() && list.len() != pairs {
+                bad(
+                    format!("exchange.{key}"),
+                    format!("needs N(N−1)/2 = {pairs} entries for {n} materials, got {}", list.len()),
+                );
+            }
+            for (k, v) in list.iter().enumerate() {
+                if !(*v >= 0.0 && *v <= 1e20) {
+                    bad(format!("exchange.{key}[{k}]"), format!("must be in [0, 1e20], got {v}"));
+                }
+            }
+        }
+        if has(Effect::MomentumExchange) && n > 1 && self.exchange.momentum.len() != pairs {
+            bad("exchange.momentum".into(), "the momentum_exchange effect needs coefficients".into());
+        }
+        if has(Effect::HeatExchange) && n > 1 && self.exchange.heat.len() != pairs {
+            bad("exchange.heat".into(), "the heat_exchange effect needs coefficients".into());
+        }
+        if errs.is_empty() { Ok(()) } else { Err(SceneErrors(errs)) }
+    }
+}
+
+/// Best-effort dotted path of the key whose value starts at byte `offset` of `text`.
+fn locate_field(text: &str, offset: usize) -> String {
+    let before = &text[..offset.min(text.len())];
+    let mut table = String::new();
+    for line in before.lines() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            table = t.trim_matches(|c| c == '[' || c == ']').to_string();
+        }
+    }
+    let key = before
+        .lines()
+        .last()
+        .and_then(|l| l.split('=').next())
+        .map(|k| k.trim().to_string())
+        .unwrap_or_default();
+    match (table.is_empty(), key.is_empty()) {
+        (true, _) => key,
+        (false, true) => table,
+        (false, false) => format!("{table}.{key}"),
+    }
+}
+
+/// Apply one `path=value` override to a TOML table. Paths are dotted; array elements are
+/// addressed by index (`materials.0.density` or `materials[0].density`). The value is parsed
+/// as TOML (so `2`, `1e-3`, `"gimp"`, `[0, -9.8, 0]`, `{ type = "wall" }` all work); a bare
+/// word is taken as a string.
+pub fn apply_override(table: &mut toml::Table, set: &str) -> Result<(), SceneError> {
+    let (path, raw) = set
+        .split_once('=')
+        .ok_or_else(|| SceneError::new(set, "expected key=value"))?;
+    let path = path.trim().replace('[', ".").replace(']', "");
+    let raw = raw.trim();
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap(),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let keys: Vec<&str> = path.split('.').filter(|k| !k.is_empty()).collect();
+    if keys.is_empty() {
+        return Err(SceneError::new(set, "empty key"));
+    }
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_path(&mut root, &keys, value, &path);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    result
+}
+
+fn set_path(cur: &mut toml::Value, keys: &[&str], value: toml::Value, path: &str) -> Result<(), SceneError> {
+    let (k, rest) = (keys[0], &keys[1..]);
+    let slot: &mut toml::Value = match cur {
+        toml::Value::Table(t) => {
+            if rest.is_empty() {
+                t.insert(k.to_string(), value);
+                return Ok(());
+            }
+            t.get_mut(k).ok_or_else(|| SceneError::new(path, format!("unknown key `{k}`")))?
+        }
+        toml::Value::Array(a) => {
+            let i: usize = k.parse().map_err(|_| SceneError::new(path, format!("`{k}` is not an array index")))?;
+            let len = a.len();
+            let slot = a.get_mut(i).ok_or_else(|| SceneError::new(path, format!("index {i} out of range 0..{len}")))?;
+            if rest.is_empty() {
+                *slot = value;
+                return Ok(());
+            }
+            slot
+        }
+        _ => return Err(SceneError::new(path, format!("`{k}` is inside a value, not a table"))),
+    };
+    set_path(slot, rest, value, path)
+}

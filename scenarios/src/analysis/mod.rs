@@ -1,0 +1,35 @@
+//! Analysis of a run against its exact solution: the scene's `[analysis]` table selects one.
+//! An analysis is called at the start and after every step, and at the end returns the
+//! scene's metrics for `summary.json`.
+
+use bevy_ecs::world::World;
+use mpmice_engine::error::SceneError;
+use mpmice_engine::scene::Scene;
+use serde_json::{Map, Value};
+
+/// A scene-specific measurement of accuracy.
+pub trait Analysis: Send {
+    /// Observe the state (called once before the first step and after every step; cheap
+    /// unless a sample is due).
+    fn observe(&mut self, world: &World);
+    /// Final metrics (name → number or object).
+    fn finish(&mut self, world: &World) -> Map<String, Value>;
+}
+
+/// Build the analysis named by `scene.analysis.type`, if any.
+pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
+    let Some(kind) = scene.analysis.get("type") else {
+        return Ok(None);
+    };
+    let kind = kind.as_str().ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
+    match kind {
+        other => Err(SceneError::new("analysis.type", format!("unknown analysis `{other}`"))),
+    }
+}
+
+/// Deserialize an analysis table into its parameter struct (unknown keys are errors).
+pub fn params<T: serde::de::DeserializeOwned>(scene: &Scene) -> Result<T, SceneError> {
+    let mut t = scene.analysis.clone();
+    t.remove("type");
+    toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| SceneError::new("analysis", e.message().to_string()))
+}

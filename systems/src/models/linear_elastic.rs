@@ -1,0 +1,69 @@
+//! Small-strain linear elasticity (paper step 7, a solid's stress from its deformation):
+//! σ = λ tr(ε) I + 2μ ε with ε = ½(F + Fᵀ) − I; ψ = ½λ tr(ε)² + μ ε:ε per unit initial volume.
+
+use super::{ConstitutiveModel, SolidEos, SolidEosKind, lame};
+use bevy_ecs::prelude::*;
+use glam::DMat3;
+use mpmice_engine::components::Particles;
+use mpmice_engine::par::{MIN_LEN, sum_by};
+use rayon::prelude::*;
+
+/// Linear elastic parameters.
+#[derive(Component, Clone, Debug)]
+pub struct LinearElastic {
+    /// First Lamé parameter λ (Pa).
+    pub lambda: f64,
+    /// Shear modulus μ (Pa).
+    pub mu: f64,
+}
+
+impl LinearElastic {
+    /// From Young's modulus E (Pa) and Poisson's ratio ν.
+    pub fn new(youngs: f64, poisson: f64) -> Self {
+        let (lambda, mu) = lame(youngs, poisson);
+        Self { lambda, mu }
+    }
+
+    /// Small strain ε = sym(F) − I.
+    #[inline]
+    fn strain(f: &DMat3) -> DMat3 {
+        (*f + f.transpose()) * 0.5 - DMat3::IDENTITY
+    }
+
+    /// Cauchy stress of one particle.
+    #[inline]
+    pub fn stress(&self, f: &DMat3) -> DMat3 {
+        let eps = Self::strain(f);
+        let tr = eps.x_axis.x + eps.y_axis.y + eps.z_axis.z;
+        DMat3::from_diagonal(glam::DVec3::splat(self.lambda * tr)) + eps * (2.0 * self.mu)
+    }
+}
+
+impl ConstitutiveModel for LinearElastic {
+    fn update_stress(&mut self, p: &mut Particles, _dt: f64) {
+        let me = &*self;
+        p.stress
+            .par_iter_mut()
+            .zip(p.def_grad.par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|(s, f)| *s = me.stress(f));
+    }
+
+    fn wave_speed(&self, density: f64) -> f64 {
+        ((self.lambda + 2.0 * self.mu) / density).sqrt()
+    }
+
+    fn eos(&self) -> SolidEos {
+        // density0 is filled in by the setup from the material's density.
+        SolidEos { kind: SolidEosKind::Linear, bulk_modulus: self.lambda + 2.0 * self.mu / 3.0, density0: 0.0, modified: false }
+    }
+
+    fn strain_energy(&self, p: &Particles) -> Option<f64> {
+        Some(sum_by(p.len(), |i| {
+            let e = Self::strain(&p.def_grad[i]);
+            let tr = e.x_axis.x + e.y_axis.y + e.z_axis.z;
+            let ee = e.x_axis.dot(e.x_axis) + e.y_axis.dot(e.y_axis) + e.z_axis.dot(e.z_axis);
+            p.vol0[i] * (0.5 * self.lambda * tr * tr + self.mu * ee)
+        }))
+    }
+}

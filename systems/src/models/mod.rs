@@ -1,0 +1,275 @@
+//! Constitutive models of solids (paper step 7) and how a model plugs into the engine.
+//!
+//! A model is a component on the material entity (its parameters and any per-particle history
+//! it keeps) plus one system in [`Step::MaterialStresses`] that updates the Cauchy stress of
+//! that material's particles. Implement [`ConstitutiveModel`] and register it by name with
+//! [`ModelRegistry::register`]; a scene then selects it with
+//! `model = { type = "custom", name = "...", params = { ... } }`. Nothing in `engine` or
+//! `systems` has to change (the test `tests/custom_model.rs` does exactly this).
+//!
+//! A model must also answer the two questions the fluid–structure coupling asks in the
+//! equilibrium-pressure step (paper step 2): the pressure and dp/dρ at a given density, and the
+//! density at a given pressure. It answers them through a [`SolidEos`].
+
+use bevy_ecs::component::Mutable;
+use bevy_ecs::prelude::*;
+use mpmice_engine::components::Particles;
+use mpmice_engine::error::SceneError;
+use mpmice_engine::resources::{SimClock, TimeStepControl};
+use mpmice_engine::scene::{ConstitutiveSpec, MaterialSpec};
+use mpmice_engine::schedule::{SimBuilder, Step};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub mod linear_elastic;
+pub mod neo_hookean;
+
+pub use linear_elastic::LinearElastic;
+pub use neo_hookean::NeoHookean;
+
+/// A constitutive model of a solid material.
+pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'static {
+    /// Update σ_p of every particle of the material (USL: from the current deformation
+    /// gradient F_p, and L_p if [`ConstitutiveModel::needs_velocity_gradient`]). `dt` is the
+    /// step that produced the current F.
+    fn update_stress(&mut self, particles: &mut Particles, dt: f64);
+
+    /// Dilatational wave speed √((K + 4G/3)/ρ) (m/s) at micro-density ρ, for the stable
+    /// time step Δt ≤ CFL·Δx/(c + |v|).
+    fn wave_speed(&self, density: f64) -> f64;
+
+    /// The volumetric equation of state used by the coupling (equilibrium pressure).
+    fn eos(&self) -> SolidEos;
+
+    /// Does the model need L_p stored on the particles?
+    fn needs_velocity_gradient(&self) -> bool {
+        false
+    }
+
+    /// Stored (strain) energy of the material's particles, Σ_p V_p⁰ ψ(F_p) (J); `None` if
+    /// the model has no strain-energy function.
+    fn strain_energy(&self, _particles: &Particles) -> Option<f64> {
+        None
+    }
+}
+
+/// How to ask a material's model for its strain energy without knowing its type.
+#[derive(Component, Clone, Copy)]
+pub struct StrainEnergyProbe(pub fn(&World, Entity) -> Option<f64>);
+
+fn strain_energy_of<M: ConstitutiveModel>(world: &World, e: Entity) -> Option<f64> {
+    let m = world.get::<M>(e)?;
+    let p = world.get::<Particles>(e)?;
+    m.strain_energy(p)
+}
+
+/// The volumetric (isothermal) equation of state of a solid, in its current micro-density,
+/// as the equilibrium-pressure step needs it. Pressures are absolute: p = p_ref + gauge.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolidEos {
+    /// Which volumetric law.
+    pub kind: SolidEosKind,
+    /// Bulk modulus K (Pa).
+    pub bulk_modulus: f64,
+    /// Reference density ρ₀ (kg/m³).
+    pub density0: f64,
+    /// Below ρ₀, use p = p_ref (ρ/ρ₀)^(K/p_ref) so the pressure stays positive in tension.
+    pub modified: bool,
+}
+
+/// Volumetric laws of [`SolidEos`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SolidEosKind {
+    /// p = p_ref + K(1 − ρ₀/ρ).
+    Linear,
+    /// p = p_ref + ½K(ρ/ρ₀ − ρ₀/ρ) (compressible neo-Hookean, J = ρ₀/ρ).
+    NeoHookean,
+}
+
+impl SolidEos {
+    /// Absolute pressure p and dp/dρ at micro-density ρ.
+    pub fn pressure(&self, rho: f64, p_ref: f64) -> (f64, f64) {
+        let (k, r0) = (self.bulk_modulus, self.density0);
+        if self.modified && rho < r0 {
+            let n = k / p_ref;
+            let p = p_ref * (rho / r0).powf(n);
+            return (p, n * p / rho);
+        }
+        match self.kind {
+            SolidEosKind::Linear => (p_ref + k * (1.0 - r0 / rho), k * r0 / (rho * rho)),
+            SolidEosKind::NeoHookean => {
+                let j = r0 / rho;
+                (p_ref + 0.5 * k * (rho / r0 - j), 0.5 * k / r0 * (1.0 + j * j))
+            }
+        }
+    }
+
+    /// Micro-density ρ at absolute pressure p (inverse of [`SolidEos::pressure`]).
+    pub fn density(&self, p: f64, p_ref: f64) -> f64 {
+        let (k, r0) = (self.bulk_modulus, self.density0);
+        let g = p - p_ref;
+        if self.modified && g < 0.0 {
+            return r0 * (p.max(0.0) / p_ref).powf(p_ref / k);
+        }
+        match self.kind {
+            SolidEosKind::Linear => r0 / (1.0 - g / k),
+            // ½K(x − 1/x) = g with x = ρ/ρ₀  ⇒  x = (g + √(g² + K²))/K
+            SolidEosKind::NeoHookean => r0 * (g + (g * g + k * k).sqrt()) / k,
+        }
+    }
+
+    /// Squared sound speed used for compressibility κ = v/c²: K/ρ (as the reference does).
+    pub fn sound_speed_sq(&self, rho: f64) -> f64 {
+        self.bulk_modulus / rho
+    }
+}
+
+/// Lamé parameters from Young's modulus and Poisson's ratio.
+pub fn lame(youngs: f64, poisson: f64) -> (f64, f64) {
+    let mu = youngs / (2.0 * (1.0 + poisson));
+    let lambda = youngs * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
+    (lambda, mu)
+}
+
+/// σ update system of model `M`, in step 7.
+pub fn update_stress<M: ConstitutiveModel>(clock: Res<SimClock>, mut q: Query<(&mut M, &mut Particles)>) {
+    for (mut model, mut particles) in &mut q {
+        model.update_stress(&mut particles, clock.dt);
+    }
+}
+
+/// Stable-time-step proposal of the materials using model `M`: min_p Δx_d/(c + |v_p,d|).
+pub fn propose_time_step<M: ConstitutiveModel>(
+    grid: Res<mpmice_engine::resources::GridRes>,
+    mut ctl: ResMut<TimeStepControl>,
+    q: Query<(&M, &Particles, &mpmice_engine::components::Material)>,
+) {
+    let g = &grid.0;
+    for (model, p, mat) in &q {
+        let c = model.wave_speed(mat.density);
+        let vmax = (0..g.dim)
+            .map(|d| mpmice_engine::par::max_by(p.len(), |i| p.v[i][d].abs()))
+            .collect::<Vec<_>>();
+        let mut dt = f64::INFINITY;
+        for (d, vm) in vmax.iter().enumerate() {
+            dt = dt.min(g.dx[d] / (c + vm.max(0.0)));
+        }
+        let cfl = ctl.cfl;
+        ctl.propose(cfl * dt, &format!("solid `{}` wave speed", mat.name));
+    }
+}
+
+/// Builds a model component from its scene parameters.
+pub type ModelFactory = Arc<dyn Fn(&MaterialSpec, &toml::Table) -> Result<InstalledModel, SceneError> + Send + Sync>;
+
+/// What a factory returns: a closure that inserts the model on the material entity and
+/// registers its systems, plus its equation of state.
+pub struct InstalledModel {
+    /// Inserts the model component on an entity and its systems in the schedule (once).
+    pub install: Box<dyn FnOnce(&mut SimBuilder, Entity)>,
+    /// The model's volumetric EOS.
+    pub eos: SolidEos,
+    /// Whether L_p must be stored.
+    pub needs_velocity_gradient: bool,
+}
+
+/// Name → constitutive-model factory.
+#[derive(Clone)]
+pub struct ModelRegistry {
+    factories: BTreeMap<String, ModelFactory>,
+}
+
+impl Default for ModelRegistry {
+    /// The registry with the built-in models (`linear_elastic`, `neo_hookean`).
+    fn default() -> Self {
+        let mut r = Self { factories: BTreeMap::new() };
+        r.register::<LinearElastic>("linear_elastic", |m, _| match &m.model {
+            Some(ConstitutiveSpec::LinearElastic { youngs_modulus, poisson_ratio }) => {
+                Ok(LinearElastic::new(*youngs_modulus, *poisson_ratio))
+            }
+            _ => Err("expected linear_elastic".into()),
+        });
+        r.register::<NeoHookean>("neo_hookean", |m, _| match &m.model {
+            Some(ConstitutiveSpec::NeoHookean { youngs_modulus, poisson_ratio, modified_eos }) => {
+                Ok(NeoHookean::new(*youngs_modulus, *poisson_ratio, m.density, *modified_eos))
+            }
+            _ => Err("expected neo_hookean".into()),
+        });
+        r
+    }
+}
+
+impl ModelRegistry {
+    /// Register model `M` under `name`. `make` builds it from the material and the scene's
+    /// `params` table; an `Err(message)` is reported as an error of `materials[i].model`.
+    pub fn register<M: ConstitutiveModel>(
+        &mut self,
+        name: &str,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+    ) {
+        let key = name.to_string();
+        let factory: ModelFactory = Arc::new(move |spec: &MaterialSpec, params: &toml::Table| {
+            let model = make(spec, params).map_err(|m| SceneError::new("model", m))?;
+            let mut eos = model.eos();
+            if eos.density0 <= 0.0 {
+                eos.density0 = spec.density;
+            }
+            let needs_velocity_gradient = model.needs_velocity_gradient();
+            Ok(InstalledModel {
+                install: Box::new(move |b: &mut SimBuilder, e: Entity| {
+                    b.world.entity_mut(e).insert((model, eos, StrainEnergyProbe(strain_energy_of::<M>)));
+                    b.once(std::any::type_name::<M>(), |b| {
+                        b.add(Step::TimeStep, propose_time_step::<M>);
+                        b.add(Step::MaterialStresses, update_stress::<M>);
+                    });
+                }),
+                eos,
+                needs_velocity_gradient,
+            })
+        });
+        self.factories.insert(key, factory);
+    }
+
+    /// The factory for a material's model.
+    pub fn factory_for(&self, spec: &ConstitutiveSpec) -> Result<&ModelFactory, String> {
+        let name = match spec {
+            ConstitutiveSpec::LinearElastic { .. } => "linear_elastic",
+            ConstitutiveSpec::NeoHookean { .. } => "neo_hookean",
+            ConstitutiveSpec::Custom { name, .. } => name.as_str(),
+        };
+        self.factories.get(name).ok_or_else(|| {
+            format!(
+                "unknown model `{name}`; registered: {}",
+                self.factories.keys().cloned().collect::<Vec<_>>().join(", ")
+            )
+        })
+    }
+
+    /// Registered model names.
+    pub fn names(&self) -> Vec<String> {
+        self.factories.keys().cloned().collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solid_eos_inverts_itself_on_both_branches() {
+        for kind in [SolidEosKind::Linear, SolidEosKind::NeoHookean] {
+            for modified in [false, true] {
+                let eos = SolidEos { kind, bulk_modulus: 117e9, density0: 8900.0, modified };
+                for p in [5e4, 2e5, 1e6, 1e9] {
+                    let rho = eos.density(p, 101325.0);
+                    let (p2, dpdrho) = eos.pressure(rho, 101325.0);
+                    assert!((p2 - p).abs() <= 1e-9 * p.max(1e5), "{kind:?} {modified} {p} {p2}");
+                    let h = rho * 1e-9;
+                    let fd = (eos.pressure(rho + h, 101325.0).0 - eos.pressure(rho - h, 101325.0).0) / (2.0 * h);
+                    assert!((fd - dpdrho).abs() < 1e-5 * dpdrho, "{kind:?} {modified} {fd} {dpdrho}");
+                }
+            }
+        }
+    }
+}

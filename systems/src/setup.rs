@@ -1,0 +1,185 @@
+//! From a [`Scene`] to a runnable [`Simulation`]: grid and resources, one entity per material
+//! (particles seeded on a lattice for solids, cell fields for fluids), and a schedule holding
+//! only the systems of the scene's effects.
+
+use crate::models::ModelRegistry;
+use glam::DVec3;
+use mpmice_engine::components::{Material, ParticleLayout, Particles, Phase};
+use mpmice_engine::effects::Effect;
+use mpmice_engine::error::{SceneError, SceneErrors};
+use mpmice_engine::grid::Grid;
+use mpmice_engine::resources::{Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl};
+use mpmice_engine::scene::{Scene, Shape};
+use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::sim::Simulation;
+
+/// Build a simulation with the built-in models.
+pub fn build(scene: &Scene, threads: usize) -> Result<Simulation, SceneErrors> {
+    build_with(scene, &ModelRegistry::default(), threads)
+}
+
+/// Build the world and schedule only (for `mpmice schedule` and tests).
+pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder, SceneErrors> {
+    scene.validate()?;
+    let grid = scene.grid();
+    let effects = scene.effect_set();
+    let mut b = SimBuilder::new(effects.clone());
+    let gravity = if effects.has(Effect::Gravity) { DVec3::from_array(scene.gravity) } else { DVec3::ZERO };
+    let damping = if effects.has(Effect::ArtificialDamping) { scene.damping } else { 0.0 };
+    b.world.insert_resource(GridRes(grid.clone()));
+    b.world.insert_resource(SimClock { time: 0.0, dt: 0.0, step: 0, end_time: scene.end_time });
+    b.world.insert_resource(TimeStepControl {
+        cfl: scene.cfl,
+        fixed: scene.fixed_dt,
+        max: scene.max_dt.unwrap_or(f64::INFINITY),
+        proposal: f64::INFINITY,
+        limited_by: String::new(),
+    });
+    b.world.insert_resource(Physics { gravity, damping, reference_pressure: scene.reference_pressure });
+    b.world.insert_resource(Boundaries(scene.domain.boundaries.as_array()));
+    b.world.init_resource::<RunStatus>();
+    b.add(Step::TimeStep, crate::core::reset_time_step_proposal);
+
+    let mut errors = Vec::new();
+    for (i, spec) in scene.materials.iter().enumerate() {
+        let phase = if spec.model.is_some() { Phase::Solid } else { Phase::Fluid };
+        let material = Material {
+            index: i,
+            name: spec.name.clone(),
+            phase,
+            density: spec.density,
+            specific_heat: spec.specific_heat,
+        };
+        let entity = b.world.spawn(material).id();
+        match phase {
+            Phase::Solid => {
+                if let Err(e) = spawn_solid(&mut b, scene, i, &grid, models, entity) {
+                    errors.push(e);
+                }
+            }
+            Phase::Fluid => {
+                if let Err(mut e) = crate::ice::spawn_fluid(&mut b, scene, i, &grid, entity) {
+                    errors.append(&mut e.0);
+                }
+            }
+        }
+    }
+    if !errors.is_empty() {
+        return Err(SceneErrors(errors));
+    }
+    if effects.has(Effect::SolidMechanics) {
+        crate::mpm::schedule(&mut b, scene);
+    }
+    if effects.has(Effect::FluidFlow) {
+        crate::ice::schedule(&mut b, scene);
+    }
+    b.add(Step::TimeStep, crate::core::choose_time_step);
+    b.add(Step::Diagnostics, crate::core::advance_clock);
+    Ok(b)
+}
+
+/// Build a simulation with a given model registry and thread count (0 = all cores).
+pub fn build_with(scene: &Scene, models: &ModelRegistry, threads: usize) -> Result<Simulation, SceneErrors> {
+    let b = build_builder(scene, models)?;
+    let (world, schedule, listing) = b.build();
+    Ok(Simulation::new(world, schedule, listing, threads))
+}
+
+/// Seed particles of solid material `i` and install its constitutive model.
+fn spawn_solid(
+    b: &mut SimBuilder,
+    scene: &Scene,
+    i: usize,
+    grid: &Grid,
+    models: &ModelRegistry,
+    entity: bevy_ecs::entity::Entity,
+) -> Result<(), SceneError> {
+    let spec = &scene.materials[i];
+    let field = |k: &str| format!("materials[{i}].{k}");
+    let model_spec = spec.model.as_ref().expect("solid has a model");
+    let factory = models.factory_for(model_spec).map_err(|m| SceneError::new(field("model"), m))?;
+    let params = match model_spec {
+        mpmice_engine::scene::ConstitutiveSpec::Custom { params, .. } => params.clone(),
+        _ => toml::Table::new(),
+    };
+    let installed = factory(spec, &params).map_err(|e| SceneError::new(field("model"), e.message))?;
+    let particles = seed_particles(scene, i, grid)?;
+    let ppc = spec.particles_per_cell as f64;
+    let mut half_width = DVec3::ZERO;
+    for d in 0..grid.dim {
+        half_width[d] = 0.5 * grid.dx[d] / ppc;
+    }
+    let layout = ParticleLayout { half_width, store_vel_grad: installed.needs_velocity_gradient };
+    b.world.entity_mut(entity).insert((particles, layout));
+    (installed.install)(b, entity);
+    Ok(())
+}
+
+/// Particles on a regular lattice of `particles_per_cell`^dim points per cell, kept where a
+/// region of the material contains them (the first such region sets their initial state).
+pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles, SceneError> {
+    let spec = &scene.materials[i];
+    let dim = grid.dim;
+    let upper = grid.upper();
+    for (j, r) in spec.regions.iter().enumerate() {
+        let (lo, hi) = match &r.shape {
+            Shape::Box { lower, upper } => (DVec3::from_array(*lower), DVec3::from_array(*upper)),
+            Shape::Sphere { center, radius } => {
+                (DVec3::from_array(*center) - DVec3::splat(*radius), DVec3::from_array(*center) + DVec3::splat(*radius))
+            }
+            Shape::Annulus { center, outer_radius, .. } => (
+                DVec3::from_array(*center) - DVec3::splat(*outer_radius),
+                DVec3::from_array(*center) + DVec3::splat(*outer_radius),
+            ),
+            Shape::Everywhere => (grid.lower, upper),
+        };
+        for d in 0..dim {
+            let tol = 1e-12 * (upper[d] - grid.lower[d]);
+            if lo[d] < grid.lower[d] - tol || hi[d] > upper[d] + tol {
+                return Err(SceneError::new(
+                    format!("materials[{i}].regions[{j}].shape"),
+                    format!(
+                        "extends outside the domain on axis {d}: [{}, {}] not within [{}, {}]; particles must lie inside the grid",
+                        lo[d], hi[d], grid.lower[d], upper[d]
+                    ),
+                ));
+            }
+        }
+    }
+    let n = spec.particles_per_cell;
+    let per_cell = n.pow(dim as u32);
+    let vol = grid.cell_volume() / per_cell as f64;
+    let mut p = Particles::default();
+    let cells = grid.cells;
+    for k in 0..cells[2] {
+        for jj in 0..cells[1] {
+            for ii in 0..cells[0] {
+                let ijk = [ii, jj, k];
+                for sub in 0..per_cell {
+                    let mut x = DVec3::ZERO;
+                    let mut s = sub;
+                    for d in 0..3 {
+                        if d < dim {
+                            let a = s % n;
+                            s /= n;
+                            x[d] = grid.lower[d] + (ijk[d] as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
+                        } else {
+                            x[d] = grid.lower[d] + 0.5 * grid.dx[d];
+                        }
+                    }
+                    if let Some(r) = spec.regions.iter().find(|r| r.shape.contains(x, dim)) {
+                        let mut v = DVec3::from_array(r.velocity);
+                        if let Some(prof) = &r.velocity_profile {
+                            v += prof.at(x);
+                        }
+                        p.push(x, v, spec.density * vol, vol, r.temperature);
+                    }
+                }
+            }
+        }
+    }
+    if p.is_empty() {
+        return Err(SceneError::new(format!("materials[{i}].regions"), "no particle lies inside the regions at this resolution"));
+    }
+    Ok(p)
+}
