@@ -39,7 +39,12 @@ impl Grid {
         for c in cells.iter_mut().skip(dim) {
             *c = 1;
         }
-        Self { dim, lower, dx, cells }
+        Self {
+            dim,
+            lower,
+            dx,
+            cells,
+        }
     }
 
     /// Is axis `d` active (resolved by the grid)?
@@ -220,12 +225,30 @@ pub struct Face {
 impl Face {
     /// All six faces in the order x−, x+, y−, y+, z−, z+.
     pub const ALL: [Face; 6] = [
-        Face { axis: 0, side: Side::Lower },
-        Face { axis: 0, side: Side::Upper },
-        Face { axis: 1, side: Side::Lower },
-        Face { axis: 1, side: Side::Upper },
-        Face { axis: 2, side: Side::Lower },
-        Face { axis: 2, side: Side::Upper },
+        Face {
+            axis: 0,
+            side: Side::Lower,
+        },
+        Face {
+            axis: 0,
+            side: Side::Upper,
+        },
+        Face {
+            axis: 1,
+            side: Side::Lower,
+        },
+        Face {
+            axis: 1,
+            side: Side::Upper,
+        },
+        Face {
+            axis: 2,
+            side: Side::Lower,
+        },
+        Face {
+            axis: 2,
+            side: Side::Upper,
+        },
     ];
 
     /// Index into a `[_; 6]` per-face array.
@@ -236,7 +259,9 @@ impl Face {
 
     /// Name used in scene files: `x_lower`, `x_upper`, ...
     pub fn name(self) -> &'static str {
-        ["x_lower", "x_upper", "y_lower", "y_upper", "z_lower", "z_upper"][self.slot()]
+        [
+            "x_lower", "x_upper", "y_lower", "y_upper", "z_lower", "z_upper",
+        ][self.slot()]
     }
 }
 

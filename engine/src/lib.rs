@@ -13,12 +13,14 @@
 //! * [`scene`]: the scene schema, overrides and validation.
 //! * [`sim`]: a built simulation and its step loop.
 //! * [`par`]: deterministic parallel helpers.
+//! * [`io`]: VTK output and checkpoints.
 #![warn(missing_docs)]
 
 pub mod components;
 pub mod effects;
 pub mod error;
 pub mod grid;
+pub mod io;
 pub mod par;
 pub mod resources;
 pub mod scene;

@@ -46,8 +46,16 @@ mod tests {
     #[test]
     fn sum_is_independent_of_thread_count() {
         let f = |i: usize| ((i as f64) * 0.37).sin() * 1e-3;
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| sum_by(100_003, f));
-        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap().install(|| sum_by(100_003, f));
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| sum_by(100_003, f));
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| sum_by(100_003, f));
         assert_eq!(one.to_bits(), two.to_bits());
     }
 }

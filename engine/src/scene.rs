@@ -6,6 +6,9 @@
 //! `resolution` (cells along `reference_length`), `end_time` (s), `shape_function`
 //! (`linear` | `gimp`) and `advection_order` (1 | 2).
 
+// Range checks are written `!(x > 0.0)` on purpose: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::effects::{Effect, Effects};
 use crate::error::{SceneError, SceneErrors};
 use crate::grid::Grid;
@@ -355,13 +358,16 @@ pub enum Shape {
 impl Shape {
     /// Is the point inside, considering only the first `dim` axes?
     pub fn contains(&self, p: DVec3, dim: usize) -> bool {
-        let r = |c: &[f64; 3]| -> f64 {
-            (0..dim).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt()
-        };
+        let r =
+            |c: &[f64; 3]| -> f64 { (0..dim).map(|d| (p[d] - c[d]).powi(2)).sum::<f64>().sqrt() };
         match self {
             Shape::Box { lower, upper } => (0..dim).all(|d| p[d] >= lower[d] && p[d] < upper[d]),
             Shape::Sphere { center, radius } => r(center) < *radius,
-            Shape::Annulus { center, inner_radius, outer_radius } => {
+            Shape::Annulus {
+                center,
+                inner_radius,
+                outer_radius,
+            } => {
                 let rr = r(center);
                 rr >= *inner_radius && rr < *outer_radius
             }
@@ -390,9 +396,11 @@ impl VelocityProfile {
     /// Velocity at point p.
     pub fn at(&self, p: DVec3) -> DVec3 {
         match self {
-            VelocityProfile::SineX { amplitude, wavenumber, origin } => {
-                DVec3::new(amplitude * (wavenumber * (p.x - origin)).sin(), 0.0, 0.0)
-            }
+            VelocityProfile::SineX {
+                amplitude,
+                wavenumber,
+                origin,
+            } => DVec3::new(amplitude * (wavenumber * (p.x - origin)).sin(), 0.0, 0.0),
         }
     }
 }
@@ -423,21 +431,26 @@ pub struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { frames: frames_default(), vtk: true }
+        Self {
+            frames: frames_default(),
+            vtk: true,
+        }
     }
 }
 
 impl Scene {
     /// Parse from TOML text.
     pub fn from_toml(text: &str) -> Result<Scene, SceneErrors> {
-        let value: toml::Table = toml::from_str(text)
-            .map_err(|e| SceneErrors(vec![SceneError::new("scene file", e.message().to_string())]))?;
+        let value: toml::Table = toml::from_str(text).map_err(|e| {
+            SceneErrors(vec![SceneError::new("scene file", e.message().to_string())])
+        })?;
         Scene::from_table(value)
     }
 
     /// Deserialize from a TOML table (after overrides).
     pub fn from_table(table: toml::Table) -> Result<Scene, SceneErrors> {
-        let text = toml::to_string(&table).map_err(|e| SceneErrors(vec![SceneError::new("scene", e.to_string())]))?;
+        let text = toml::to_string(&table)
+            .map_err(|e| SceneErrors(vec![SceneError::new("scene", e.to_string())]))?;
         toml::from_str::<Scene>(&text).map_err(|e| {
             let field = e
                 .span()
@@ -480,7 +493,9 @@ impl Scene {
         for d in 0..3 {
             let extent = self.domain.upper[d] - self.domain.lower[d];
             if d < self.dimension {
-                let n = ((extent / self.reference_length) * self.resolution as f64).round().max(1.0) as usize;
+                let n = ((extent / self.reference_length) * self.resolution as f64)
+                    .round()
+                    .max(1.0) as usize;
                 cells[d] = n;
                 dx[d] = extent / n as f64;
             } else {
@@ -495,25 +510,43 @@ impl Scene {
         let mut errs = Vec::new();
         let mut bad = |f: String, m: String| errs.push(SceneError::new(f, m));
         if self.format_version != FORMAT_VERSION {
-            bad("format_version".into(), format!("must be {FORMAT_VERSION}, got {}", self.format_version));
+            bad(
+                "format_version".into(),
+                format!("must be {FORMAT_VERSION}, got {}", self.format_version),
+            );
         }
         if !(1..=3).contains(&self.dimension) {
-            bad("dimension".into(), format!("must be 1, 2 or 3, got {}", self.dimension));
+            bad(
+                "dimension".into(),
+                format!("must be 1, 2 or 3, got {}", self.dimension),
+            );
         }
         if self.resolution == 0 || self.resolution > 100_000 {
-            bad("resolution".into(), format!("must be in [1, 100000], got {}", self.resolution));
+            bad(
+                "resolution".into(),
+                format!("must be in [1, 100000], got {}", self.resolution),
+            );
         }
         if !(self.reference_length > 0.0 && self.reference_length.is_finite()) {
-            bad("reference_length".into(), format!("must be > 0 m, got {}", self.reference_length));
+            bad(
+                "reference_length".into(),
+                format!("must be > 0 m, got {}", self.reference_length),
+            );
         }
         if !(self.end_time > 0.0 && self.end_time.is_finite()) {
-            bad("end_time".into(), format!("must be > 0 s, got {}", self.end_time));
+            bad(
+                "end_time".into(),
+                format!("must be > 0 s, got {}", self.end_time),
+            );
         }
         if !(self.cfl > 0.0 && self.cfl < 1.0) {
             bad("cfl".into(), format!("must be in (0, 1), got {}", self.cfl));
         }
         if !(1..=2).contains(&self.advection_order) {
-            bad("advection_order".into(), format!("must be 1 or 2, got {}", self.advection_order));
+            bad(
+                "advection_order".into(),
+                format!("must be 1 or 2, got {}", self.advection_order),
+            );
         }
         if let Some(dt) = self.fixed_dt
             && !(dt > 0.0 && dt.is_finite())
@@ -526,16 +559,25 @@ impl Scene {
             bad("max_dt".into(), format!("must be > 0 s, got {dt}"));
         }
         if self.damping < 0.0 || !self.damping.is_finite() {
-            bad("damping".into(), format!("must be ≥ 0 1/s, got {}", self.damping));
+            bad(
+                "damping".into(),
+                format!("must be ≥ 0 1/s, got {}", self.damping),
+            );
         }
         if !(self.reference_pressure > 0.0) {
-            bad("reference_pressure".into(), format!("must be > 0 Pa, got {}", self.reference_pressure));
+            bad(
+                "reference_pressure".into(),
+                format!("must be > 0 Pa, got {}", self.reference_pressure),
+            );
         }
         for d in 0..self.dimension.min(3) {
             if !(self.domain.upper[d] > self.domain.lower[d]) {
                 bad(
                     format!("domain.upper[{d}]"),
-                    format!("must be > domain.lower[{d}] = {}, got {}", self.domain.lower[d], self.domain.upper[d]),
+                    format!(
+                        "must be > domain.lower[{d}] = {}, got {}",
+                        self.domain.lower[d], self.domain.upper[d]
+                    ),
                 );
             }
         }
@@ -551,40 +593,77 @@ impl Scene {
             }
         }
         if self.materials.is_empty() {
-            bad("materials".into(), "at least one material is required".into());
+            bad(
+                "materials".into(),
+                "at least one material is required".into(),
+            );
         }
         let has = |e: Effect| self.effects.contains(&e);
         for (i, m) in self.materials.iter().enumerate() {
             let f = |k: &str| format!("materials[{i}].{k}");
             if !(m.density > 0.0 && m.density.is_finite()) {
-                bad(f("density"), format!("must be > 0 kg/m³, got {}", m.density));
+                bad(
+                    f("density"),
+                    format!("must be > 0 kg/m³, got {}", m.density),
+                );
             }
             if !(m.specific_heat > 0.0) {
-                bad(f("specific_heat"), format!("must be > 0 J/(kg·K), got {}", m.specific_heat));
+                bad(
+                    f("specific_heat"),
+                    format!("must be > 0 J/(kg·K), got {}", m.specific_heat),
+                );
             }
             if m.viscosity < 0.0 {
-                bad(f("viscosity"), format!("must be ≥ 0 Pa·s, got {}", m.viscosity));
+                bad(
+                    f("viscosity"),
+                    format!("must be ≥ 0 Pa·s, got {}", m.viscosity),
+                );
             }
             match (&m.model, &m.eos) {
-                (None, None) => bad(f("model"), "a material needs either `model` (solid) or `eos` (fluid)".into()),
-                (Some(_), Some(_)) => bad(f("eos"), "a material has either `model` (solid) or `eos` (fluid), not both".into()),
+                (None, None) => bad(
+                    f("model"),
+                    "a material needs either `model` (solid) or `eos` (fluid)".into(),
+                ),
+                (Some(_), Some(_)) => bad(
+                    f("eos"),
+                    "a material has either `model` (solid) or `eos` (fluid), not both".into(),
+                ),
                 _ => {}
             }
             if let Some(model) = &m.model {
                 if !has(Effect::SolidMechanics) {
-                    bad("effects".into(), format!("material `{}` is a solid: add \"solid_mechanics\"", m.name));
+                    bad(
+                        "effects".into(),
+                        format!("material `{}` is a solid: add \"solid_mechanics\"", m.name),
+                    );
                 }
                 if !(1..=8).contains(&m.particles_per_cell) {
-                    bad(f("particles_per_cell"), format!("must be in [1, 8], got {}", m.particles_per_cell));
+                    bad(
+                        f("particles_per_cell"),
+                        format!("must be in [1, 8], got {}", m.particles_per_cell),
+                    );
                 }
                 match model {
-                    ConstitutiveSpec::LinearElastic { youngs_modulus, poisson_ratio }
-                    | ConstitutiveSpec::NeoHookean { youngs_modulus, poisson_ratio, .. } => {
+                    ConstitutiveSpec::LinearElastic {
+                        youngs_modulus,
+                        poisson_ratio,
+                    }
+                    | ConstitutiveSpec::NeoHookean {
+                        youngs_modulus,
+                        poisson_ratio,
+                        ..
+                    } => {
                         if !(*youngs_modulus > 0.0 && youngs_modulus.is_finite()) {
-                            bad(f("model.youngs_modulus"), format!("must be > 0 Pa, got {youngs_modulus}"));
+                            bad(
+                                f("model.youngs_modulus"),
+                                format!("must be > 0 Pa, got {youngs_modulus}"),
+                            );
                         }
                         if !(*poisson_ratio > -1.0 && *poisson_ratio < 0.5) {
-                            bad(f("model.poisson_ratio"), format!("must be in (-1, 0.5), got {poisson_ratio}"));
+                            bad(
+                                f("model.poisson_ratio"),
+                                format!("must be in (-1, 0.5), got {poisson_ratio}"),
+                            );
                         }
                     }
                     ConstitutiveSpec::Custom { .. } => {}
@@ -592,7 +671,10 @@ impl Scene {
             }
             if let Some(eos) = &m.eos {
                 if !has(Effect::FluidFlow) {
-                    bad("effects".into(), format!("material `{}` is a fluid: add \"fluid_flow\"", m.name));
+                    bad(
+                        "effects".into(),
+                        format!("material `{}` is a fluid: add \"fluid_flow\"", m.name),
+                    );
                 }
                 let (EosSpec::IdealGas { gamma } | EosSpec::StiffenedGas { gamma, .. }) = eos;
                 if !(*gamma > 1.0 && gamma.is_finite()) {
@@ -610,7 +692,10 @@ impl Scene {
             for (j, r) in m.regions.iter().enumerate() {
                 let g = |k: &str| format!("materials[{i}].regions[{j}].{k}");
                 if !(r.temperature > 0.0) {
-                    bad(g("temperature"), format!("must be > 0 K, got {}", r.temperature));
+                    bad(
+                        g("temperature"),
+                        format!("must be > 0 K, got {}", r.temperature),
+                    );
                 }
                 if let Some(p) = r.pressure
                     && !(p > 0.0)
@@ -623,19 +708,30 @@ impl Scene {
                     bad(g("density"), format!("must be > 0 kg/m³, got {rho}"));
                 }
                 if !(0.0..=1.0).contains(&r.volume_fraction) {
-                    bad(g("volume_fraction"), format!("must be in [0, 1], got {}", r.volume_fraction));
+                    bad(
+                        g("volume_fraction"),
+                        format!("must be in [0, 1], got {}", r.volume_fraction),
+                    );
                 }
                 match &r.shape {
                     Shape::Sphere { radius, .. } if !(*radius > 0.0) => {
                         bad(g("shape.radius"), format!("must be > 0 m, got {radius}"))
                     }
-                    Shape::Annulus { inner_radius, outer_radius, .. }
-                        if !(*inner_radius >= 0.0 && outer_radius > inner_radius) =>
+                    Shape::Annulus {
+                        inner_radius,
+                        outer_radius,
+                        ..
+                    } if !(*inner_radius >= 0.0 && outer_radius > inner_radius) => bad(
+                        g("shape.outer_radius"),
+                        "need 0 ≤ inner_radius < outer_radius".into(),
+                    ),
+                    Shape::Box { lower, upper }
+                        if (0..self.dimension.min(3)).any(|d| upper[d] <= lower[d]) =>
                     {
-                        bad(g("shape.outer_radius"), "need 0 ≤ inner_radius < outer_radius".into())
-                    }
-                    Shape::Box { lower, upper } if (0..self.dimension.min(3)).any(|d| upper[d] <= lower[d]) => {
-                        bad(g("shape.upper"), "must exceed shape.lower on every active axis".into())
+                        bad(
+                            g("shape.upper"),
+                            "must exceed shape.lower on every active axis".into(),
+                        )
                     }
                     _ => {}
                 }
@@ -643,43 +739,102 @@ impl Scene {
         }
         let n = self.materials.len();
         let pairs = n * n.saturating_sub(1) / 2;
-        for (key, list) in [("momentum", &self.exchange.momentum), ("heat", &self.exchange.heat)] {
+        for (key, list) in [
+            ("momentum", &self.exchange.momentum),
+            ("heat", &self.exchange.heat),
+        ] {
             if !list.is_empty() && list.len() != pairs {
                 bad(
                     format!("exchange.{key}"),
-                    format!("needs N(N−1)/2 = {pairs} entries for {n} materials, got {}", list.len()),
+                    format!(
+                        "needs N(N−1)/2 = {pairs} entries for {n} materials, got {}",
+                        list.len()
+                    ),
                 );
             }
             for (k, v) in list.iter().enumerate() {
                 if !(*v >= 0.0 && *v <= 1e20) {
-                    bad(format!("exchange.{key}[{k}]"), format!("must be in [0, 1e20], got {v}"));
+                    bad(
+                        format!("exchange.{key}[{k}]"),
+                        format!("must be in [0, 1e20], got {v}"),
+                    );
                 }
             }
         }
         if has(Effect::MomentumExchange) && n > 1 && self.exchange.momentum.len() != pairs {
-            bad("exchange.momentum".into(), "the momentum_exchange effect needs coefficients".into());
+            bad(
+                "exchange.momentum".into(),
+                "the momentum_exchange effect needs coefficients".into(),
+            );
         }
         if has(Effect::HeatExchange) && n > 1 && self.exchange.heat.len() != pairs {
-            bad("exchange.heat".into(), "the heat_exchange effect needs coefficients".into());
+            bad(
+                "exchange.heat".into(),
+                "the heat_exchange effect needs coefficients".into(),
+            );
         }
-        if errs.is_empty() { Ok(()) } else { Err(SceneErrors(errs)) }
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(SceneErrors(errs))
+        }
     }
 }
 
-/// Best-effort dotted path of the key whose value starts at byte `offset` of `text`.
+/// Best-effort dotted path of the key at byte `offset` of `text` (the TOML we serialized).
 fn locate_field(text: &str, offset: usize) -> String {
-    let before = &text[..offset.min(text.len())];
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
     let mut table = String::new();
+    let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
     for line in before.lines() {
         let t = line.trim();
-        if t.starts_with('[') {
-            table = t.trim_matches(|c| c == '[' || c == ']').to_string();
+        let indexed = |name: &str, counts: &std::collections::BTreeMap<String, usize>| -> String {
+            // Replace the longest array-of-tables prefix by its current element.
+            let mut best: Option<(&String, usize)> = None;
+            for (arr, k) in counts {
+                if (name == arr || name.starts_with(&format!("{arr}.")))
+                    && best.is_none_or(|(b, _)| arr.len() > b.len())
+                {
+                    best = Some((arr, *k));
+                }
+            }
+            match best {
+                Some((arr, k)) => format!("{arr}[{}]{}", k - 1, &name[arr.len()..]),
+                None => name.to_string(),
+            }
+        };
+        if let Some(name) = t.strip_prefix("[[").and_then(|r| r.strip_suffix("]]")) {
+            *counts.entry(name.to_string()).or_insert(0) += 1;
+            table = indexed(name, &counts);
+        } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
+            table = indexed(name, &counts);
         }
     }
-    let key = before
-        .lines()
-        .last()
-        .and_then(|l| l.split('=').next())
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    if line.starts_with('[') {
+        // The error is about a whole table: name it by its header.
+        let name = line.trim_start_matches('[').trim_end_matches(']');
+        if line.starts_with("[[") {
+            *counts.entry(name.to_string()).or_insert(0) += 1;
+        }
+        let mut best: Option<(&String, usize)> = None;
+        for (arr, k) in &counts {
+            if (name == arr || name.starts_with(&format!("{arr}.")))
+                && best.is_none_or(|(b, _)| arr.len() > b.len())
+            {
+                best = Some((arr, *k));
+            }
+        }
+        return match best {
+            Some((arr, k)) => format!("{arr}[{}]{}", k - 1, &name[arr.len()..]),
+            None => name.to_string(),
+        };
+    }
+    let key = line
+        .split('=')
+        .next()
         .map(|k| k.trim().to_string())
         .unwrap_or_default();
     match (table.is_empty(), key.is_empty()) {
@@ -715,7 +870,12 @@ pub fn apply_override(table: &mut toml::Table, set: &str) -> Result<(), SceneErr
     result
 }
 
-fn set_path(cur: &mut toml::Value, keys: &[&str], value: toml::Value, path: &str) -> Result<(), SceneError> {
+fn set_path(
+    cur: &mut toml::Value,
+    keys: &[&str],
+    value: toml::Value,
+    path: &str,
+) -> Result<(), SceneError> {
     let (k, rest) = (keys[0], &keys[1..]);
     let slot: &mut toml::Value = match cur {
         toml::Value::Table(t) => {
@@ -723,19 +883,29 @@ fn set_path(cur: &mut toml::Value, keys: &[&str], value: toml::Value, path: &str
                 t.insert(k.to_string(), value);
                 return Ok(());
             }
-            t.get_mut(k).ok_or_else(|| SceneError::new(path, format!("unknown key `{k}`")))?
+            t.get_mut(k)
+                .ok_or_else(|| SceneError::new(path, format!("unknown key `{k}`")))?
         }
         toml::Value::Array(a) => {
-            let i: usize = k.parse().map_err(|_| SceneError::new(path, format!("`{k}` is not an array index")))?;
+            let i: usize = k
+                .parse()
+                .map_err(|_| SceneError::new(path, format!("`{k}` is not an array index")))?;
             let len = a.len();
-            let slot = a.get_mut(i).ok_or_else(|| SceneError::new(path, format!("index {i} out of range 0..{len}")))?;
+            let slot = a
+                .get_mut(i)
+                .ok_or_else(|| SceneError::new(path, format!("index {i} out of range 0..{len}")))?;
             if rest.is_empty() {
                 *slot = value;
                 return Ok(());
             }
             slot
         }
-        _ => return Err(SceneError::new(path, format!("`{k}` is inside a value, not a table"))),
+        _ => {
+            return Err(SceneError::new(
+                path,
+                format!("`{k}` is inside a value, not a table"),
+            ));
+        }
     };
     set_path(slot, rest, value, path)
 }

@@ -182,11 +182,21 @@ impl SimBuilder {
         schedule.set_apply_final_deferred(false);
         let mut world = World::new();
         world.init_resource::<StepTimings>();
-        Self { world, effects, schedule, systems: Vec::new(), registered: Default::default() }
+        Self {
+            world,
+            effects,
+            schedule,
+            systems: Vec::new(),
+            registered: Default::default(),
+        }
     }
 
     /// Add `system` to `step`, after every system already added to that step.
-    pub fn add<M>(&mut self, step: Step, system: impl IntoScheduleConfigs<ScheduleSystem, M> + 'static) {
+    pub fn add<M>(
+        &mut self,
+        step: Step,
+        system: impl IntoScheduleConfigs<ScheduleSystem, M> + 'static,
+    ) {
         let name = short_name(std::any::type_name_of_val(&system));
         let slot = self.systems.len();
         self.schedule.add_systems(system.in_set(Slot(slot)));
@@ -213,13 +223,19 @@ impl SimBuilder {
     pub fn listing(&self) -> Vec<ScheduledSystem> {
         let mut v: Vec<_> = self.systems.clone();
         v.sort_by_key(|(s, slot, _)| (s.position(), *slot));
-        v.into_iter().map(|(step, _, name)| ScheduledSystem { step, name }).collect()
+        v.into_iter()
+            .map(|(step, _, name)| ScheduledSystem { step, name })
+            .collect()
     }
 
     /// Fix the total order and initialise the schedule.
     pub fn build(mut self) -> (World, Schedule, Vec<ScheduledSystem>) {
         let listing = self.listing();
-        let mut order: Vec<(Step, usize)> = self.systems.iter().map(|(s, slot, _)| (*s, *slot)).collect();
+        let mut order: Vec<(Step, usize)> = self
+            .systems
+            .iter()
+            .map(|(s, slot, _)| (*s, *slot))
+            .collect();
         order.sort_by_key(|(s, slot)| (s.position(), *slot));
         // Chain: Mark(0), slots of set 0, Mark(1), slots of set 1, ..., Mark(15).
         for n in 0..=15 {
@@ -237,13 +253,23 @@ impl SimBuilder {
         seq.push(Node::Mark(15));
         for w in seq.windows(2) {
             match (w[0], w[1]) {
-                (Node::Mark(a), Node::Mark(b)) => self.schedule.configure_sets(Mark(b).after(Mark(a))),
-                (Node::Mark(a), Node::Slot(b)) => self.schedule.configure_sets(Slot(b).after(Mark(a))),
-                (Node::Slot(a), Node::Mark(b)) => self.schedule.configure_sets(Mark(b).after(Slot(a))),
-                (Node::Slot(a), Node::Slot(b)) => self.schedule.configure_sets(Slot(b).after(Slot(a))),
+                (Node::Mark(a), Node::Mark(b)) => {
+                    self.schedule.configure_sets(Mark(b).after(Mark(a)))
+                }
+                (Node::Mark(a), Node::Slot(b)) => {
+                    self.schedule.configure_sets(Slot(b).after(Mark(a)))
+                }
+                (Node::Slot(a), Node::Mark(b)) => {
+                    self.schedule.configure_sets(Mark(b).after(Slot(a)))
+                }
+                (Node::Slot(a), Node::Slot(b)) => {
+                    self.schedule.configure_sets(Slot(b).after(Slot(a)))
+                }
             };
         }
-        self.schedule.initialize(&mut self.world).expect("schedule graph");
+        self.schedule
+            .initialize(&mut self.world)
+            .expect("schedule graph");
         (self.world, self.schedule, listing)
     }
 }
@@ -267,7 +293,11 @@ pub fn short_name(full: &str) -> String {
         format!("{head}<{}>", args.join(", "))
     } else if full.contains("{{closure}}") {
         let parts: Vec<&str> = full.split("::").collect();
-        let f = parts.iter().rev().find(|p| !p.contains("closure")).unwrap_or(&"closure");
+        let f = parts
+            .iter()
+            .rev()
+            .find(|p| !p.contains("closure"))
+            .unwrap_or(&"closure");
         format!("{f}::closure")
     } else {
         last(full).to_string()
@@ -310,6 +340,9 @@ mod tests {
     #[test]
     fn short_names() {
         assert_eq!(short_name("x::y::p2g"), "p2g");
-        assert_eq!(short_name("x::y::stress<z::NeoHookean>"), "stress<NeoHookean>");
+        assert_eq!(
+            short_name("x::y::stress<z::NeoHookean>"),
+            "stress<NeoHookean>"
+        );
     }
 }

@@ -21,12 +21,22 @@ pub struct Simulation {
 
 impl Simulation {
     /// Wrap a built world and schedule with a pool of `threads` workers (0 = all cores).
-    pub fn new(world: World, schedule: Schedule, listing: Vec<ScheduledSystem>, threads: usize) -> Self {
+    pub fn new(
+        world: World,
+        schedule: Schedule,
+        listing: Vec<ScheduledSystem>,
+        threads: usize,
+    ) -> Self {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .expect("rayon pool");
-        Self { world, schedule, listing, pool }
+        Self {
+            world,
+            schedule,
+            listing,
+            pool,
+        }
     }
 
     /// Number of worker threads.
@@ -47,7 +57,12 @@ impl Simulation {
 
     /// Run one step (inside the pool). Returns the failure, if a system reported one.
     pub fn step(&mut self) -> Result<(), RunFailure> {
-        let Simulation { world, schedule, pool, .. } = self;
+        let Simulation {
+            world,
+            schedule,
+            pool,
+            ..
+        } = self;
         pool.install(|| schedule.run(world));
         match world.resource::<RunStatus>().failure.clone() {
             Some(f) => Err(f),
@@ -62,7 +77,12 @@ impl Simulation {
         mut keep_going: impl FnMut(&World) -> bool + Send,
         mut after_step: impl FnMut(&mut World) + Send,
     ) -> Result<(), RunFailure> {
-        let Simulation { world, schedule, pool, .. } = self;
+        let Simulation {
+            world,
+            schedule,
+            pool,
+            ..
+        } = self;
         pool.install(|| {
             while keep_going(world) {
                 schedule.run(world);

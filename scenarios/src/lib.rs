@@ -1,6 +1,19 @@
 //! # mpmice-scenarios
 //!
-//! Built-in scenes, analysis against exact solutions, and the `mpmice` command line.
+//! Built-in scenes, analysis against exact solutions, the run driver and the `mpmice`
+//! command line.
+//!
+//! * [`builtin`]: the scene registry (`mpmice list`).
+//! * [`scenes`]: scene constructors.
+//! * [`analysis`]: accuracy metrics against exact solutions.
+//! * [`runner`]: the run loop, output, `summary.json`.
+//! * [`cli`]: the command line.
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod builtin;
+pub mod cli;
+pub mod invariants;
+pub mod output;
+pub mod runner;
+pub mod scenes;

@@ -10,15 +10,27 @@ pub fn reset_time_step_proposal(mut ctl: ResMut<TimeStepControl>) {
 }
 
 /// Δt = fixed, or min(proposals, max_dt), never past the end time.
-pub fn choose_time_step(mut clock: ResMut<SimClock>, ctl: Res<TimeStepControl>, mut status: ResMut<RunStatus>) {
+pub fn choose_time_step(
+    mut clock: ResMut<SimClock>,
+    ctl: Res<TimeStepControl>,
+    mut status: ResMut<RunStatus>,
+) {
     let mut dt = ctl.fixed.unwrap_or(ctl.proposal.min(ctl.max));
     let remaining = clock.end_time - clock.time;
     if dt > remaining && remaining > 0.0 {
         dt = remaining;
     }
     if !(dt.is_finite() && dt > 0.0) {
-        let why = if ctl.limited_by.is_empty() { "no physics proposed a time step".to_string() } else { ctl.limited_by.clone() };
-        status.fail(&clock, "0 time step", format!("time step {dt:e} s is not positive and finite (limited by {why})"));
+        let why = if ctl.limited_by.is_empty() {
+            "no physics proposed a time step".to_string()
+        } else {
+            ctl.limited_by.clone()
+        };
+        status.fail(
+            &clock,
+            "0 time step",
+            format!("time step {dt:e} s is not positive and finite (limited by {why})"),
+        );
         dt = 0.0;
     }
     clock.dt = dt;

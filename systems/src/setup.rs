@@ -8,7 +8,9 @@ use mpmice_engine::components::{Material, ParticleLayout, Particles, Phase};
 use mpmice_engine::effects::Effect;
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
-use mpmice_engine::resources::{Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl};
+use mpmice_engine::resources::{
+    Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl,
+};
 use mpmice_engine::scene::{Scene, Shape};
 use mpmice_engine::schedule::{SimBuilder, Step};
 use mpmice_engine::sim::Simulation;
@@ -24,10 +26,23 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
     let grid = scene.grid();
     let effects = scene.effect_set();
     let mut b = SimBuilder::new(effects.clone());
-    let gravity = if effects.has(Effect::Gravity) { DVec3::from_array(scene.gravity) } else { DVec3::ZERO };
-    let damping = if effects.has(Effect::ArtificialDamping) { scene.damping } else { 0.0 };
+    let gravity = if effects.has(Effect::Gravity) {
+        DVec3::from_array(scene.gravity)
+    } else {
+        DVec3::ZERO
+    };
+    let damping = if effects.has(Effect::ArtificialDamping) {
+        scene.damping
+    } else {
+        0.0
+    };
     b.world.insert_resource(GridRes(grid.clone()));
-    b.world.insert_resource(SimClock { time: 0.0, dt: 0.0, step: 0, end_time: scene.end_time });
+    b.world.insert_resource(SimClock {
+        time: 0.0,
+        dt: 0.0,
+        step: 0,
+        end_time: scene.end_time,
+    });
     b.world.insert_resource(TimeStepControl {
         cfl: scene.cfl,
         fixed: scene.fixed_dt,
@@ -35,14 +50,23 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
         proposal: f64::INFINITY,
         limited_by: String::new(),
     });
-    b.world.insert_resource(Physics { gravity, damping, reference_pressure: scene.reference_pressure });
-    b.world.insert_resource(Boundaries(scene.domain.boundaries.as_array()));
+    b.world.insert_resource(Physics {
+        gravity,
+        damping,
+        reference_pressure: scene.reference_pressure,
+    });
+    b.world
+        .insert_resource(Boundaries(scene.domain.boundaries.as_array()));
     b.world.init_resource::<RunStatus>();
     b.add(Step::TimeStep, crate::core::reset_time_step_proposal);
 
     let mut errors = Vec::new();
     for (i, spec) in scene.materials.iter().enumerate() {
-        let phase = if spec.model.is_some() { Phase::Solid } else { Phase::Fluid };
+        let phase = if spec.model.is_some() {
+            Phase::Solid
+        } else {
+            Phase::Fluid
+        };
         let material = Material {
             index: i,
             name: spec.name.clone(),
@@ -79,7 +103,11 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
 }
 
 /// Build a simulation with a given model registry and thread count (0 = all cores).
-pub fn build_with(scene: &Scene, models: &ModelRegistry, threads: usize) -> Result<Simulation, SceneErrors> {
+pub fn build_with(
+    scene: &Scene,
+    models: &ModelRegistry,
+    threads: usize,
+) -> Result<Simulation, SceneErrors> {
     let b = build_builder(scene, models)?;
     let (world, schedule, listing) = b.build();
     Ok(Simulation::new(world, schedule, listing, threads))
@@ -97,19 +125,25 @@ fn spawn_solid(
     let spec = &scene.materials[i];
     let field = |k: &str| format!("materials[{i}].{k}");
     let model_spec = spec.model.as_ref().expect("solid has a model");
-    let factory = models.factory_for(model_spec).map_err(|m| SceneError::new(field("model"), m))?;
+    let factory = models
+        .factory_for(model_spec)
+        .map_err(|m| SceneError::new(field("model"), m))?;
     let params = match model_spec {
         mpmice_engine::scene::ConstitutiveSpec::Custom { params, .. } => params.clone(),
         _ => toml::Table::new(),
     };
-    let installed = factory(spec, &params).map_err(|e| SceneError::new(field("model"), e.message))?;
+    let installed =
+        factory(spec, &params).map_err(|e| SceneError::new(field("model"), e.message))?;
     let particles = seed_particles(scene, i, grid)?;
     let ppc = spec.particles_per_cell as f64;
     let mut half_width = DVec3::ZERO;
     for d in 0..grid.dim {
         half_width[d] = 0.5 * grid.dx[d] / ppc;
     }
-    let layout = ParticleLayout { half_width, store_vel_grad: installed.needs_velocity_gradient };
+    let layout = ParticleLayout {
+        half_width,
+        store_vel_grad: installed.needs_velocity_gradient,
+    };
     b.world.entity_mut(entity).insert((particles, layout));
     (installed.install)(b, entity);
     Ok(())
@@ -124,10 +158,15 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
     for (j, r) in spec.regions.iter().enumerate() {
         let (lo, hi) = match &r.shape {
             Shape::Box { lower, upper } => (DVec3::from_array(*lower), DVec3::from_array(*upper)),
-            Shape::Sphere { center, radius } => {
-                (DVec3::from_array(*center) - DVec3::splat(*radius), DVec3::from_array(*center) + DVec3::splat(*radius))
-            }
-            Shape::Annulus { center, outer_radius, .. } => (
+            Shape::Sphere { center, radius } => (
+                DVec3::from_array(*center) - DVec3::splat(*radius),
+                DVec3::from_array(*center) + DVec3::splat(*radius),
+            ),
+            Shape::Annulus {
+                center,
+                outer_radius,
+                ..
+            } => (
                 DVec3::from_array(*center) - DVec3::splat(*outer_radius),
                 DVec3::from_array(*center) + DVec3::splat(*outer_radius),
             ),
@@ -162,7 +201,8 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
                         if d < dim {
                             let a = s % n;
                             s /= n;
-                            x[d] = grid.lower[d] + (ijk[d] as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
+                            x[d] = grid.lower[d]
+                                + (ijk[d] as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
                         } else {
                             x[d] = grid.lower[d] + 0.5 * grid.dx[d];
                         }
@@ -179,7 +219,10 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
         }
     }
     if p.is_empty() {
-        return Err(SceneError::new(format!("materials[{i}].regions"), "no particle lies inside the regions at this resolution"));
+        return Err(SceneError::new(
+            format!("materials[{i}].regions"),
+            "no particle lies inside the regions at this resolution",
+        ));
     }
     Ok(p)
 }

@@ -21,9 +21,15 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
     let Some(kind) = scene.analysis.get("type") else {
         return Ok(None);
     };
-    let kind = kind.as_str().ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
+    let kind = kind
+        .as_str()
+        .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
+    #[allow(clippy::match_single_binding)] // one arm per analysis is added below `other`
     match kind {
-        other => Err(SceneError::new("analysis.type", format!("unknown analysis `{other}`"))),
+        other => Err(SceneError::new(
+            "analysis.type",
+            format!("unknown analysis `{other}`"),
+        )),
     }
 }
 
@@ -31,5 +37,7 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
 pub fn params<T: serde::de::DeserializeOwned>(scene: &Scene) -> Result<T, SceneError> {
     let mut t = scene.analysis.clone();
     t.remove("type");
-    toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| SceneError::new("analysis", e.message().to_string()))
+    toml::Value::Table(t)
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::new("analysis", e.message().to_string()))
 }

@@ -10,6 +10,15 @@ use mpmice_engine::schedule::SimBuilder;
 pub fn schedule(_b: &mut SimBuilder, _scene: &Scene) {}
 
 /// Initialise the cell fields of fluid material `i` on `entity`.
-pub fn spawn_fluid(_b: &mut SimBuilder, _scene: &Scene, i: usize, _grid: &Grid, _entity: Entity) -> Result<(), SceneErrors> {
-    Err(SceneErrors(vec![SceneError::new(format!("materials[{i}].eos"), "fluids are not implemented yet")]))
+pub fn spawn_fluid(
+    _b: &mut SimBuilder,
+    _scene: &Scene,
+    i: usize,
+    _grid: &Grid,
+    _entity: Entity,
+) -> Result<(), SceneErrors> {
+    Err(SceneErrors(vec![SceneError::new(
+        format!("materials[{i}].eos"),
+        "fluids are not implemented yet",
+    )]))
 }

@@ -55,7 +55,12 @@ impl ConstitutiveModel for LinearElastic {
 
     fn eos(&self) -> SolidEos {
         // density0 is filled in by the setup from the material's density.
-        SolidEos { kind: SolidEosKind::Linear, bulk_modulus: self.lambda + 2.0 * self.mu / 3.0, density0: 0.0, modified: false }
+        SolidEos {
+            kind: SolidEosKind::Linear,
+            bulk_modulus: self.lambda + 2.0 * self.mu / 3.0,
+            density0: 0.0,
+            modified: false,
+        }
     }
 
     fn strain_energy(&self, p: &Particles) -> Option<f64> {

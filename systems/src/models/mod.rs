@@ -100,7 +100,10 @@ impl SolidEos {
             SolidEosKind::Linear => (p_ref + k * (1.0 - r0 / rho), k * r0 / (rho * rho)),
             SolidEosKind::NeoHookean => {
                 let j = r0 / rho;
-                (p_ref + 0.5 * k * (rho / r0 - j), 0.5 * k / r0 * (1.0 + j * j))
+                (
+                    p_ref + 0.5 * k * (rho / r0 - j),
+                    0.5 * k / r0 * (1.0 + j * j),
+                )
             }
         }
     }
@@ -133,7 +136,10 @@ pub fn lame(youngs: f64, poisson: f64) -> (f64, f64) {
 }
 
 /// σ update system of model `M`, in step 7.
-pub fn update_stress<M: ConstitutiveModel>(clock: Res<SimClock>, mut q: Query<(&mut M, &mut Particles)>) {
+pub fn update_stress<M: ConstitutiveModel>(
+    clock: Res<SimClock>,
+    mut q: Query<(&mut M, &mut Particles)>,
+) {
     for (mut model, mut particles) in &mut q {
         model.update_stress(&mut particles, clock.dt);
     }
@@ -161,13 +167,17 @@ pub fn propose_time_step<M: ConstitutiveModel>(
 }
 
 /// Builds a model component from its scene parameters.
-pub type ModelFactory = Arc<dyn Fn(&MaterialSpec, &toml::Table) -> Result<InstalledModel, SceneError> + Send + Sync>;
+pub type ModelFactory =
+    Arc<dyn Fn(&MaterialSpec, &toml::Table) -> Result<InstalledModel, SceneError> + Send + Sync>;
+
+/// Inserts a model component on a material entity and registers its systems (once).
+pub type ModelInstaller = Box<dyn FnOnce(&mut SimBuilder, Entity)>;
 
 /// What a factory returns: a closure that inserts the model on the material entity and
 /// registers its systems, plus its equation of state.
 pub struct InstalledModel {
     /// Inserts the model component on an entity and its systems in the schedule (once).
-    pub install: Box<dyn FnOnce(&mut SimBuilder, Entity)>,
+    pub install: ModelInstaller,
     /// The model's volumetric EOS.
     pub eos: SolidEos,
     /// Whether L_p must be stored.
@@ -183,17 +193,27 @@ pub struct ModelRegistry {
 impl Default for ModelRegistry {
     /// The registry with the built-in models (`linear_elastic`, `neo_hookean`).
     fn default() -> Self {
-        let mut r = Self { factories: BTreeMap::new() };
+        let mut r = Self {
+            factories: BTreeMap::new(),
+        };
         r.register::<LinearElastic>("linear_elastic", |m, _| match &m.model {
-            Some(ConstitutiveSpec::LinearElastic { youngs_modulus, poisson_ratio }) => {
-                Ok(LinearElastic::new(*youngs_modulus, *poisson_ratio))
-            }
+            Some(ConstitutiveSpec::LinearElastic {
+                youngs_modulus,
+                poisson_ratio,
+            }) => Ok(LinearElastic::new(*youngs_modulus, *poisson_ratio)),
             _ => Err("expected linear_elastic".into()),
         });
         r.register::<NeoHookean>("neo_hookean", |m, _| match &m.model {
-            Some(ConstitutiveSpec::NeoHookean { youngs_modulus, poisson_ratio, modified_eos }) => {
-                Ok(NeoHookean::new(*youngs_modulus, *poisson_ratio, m.density, *modified_eos))
-            }
+            Some(ConstitutiveSpec::NeoHookean {
+                youngs_modulus,
+                poisson_ratio,
+                modified_eos,
+            }) => Ok(NeoHookean::new(
+                *youngs_modulus,
+                *poisson_ratio,
+                m.density,
+                *modified_eos,
+            )),
             _ => Err("expected neo_hookean".into()),
         });
         r
@@ -218,7 +238,11 @@ impl ModelRegistry {
             let needs_velocity_gradient = model.needs_velocity_gradient();
             Ok(InstalledModel {
                 install: Box::new(move |b: &mut SimBuilder, e: Entity| {
-                    b.world.entity_mut(e).insert((model, eos, StrainEnergyProbe(strain_energy_of::<M>)));
+                    b.world.entity_mut(e).insert((
+                        model,
+                        eos,
+                        StrainEnergyProbe(strain_energy_of::<M>),
+                    ));
                     b.once(std::any::type_name::<M>(), |b| {
                         b.add(Step::TimeStep, propose_time_step::<M>);
                         b.add(Step::MaterialStresses, update_stress::<M>);
@@ -241,7 +265,11 @@ impl ModelRegistry {
         self.factories.get(name).ok_or_else(|| {
             format!(
                 "unknown model `{name}`; registered: {}",
-                self.factories.keys().cloned().collect::<Vec<_>>().join(", ")
+                self.factories
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )
         })
     }
@@ -260,14 +288,27 @@ mod tests {
     fn solid_eos_inverts_itself_on_both_branches() {
         for kind in [SolidEosKind::Linear, SolidEosKind::NeoHookean] {
             for modified in [false, true] {
-                let eos = SolidEos { kind, bulk_modulus: 117e9, density0: 8900.0, modified };
+                let eos = SolidEos {
+                    kind,
+                    bulk_modulus: 117e9,
+                    density0: 8900.0,
+                    modified,
+                };
                 for p in [5e4, 2e5, 1e6, 1e9] {
                     let rho = eos.density(p, 101325.0);
                     let (p2, dpdrho) = eos.pressure(rho, 101325.0);
-                    assert!((p2 - p).abs() <= 1e-9 * p.max(1e5), "{kind:?} {modified} {p} {p2}");
+                    assert!(
+                        (p2 - p).abs() <= 1e-9 * p.max(1e5),
+                        "{kind:?} {modified} {p} {p2}"
+                    );
                     let h = rho * 1e-9;
-                    let fd = (eos.pressure(rho + h, 101325.0).0 - eos.pressure(rho - h, 101325.0).0) / (2.0 * h);
-                    assert!((fd - dpdrho).abs() < 1e-5 * dpdrho, "{kind:?} {modified} {fd} {dpdrho}");
+                    let fd = (eos.pressure(rho + h, 101325.0).0
+                        - eos.pressure(rho - h, 101325.0).0)
+                        / (2.0 * h);
+                    assert!(
+                        (fd - dpdrho).abs() < 1e-5 * dpdrho,
+                        "{kind:?} {modified} {fd} {dpdrho}"
+                    );
                 }
             }
         }

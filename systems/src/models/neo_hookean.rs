@@ -31,7 +31,12 @@ impl NeoHookean {
     /// From Young's modulus, Poisson's ratio and reference density.
     pub fn new(youngs: f64, poisson: f64, density0: f64, modified_eos: bool) -> Self {
         let (lambda, mu) = lame(youngs, poisson);
-        Self { bulk: lambda + 2.0 * mu / 3.0, shear: mu, density0, modified_eos }
+        Self {
+            bulk: lambda + 2.0 * mu / 3.0,
+            shear: mu,
+            density0,
+            modified_eos,
+        }
     }
 
     /// Cauchy stress for deformation gradient F (requires J > 0; J ≤ 0 gives NaN, which the
@@ -72,11 +77,18 @@ impl ConstitutiveModel for NeoHookean {
     }
 
     fn eos(&self) -> SolidEos {
-        SolidEos { kind: SolidEosKind::NeoHookean, bulk_modulus: self.bulk, density0: self.density0, modified: self.modified_eos }
+        SolidEos {
+            kind: SolidEosKind::NeoHookean,
+            bulk_modulus: self.bulk,
+            density0: self.density0,
+            modified: self.modified_eos,
+        }
     }
 
     fn strain_energy(&self, p: &Particles) -> Option<f64> {
-        Some(sum_by(p.len(), |i| p.vol0[i] * self.energy_density(&p.def_grad[i])))
+        Some(sum_by(p.len(), |i| {
+            p.vol0[i] * self.energy_density(&p.def_grad[i])
+        }))
     }
 }
 
@@ -89,7 +101,11 @@ mod tests {
     fn stress_is_the_derivative_of_the_energy() {
         // Kirchhoff stress τ = Jσ = (∂ψ/∂F) Fᵀ: check one component by finite differences.
         let m = NeoHookean::new(1e3, 0.3, 1.0, false);
-        let f = DMat3::from_cols(DVec3::new(1.1, 0.05, 0.0), DVec3::new(-0.02, 0.95, 0.01), DVec3::new(0.0, 0.03, 1.02));
+        let f = DMat3::from_cols(
+            DVec3::new(1.1, 0.05, 0.0),
+            DVec3::new(-0.02, 0.95, 0.01),
+            DVec3::new(0.0, 0.03, 1.02),
+        );
         let sigma = m.stress(&f);
         let tau = sigma * f.determinant();
         let h = 1e-6;
@@ -106,7 +122,12 @@ mod tests {
         let tau_fd = dpsi * f.transpose();
         for c in 0..3 {
             for r in 0..3 {
-                assert!((tau_fd.col(c)[r] - tau.col(c)[r]).abs() < 1e-4, "{r}{c}: {} vs {}", tau_fd.col(c)[r], tau.col(c)[r]);
+                assert!(
+                    (tau_fd.col(c)[r] - tau.col(c)[r]).abs() < 1e-4,
+                    "{r}{c}: {} vs {}",
+                    tau_fd.col(c)[r],
+                    tau.col(c)[r]
+                );
             }
         }
     }

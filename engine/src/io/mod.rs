@@ -1,0 +1,4 @@
+//! Input/output: VTK XML writers for ParaView and checkpoint files.
+
+pub mod checkpoint;
+pub mod vtk;

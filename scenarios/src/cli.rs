@@ -1,0 +1,290 @@
+//! The `mpmice` command line: `list`, `show`, `run`, `schedule`, `bench`.
+//!
+//! Exit codes: 0 success, 1 the run failed (diagnosis printed, last good frames kept),
+//! 2 invalid input (unknown scene, bad parameter, unreadable file).
+
+use crate::builtin;
+use crate::runner::{self, RunOptions};
+use clap::{Parser, Subcommand};
+use mpmice_engine::scene::Scene;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// MPM-ICE: material point method solids in a multi-material compressible Eulerian fluid.
+#[derive(Parser, Debug)]
+#[command(name = "mpmice", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// List the built-in scenes (NAME<TAB>description).
+    List,
+    /// Print a scene as TOML (a valid scene file).
+    Show {
+        /// Built-in scene name or path to a scene .toml file.
+        scene: String,
+        /// Override a field, e.g. --set resolution=64 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Run a scene: VTK frames, summary.json, progress.
+    Run {
+        /// Built-in scene name or path to a scene .toml file.
+        scene: String,
+        /// Output directory (default: out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a field, e.g. --set resolution=64 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+        /// Write a checkpoint at the end of the run.
+        #[arg(long, value_name = "FILE")]
+        checkpoint: Option<PathBuf>,
+        /// Continue from a checkpoint written by the same scene.
+        #[arg(long, value_name = "FILE")]
+        restart: Option<PathBuf>,
+        /// Stop after N steps.
+        #[arg(long, value_name = "N")]
+        max_steps: Option<u64>,
+    },
+    /// Print the scheduled systems of one step, in run order, grouped by step.
+    Schedule {
+        /// Built-in scene name or path to a scene .toml file.
+        scene: String,
+        /// Override a field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Time the stepping loop alone (no output, warm-up excluded); prints one JSON object.
+    Bench {
+        /// Built-in scene name or path to a scene .toml file.
+        scene: String,
+        /// Override a field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Timed steps.
+        #[arg(long, default_value_t = 50)]
+        steps: u64,
+        /// Warm-up steps (not timed).
+        #[arg(long, default_value_t = 5)]
+        warmup: u64,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+}
+
+/// Resolve a scene argument: a file path, or a built-in name.
+pub fn load_scene(arg: &str) -> Result<Scene, String> {
+    let path = std::path::Path::new(arg);
+    if arg.ends_with(".toml") || path.is_file() {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read scene file {arg}: {e}"))?;
+        return Scene::from_toml(&text).map_err(|e| format!("{arg}: {e}"));
+    }
+    builtin::find(arg).map(|b| (b.make)()).ok_or_else(|| {
+        let names: Vec<_> = builtin::all().iter().map(|b| b.name).collect();
+        format!(
+            "unknown scene `{arg}`; built-in scenes: {}",
+            names.join(", ")
+        )
+    })
+}
+
+fn scene_with(arg: &str, sets: &[String]) -> Result<Scene, String> {
+    let scene = load_scene(arg)?;
+    let scene = scene.with_overrides(sets).map_err(|e| e.to_string())?;
+    scene.validate().map_err(|e| e.to_string())?;
+    Ok(scene)
+}
+
+/// Run the command line; returns the process exit code.
+pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match cli.command {
+        Command::List => {
+            for b in builtin::all() {
+                println!("{}\t{}", b.name, b.description);
+            }
+            0
+        }
+        Command::Show { scene, sets } => match scene_with(&scene, &sets) {
+            Ok(s) => {
+                print!("{}", s.to_toml());
+                0
+            }
+            Err(e) => fail_input(&e),
+        },
+        Command::Schedule { scene, sets } => {
+            let s = match scene_with(&scene, &sets) {
+                Ok(s) => s,
+                Err(e) => return fail_input(&e),
+            };
+            match mpmice_systems::setup::build_builder(&s, &Default::default()) {
+                Ok(b) => {
+                    println!(
+                        "# {} — effects: {}",
+                        s.name,
+                        s.effect_set().names().join(", ")
+                    );
+                    let mut current = None;
+                    for item in b.listing() {
+                        if current != Some(item.step) {
+                            println!("{}", item.step.label());
+                            current = Some(item.step);
+                        }
+                        println!("    {}", item.name);
+                    }
+                    0
+                }
+                Err(e) => fail_input(&e.to_string()),
+            }
+        }
+        Command::Run {
+            scene,
+            out,
+            sets,
+            threads,
+            quiet,
+            checkpoint,
+            restart,
+            max_steps,
+        } => {
+            let s = match scene_with(&scene, &[]) {
+                Ok(s) => s,
+                Err(e) => return fail_input(&e),
+            };
+            let name = s.name.clone();
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&name));
+            let opts = RunOptions {
+                out_dir: Some(out.clone()),
+                threads,
+                progress: !quiet,
+                overrides: sets,
+                checkpoint,
+                restart,
+                max_steps,
+                ..Default::default()
+            };
+            match runner::run(&s, &opts) {
+                Ok(summary) => {
+                    let metrics = serde_json::to_string(&summary.metrics).unwrap_or_default();
+                    eprintln!(
+                        "{}: {} steps, t = {:.4e} s, {:.2} s wall, {} threads; metrics {metrics}; status {}",
+                        summary.scenario,
+                        summary.steps,
+                        summary.sim_time,
+                        summary.wall_seconds,
+                        summary.threads,
+                        summary.status
+                    );
+                    eprintln!("wrote {}", out.join("summary.json").display());
+                    if summary.ok() { 0 } else { 1 }
+                }
+                Err(runner::RunError::Scene(e)) => fail_input(&e.to_string()),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
+        Command::Bench {
+            scene,
+            sets,
+            steps,
+            warmup,
+            threads,
+        } => {
+            let s = match scene_with(&scene, &sets) {
+                Ok(s) => s,
+                Err(e) => return fail_input(&e),
+            };
+            match bench(&s, steps, warmup, threads) {
+                Ok(json) => {
+                    println!("{json}");
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
+    }
+}
+
+fn fail_input(msg: &str) -> i32 {
+    eprintln!("error: {msg}");
+    2
+}
+
+/// Time `steps` steps after `warmup` steps; end time is ignored.
+pub fn bench(scene: &Scene, steps: u64, warmup: u64, threads: usize) -> Result<String, String> {
+    let mut scene = scene.clone();
+    scene.end_time = f64::MAX / 4.0;
+    let mut sim = mpmice_systems::setup::build(&scene, threads).map_err(|e| e.to_string())?;
+    let particles: usize = sim
+        .world
+        .query::<&mpmice_engine::components::Particles>()
+        .iter(&sim.world)
+        .map(|p| p.len())
+        .sum();
+    let cells = sim
+        .world
+        .resource::<mpmice_engine::resources::GridRes>()
+        .0
+        .num_interior_cells();
+    let mut n = 0;
+    sim.run_while(
+        |_| {
+            n += 1;
+            n <= warmup
+        },
+        |_| {},
+    )
+    .map_err(|f| f.to_string())?;
+    sim.world
+        .resource_mut::<mpmice_engine::schedule::StepTimings>()
+        .reset();
+    let t0 = Instant::now();
+    let mut k = 0;
+    sim.run_while(
+        |_| {
+            k += 1;
+            k <= steps
+        },
+        |_| {},
+    )
+    .map_err(|f| f.to_string())?;
+    let wall = t0.elapsed().as_secs_f64();
+    let per_sec = steps as f64 / wall;
+    let json = serde_json::json!({
+        "scenario": scene.name,
+        "steps": steps,
+        "threads": sim.threads(),
+        "particles": particles,
+        "cells": cells,
+        "wall_seconds": wall,
+        "steps_per_second": per_sec,
+        "particle_steps_per_second": per_sec * particles as f64,
+        "cell_steps_per_second": per_sec * cells as f64,
+        "step_share": runner::step_shares(&sim),
+    });
+    Ok(serde_json::to_string_pretty(&json).unwrap())
+}

@@ -1,0 +1,96 @@
+//! Global sums that a run must conserve (or account for): mass, momentum and energy of every
+//! material, over particles (solids) and interior cells (fluids).
+//!
+//! Energy = kinetic + strain (solids, from the constitutive model's ψ) + internal (fluids,
+//! M·c_v·T) + gravitational potential −m g·x.
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use mpmice_engine::components::{CellFields, Material, Particles, Phase};
+use mpmice_engine::par::sum_by;
+use mpmice_engine::resources::{GridRes, Physics};
+use mpmice_systems::models::StrainEnergyProbe;
+use serde::Serialize;
+
+/// Totals of one material.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MaterialTotals {
+    /// Material name.
+    pub name: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Momentum (kg·m/s).
+    pub momentum: [f64; 3],
+    /// Kinetic energy (J).
+    pub kinetic: f64,
+    /// Strain (solids) or internal (fluids) energy (J).
+    pub stored: f64,
+    /// Gravitational potential energy relative to the origin (J).
+    pub potential: f64,
+}
+
+impl MaterialTotals {
+    /// Kinetic + stored + potential.
+    pub fn energy(&self) -> f64 {
+        self.kinetic + self.stored + self.potential
+    }
+}
+
+/// Totals of every material, in material order.
+pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
+    let g = world
+        .get_resource::<Physics>()
+        .map(|p| p.gravity)
+        .unwrap_or(DVec3::ZERO);
+    let grid = world.resource::<GridRes>().0.clone();
+    let mut out = Vec::new();
+    let mut q = world.query::<(
+        Entity,
+        &Material,
+        Option<&Particles>,
+        Option<&CellFields>,
+        Option<&StrainEnergyProbe>,
+    )>();
+    let items: Vec<_> = q
+        .iter(world)
+        .map(|(e, m, _, _, probe)| (e, m.clone(), probe.copied()))
+        .collect();
+    for (e, mat, probe) in items {
+        let mut t = MaterialTotals {
+            name: mat.name.clone(),
+            ..Default::default()
+        };
+        let ent = world.entity(e);
+        if mat.phase == Phase::Solid {
+            if let Some(p) = ent.get::<Particles>() {
+                let n = p.len();
+                t.mass = sum_by(n, |i| p.mass[i]);
+                for d in 0..3 {
+                    t.momentum[d] = sum_by(n, |i| p.mass[i] * p.v[i][d]);
+                }
+                t.kinetic = sum_by(n, |i| 0.5 * p.mass[i] * p.v[i].length_squared());
+                t.potential = sum_by(n, |i| -p.mass[i] * g.dot(p.x[i]));
+            }
+            if let Some(probe) = probe {
+                t.stored = (probe.0)(world, e).unwrap_or(0.0);
+            }
+        } else if let Some(c) = ent.get::<CellFields>() {
+            let cells: Vec<usize> = grid.interior_cells().collect();
+            let n = cells.len();
+            let cv = mat.specific_heat;
+            t.mass = sum_by(n, |i| c.mass[cells[i]]);
+            for d in 0..3 {
+                t.momentum[d] = sum_by(n, |i| c.mass[cells[i]] * c.vel[cells[i]][d]);
+            }
+            t.kinetic = sum_by(n, |i| {
+                0.5 * c.mass[cells[i]] * c.vel[cells[i]].length_squared()
+            });
+            t.stored = sum_by(n, |i| c.mass[cells[i]] * cv * c.temp[cells[i]]);
+            t.potential = sum_by(n, |i| {
+                -c.mass[cells[i]] * g.dot(grid.cell_center(grid.cell_ijk(cells[i])))
+            });
+        }
+        out.push(t);
+    }
+    out
+}

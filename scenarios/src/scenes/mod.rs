@@ -1,0 +1,1 @@
+//! Constructors of the built-in scenes.
