@@ -1,5 +1,9 @@
 //! ICE: cell-centred multi-material compressible flow (paper §2.2; steps 2–6 and 8–12).
 
+pub mod eos;
+pub mod equilibrium;
+pub mod exchange;
+
 use bevy_ecs::entity::Entity;
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
