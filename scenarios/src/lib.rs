@@ -13,6 +13,7 @@
 pub mod analysis;
 pub mod builtin;
 pub mod cli;
+pub mod exact;
 pub mod invariants;
 pub mod output;
 pub mod runner;

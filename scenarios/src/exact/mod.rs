@@ -1,0 +1,3 @@
+//! Exact (reference) solutions the analyses compare runs against.
+
+pub mod riemann;
