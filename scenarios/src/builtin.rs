@@ -15,7 +15,28 @@ pub struct Builtin {
 
 /// All built-in scenes, in listing order.
 pub fn all() -> Vec<Builtin> {
-    vec![]
+    vec![
+        Builtin {
+            name: "sod",
+            description: "Sod shock tube (non-dimensional), exact Riemann solution",
+            make: crate::scenes::shock_tubes::sod,
+        },
+        Builtin {
+            name: "sod-si",
+            description: "the reference's dimensional Sod tube (air, 300 K), exact Riemann solution",
+            make: crate::scenes::shock_tubes::sod_si,
+        },
+        Builtin {
+            name: "air-helium",
+            description: "two-material air | helium shock tube, exact two-γ Riemann solution",
+            make: crate::scenes::shock_tubes::air_helium,
+        },
+        Builtin {
+            name: "exchange-relaxation",
+            description: "uniform two-gas box relaxing by implicit momentum/heat exchange, exact discrete decay",
+            make: crate::scenes::shock_tubes::exchange_relaxation,
+        },
+    ]
 }
 
 /// Look a built-in scene up by name.

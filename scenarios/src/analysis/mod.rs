@@ -7,6 +7,8 @@ use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
+pub mod riemann;
+
 /// A scene-specific measurement of accuracy.
 pub trait Analysis: Send {
     /// Observe the state (called once before the first step and after every step; cheap
@@ -26,6 +28,8 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
     #[allow(clippy::match_single_binding)] // one arm per analysis is added below `other`
     match kind {
+        "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
+        "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

@@ -1,1 +1,3 @@
 //! Constructors of the built-in scenes.
+
+pub mod shock_tubes;

@@ -1,0 +1,394 @@
+//! Accuracy of ICE runs against exact solutions:
+//!
+//! * [`RiemannTube`] (`type = "riemann"`): a 1D shock tube against the exact Riemann solution
+//!   (one or two γ, [`crate::exact::riemann`]). Metrics at the end time:
+//!   `l1_density`, `l1_velocity`, `l1_pressure` = Σ_c |q_c − q_exact(x_c, t)| Δx over the
+//!   interior cells, with the mixture density Σ_m ρ̄_m, the mass-weighted velocity
+//!   Σ M_m u_m / Σ M_m and the cell pressure; the exact solution is sampled at the cell centres.
+//!   With `interface_cells = w`, also the pressure and velocity oscillation at the material
+//!   interface: max |p − p*|/p* and max |u − u*|/|u*| over the cells within w cells of the exact
+//!   contact position x0 + u* t.
+//! * [`ExchangeRelaxation`] (`type = "exchange_relaxation"`): a uniform two-material box where
+//!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
+//!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
+//!   λ = H(θ_2 v_1/c_v1 + θ_1 v_2/c_v2) for heat, with θ, v from the equilibration at the start
+//!   of the step (recomputed here with the same kernel). Metrics: `decay_factor_error` (max over
+//!   steps and cells of |Δq_{n+1} − Δq_n/(1 + λΔt_n)| / |Δq_0|, the larger of velocity and
+//!   temperature), `velocity_decay_error`, `temperature_decay_error`, `overshoot` (largest
+//!   sign reversal of a gap, relative to the initial gap), `momentum_relative_change`,
+//!   `energy_relative_change` (internal energy Σ M c_v T, which the exchange conserves) and
+//!   `kinetic_energy_relative_change` (drag dissipates it; the ICE energy equation has no
+//!   frictional heating term).
+
+use super::{Analysis, params};
+use crate::exact::riemann::{GasState, RiemannSolution, try_solve};
+use bevy_ecs::world::World;
+use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
+use mpmice_engine::error::SceneError;
+use mpmice_engine::resources::{GridRes, SimClock};
+use mpmice_engine::scene::Scene;
+use mpmice_systems::ice::eos::{FluidEos, MaterialEos};
+use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
+use serde::Deserialize;
+use serde_json::{Map, Value, json};
+
+/// A gas state in the `[analysis]` table.
+#[derive(Deserialize, Clone, Copy, Debug)]
+#[serde(deny_unknown_fields)]
+struct StateParams {
+    rho: f64,
+    u: f64,
+    p: f64,
+    gamma: f64,
+}
+
+impl From<StateParams> for GasState {
+    fn from(s: StateParams) -> Self {
+        GasState {
+            rho: s.rho,
+            u: s.u,
+            p: s.p,
+            gamma: s.gamma,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TubeParams {
+    x0: f64,
+    left: StateParams,
+    right: StateParams,
+    #[serde(default)]
+    interface_cells: Option<usize>,
+}
+
+/// Fluid materials of the world, in material order: (index, c_v, cell fields).
+fn fluids(world: &World) -> Vec<(usize, f64, &CellFields)> {
+    let mut out: Vec<(usize, f64, &CellFields)> = world
+        .iter_entities()
+        .filter_map(|e| {
+            let m = e.get::<Material>()?;
+            let c = e.get::<CellFields>()?;
+            (m.phase == Phase::Fluid).then_some((m.index, m.specific_heat, c))
+        })
+        .collect();
+    out.sort_by_key(|f| f.0);
+    out
+}
+
+/// Shock tube against the exact Riemann solution.
+pub struct RiemannTube {
+    x0: f64,
+    exact: RiemannSolution,
+    interface_cells: Option<usize>,
+}
+
+impl RiemannTube {
+    /// From the scene's `[analysis]` table.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let p: TubeParams = params(scene)?;
+        let exact = try_solve(p.left.into(), p.right.into())
+            .map_err(|m| SceneError::new("analysis.left", m))?;
+        Ok(Self {
+            x0: p.x0,
+            exact,
+            interface_cells: p.interface_cells,
+        })
+    }
+}
+
+impl Analysis for RiemannTube {
+    fn observe(&mut self, _world: &World) {}
+
+    fn finish(&mut self, world: &World) -> Map<String, Value> {
+        let grid = &world.resource::<GridRes>().0;
+        let t = world.resource::<SimClock>().time;
+        let shared = world.get_resource::<SharedCells>();
+        let mats = fluids(world);
+        let vol = grid.cell_volume();
+        // Per unit cross-section: Δx = V_c / A, with A the cross-section of the whole tube.
+        let area = grid.num_interior_cells() as f64 * vol / (grid.cells[0] as f64 * grid.dx.x);
+        let dx = vol / area;
+        let (mut l1_rho, mut l1_u, mut l1_p) = (0.0, 0.0, 0.0);
+        let (p_star, u_star) = (self.exact.p_star(), self.exact.u_star());
+        let x_contact = self.x0 + u_star * t;
+        let (mut osc_p, mut osc_u) = (0.0_f64, 0.0_f64);
+        let mut nonfinite = 0usize;
+        for c in grid.interior_cells() {
+            let x = grid.cell_center(grid.cell_ijk(c)).x;
+            let (re, ue, pe) = if t > 0.0 {
+                self.exact.sample((x - self.x0) / t)
+            } else {
+                self.exact.sample(if x < self.x0 {
+                    f64::NEG_INFINITY
+                } else {
+                    f64::INFINITY
+                })
+            };
+            let mass: f64 = mats.iter().map(|m| m.2.mass[c]).sum();
+            let mom: f64 = mats.iter().map(|m| m.2.mass[c] * m.2.vel[c].x).sum();
+            let rho = mass / vol;
+            let u = if mass > 0.0 { mom / mass } else { 0.0 };
+            let p = shared.map_or(f64::NAN, |s| s.press.get(c).copied().unwrap_or(f64::NAN));
+            if !(rho.is_finite() && u.is_finite() && p.is_finite()) {
+                nonfinite += 1;
+            }
+            l1_rho += (rho - re).abs() * dx;
+            l1_u += (u - ue).abs() * dx;
+            l1_p += (p - pe).abs() * dx;
+            if let Some(w) = self.interface_cells
+                && (x - x_contact).abs() <= w as f64 * grid.dx.x
+            {
+                osc_p = osc_p.max((p - p_star).abs() / p_star);
+                osc_u = osc_u.max((u - u_star).abs() / u_star.abs().max(f64::MIN_POSITIVE));
+            }
+        }
+        let mut m = Map::new();
+        m.insert("l1_density".into(), json!(l1_rho));
+        m.insert("l1_velocity".into(), json!(l1_u));
+        m.insert("l1_pressure".into(), json!(l1_p));
+        m.insert("exact_p_star".into(), json!(p_star));
+        m.insert("exact_u_star".into(), json!(u_star));
+        m.insert("time".into(), json!(t));
+        m.insert("cells".into(), json!(grid.cells[0]));
+        m.insert("nonfinite_cells".into(), json!(nonfinite));
+        if self.interface_cells.is_some() {
+            m.insert("interface_pressure_oscillation".into(), json!(osc_p));
+            m.insert("interface_velocity_oscillation".into(), json!(osc_u));
+            m.insert("contact_position".into(), json!(x_contact));
+        }
+        m
+    }
+}
+
+/// State of the previous observation of [`ExchangeRelaxation`].
+struct Previous {
+    /// Per interior cell: velocity gap u_1 − u_2 and temperature gap T_1 − T_2.
+    du: Vec<f64>,
+    dtemp: Vec<f64>,
+    /// Per interior cell: λ_u and λ_T from the equilibration of that state.
+    lambda_u: Vec<f64>,
+    lambda_t: Vec<f64>,
+}
+
+/// Uniform two-material relaxation by the implicit exchange.
+pub struct ExchangeRelaxation {
+    k_mom: f64,
+    k_heat: f64,
+    eos: Vec<MaterialEos>,
+    p_ref: f64,
+    prev: Option<Previous>,
+    du0: f64,
+    dtemp0: f64,
+    err_u: f64,
+    err_t: f64,
+    overshoot: f64,
+    totals0: Option<(f64, f64, f64, f64)>,
+    steps: u64,
+    equilibration_failures: usize,
+}
+
+impl ExchangeRelaxation {
+    /// From the scene: two fluid materials and their exchange coefficients.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        if scene.materials.len() != 2 {
+            return Err(SceneError::new(
+                "materials",
+                "exchange_relaxation needs exactly two materials",
+            ));
+        }
+        let mut eos = Vec::new();
+        for (i, m) in scene.materials.iter().enumerate() {
+            let spec = m.eos.as_ref().ok_or_else(|| {
+                SceneError::new(
+                    format!("materials[{i}].eos"),
+                    "exchange_relaxation needs fluids",
+                )
+            })?;
+            eos.push(MaterialEos::Fluid(FluidEos::from_spec(
+                spec,
+                m.specific_heat,
+            )));
+        }
+        let coef = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
+        Ok(Self {
+            k_mom: coef(&scene.exchange.momentum),
+            k_heat: coef(&scene.exchange.heat),
+            eos,
+            p_ref: scene.reference_pressure,
+            prev: None,
+            du0: 0.0,
+            dtemp0: 0.0,
+            err_u: 0.0,
+            err_t: 0.0,
+            overshoot: 0.0,
+            totals0: None,
+            steps: 0,
+            equilibration_failures: 0,
+        })
+    }
+
+    /// (momentum, internal energy, kinetic energy, Σ M|u|) over the interior cells.
+    fn totals(world: &World) -> (f64, f64, f64, f64) {
+        let grid = &world.resource::<GridRes>().0;
+        let (mut mom, mut e_int, mut e_kin, mut abs_mom) = (0.0, 0.0, 0.0, 0.0);
+        for (_, cv, f) in fluids(world) {
+            for c in grid.interior_cells() {
+                let (m, u) = (f.mass[c], f.vel[c].x);
+                mom += m * u;
+                abs_mom += (m * u).abs();
+                e_int += m * cv * f.temp[c];
+                e_kin += 0.5 * m * u * u;
+            }
+        }
+        (mom, e_int, e_kin, abs_mom)
+    }
+
+    fn snapshot(&mut self, world: &World) -> Previous {
+        let grid = &world.resource::<GridRes>().0;
+        let mats = fluids(world);
+        let vol = grid.cell_volume();
+        let shared = world.get_resource::<SharedCells>();
+        let n = grid.num_interior_cells();
+        let mut prev = Previous {
+            du: Vec::with_capacity(n),
+            dtemp: Vec::with_capacity(n),
+            lambda_u: Vec::with_capacity(n),
+            lambda_t: Vec::with_capacity(n),
+        };
+        let cv = [mats[0].1, mats[1].1];
+        for c in grid.interior_cells() {
+            let (a, b) = (mats[0].2, mats[1].2);
+            prev.du.push(a.vel[c].x - b.vel[c].x);
+            prev.dtemp.push(a.temp[c] - b.temp[c]);
+            let mass = [a.mass[c], b.mass[c]];
+            let sp_vol = [a.sp_vol[c], b.sp_vol[c]];
+            let temp = [a.temp[c], b.temp[c]];
+            let guess = shared
+                .and_then(|s| s.press.get(c).copied())
+                .unwrap_or(self.p_ref);
+            let cell = EquilibriumCell {
+                eos: &self.eos,
+                mass: &mass,
+                sp_vol: &sp_vol,
+                temp: &temp,
+                cell_volume: vol,
+                p_ref: self.p_ref,
+            };
+            let (theta, v) = match equilibrate(&cell, guess) {
+                Ok(r) => (
+                    [r.vol_frac[0], r.vol_frac[1]],
+                    [1.0 / r.rho_micro[0], 1.0 / r.rho_micro[1]],
+                ),
+                Err(_) => {
+                    self.equilibration_failures += 1;
+                    ([f64::NAN; 2], [f64::NAN; 2])
+                }
+            };
+            prev.lambda_u
+                .push(self.k_mom * (theta[1] * v[0] + theta[0] * v[1]));
+            prev.lambda_t
+                .push(self.k_heat * (theta[1] * v[0] / cv[0] + theta[0] * v[1] / cv[1]));
+        }
+        prev
+    }
+}
+
+impl Analysis for ExchangeRelaxation {
+    fn observe(&mut self, world: &World) {
+        if fluids(world).len() != 2 {
+            return;
+        }
+        let dt = world.resource::<SimClock>().dt;
+        let now = self.snapshot(world);
+        match &self.prev {
+            None => {
+                let (mom, e_int, e_kin, abs_mom) = Self::totals(world);
+                self.totals0 = Some((mom, e_int, e_kin, abs_mom));
+                self.du0 = now.du.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+                self.dtemp0 = now.dtemp.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+            }
+            Some(prev) => {
+                self.steps += 1;
+                for i in 0..now.du.len() {
+                    let fu = 1.0 / (1.0 + prev.lambda_u[i] * dt);
+                    let ft = 1.0 / (1.0 + prev.lambda_t[i] * dt);
+                    for (gap, gap_prev, factor, gap0, err) in [
+                        (now.du[i], prev.du[i], fu, self.du0, &mut self.err_u),
+                        (
+                            now.dtemp[i],
+                            prev.dtemp[i],
+                            ft,
+                            self.dtemp0,
+                            &mut self.err_t,
+                        ),
+                    ] {
+                        if gap0 == 0.0 {
+                            continue;
+                        }
+                        *err = err.max((gap - factor * gap_prev).abs() / gap0);
+                        if gap_prev != 0.0 && gap != 0.0 && gap.signum() != gap_prev.signum() {
+                            self.overshoot = self.overshoot.max(gap.abs() / gap0);
+                        }
+                    }
+                }
+            }
+        }
+        self.prev = Some(now);
+    }
+
+    fn finish(&mut self, world: &World) -> Map<String, Value> {
+        let mut m = Map::new();
+        let (mom, e_int, e_kin, abs_mom) = Self::totals(world);
+        let (mom0, e_int0, e_kin0, abs_mom0) = self.totals0.unwrap_or((mom, e_int, e_kin, abs_mom));
+        let gaps = self.prev.as_ref().map(|p| {
+            (
+                p.du.iter().fold(0.0_f64, |a, x| a.max(x.abs())),
+                p.dtemp.iter().fold(0.0_f64, |a, x| a.max(x.abs())),
+            )
+        });
+        // null (NaN) if the reference λ could not be computed in some cell.
+        let err = if self.equilibration_failures > 0 {
+            f64::NAN
+        } else {
+            self.err_u.max(self.err_t)
+        };
+        m.insert("decay_factor_error".into(), json!(err));
+        m.insert("velocity_decay_error".into(), json!(self.err_u));
+        m.insert("temperature_decay_error".into(), json!(self.err_t));
+        m.insert("overshoot".into(), json!(self.overshoot));
+        m.insert(
+            "momentum_relative_change".into(),
+            json!((mom - mom0).abs() / abs_mom0.max(f64::MIN_POSITIVE)),
+        );
+        m.insert(
+            "energy_relative_change".into(),
+            json!((e_int - e_int0) / e_int0),
+        );
+        m.insert(
+            "kinetic_energy_relative_change".into(),
+            json!(if e_kin0 > 0.0 {
+                (e_kin - e_kin0) / e_kin0
+            } else {
+                0.0
+            }),
+        );
+        m.insert("steps_observed".into(), json!(self.steps));
+        m.insert(
+            "equilibration_failures".into(),
+            json!(self.equilibration_failures),
+        );
+        if let Some((du, dtemp)) = gaps {
+            m.insert(
+                "final_velocity_gap_ratio".into(),
+                json!(du / self.du0.max(f64::MIN_POSITIVE)),
+            );
+            m.insert(
+                "final_temperature_gap_ratio".into(),
+                json!(dtemp / self.dtemp0.max(f64::MIN_POSITIVE)),
+            );
+        }
+        m
+    }
+}

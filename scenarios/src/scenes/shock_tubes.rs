@@ -1,0 +1,290 @@
+//! Built-in ICE shock tubes and the uniform exchange-relaxation box (paper §2.2, steps 2–12
+//! on fluids only; validation I1, I4, F4/F5):
+//!
+//! * `sod`: the classical non-dimensional Sod tube, (ρ, u, p) = (1, 0, 1) | (0.125, 0, 0.1),
+//!   γ = 1.4, t = 0.2; c_v = 1/(γ − 1) so that T = p/ρ.
+//! * `sod-si`: the reference implementation's dimensional tube (air at 300 K, pressure
+//!   ratio 10, t = 5e-4 s, CFL 0.25).
+//! * `air-helium`: the same tube with air on the left and helium (γ = 5/3) on the right as
+//!   two ICE materials: a two-γ Riemann problem.
+//! * `exchange-relaxation`: a periodic box of an air/helium mixture, uniform, with different
+//!   velocities and temperatures relaxing through the implicit momentum and heat exchange.
+//!
+//! All follow the scene conventions: the grid derives from `resolution` (cells along the 1 m
+//! tube), and `end_time`, `advection_order` and `cfl` may be overridden.
+
+use mpmice_engine::effects::Effect;
+use mpmice_engine::scene::{
+    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, OutputSpec, Region, Scene,
+    Shape, ShapeFunction,
+};
+
+/// c_v of air (J/(kg·K)) in the SI tubes (the reference's value).
+pub const AIR_CV: f64 = 717.5;
+/// c_v of helium (J/(kg·K)): R/(γ − 1) with R = 2077.1 J/(kg·K).
+pub const HELIUM_CV: f64 = 3115.6;
+/// The SI tube: (ρ, p) left and right (kg/m³, Pa); 300 K air on both sides.
+pub const SI_TUBE: [(f64, f64); 2] = [(1.17683, 101_325.0), (0.117683, 10_132.5)];
+
+fn base(name: &str, description: &str, resolution: usize, end_time: f64) -> Scene {
+    Scene {
+        format_version: mpmice_engine::scene::FORMAT_VERSION,
+        name: name.into(),
+        description: description.into(),
+        dimension: 1,
+        resolution,
+        reference_length: 1.0,
+        end_time,
+        shape_function: ShapeFunction::Gimp,
+        advection_order: 2,
+        cfl: 0.4,
+        fixed_dt: None,
+        max_dt: None,
+        effects: vec![Effect::FluidFlow],
+        gravity: [0.0; 3],
+        damping: 0.0,
+        reference_pressure: 101_325.0,
+        domain: Domain {
+            lower: [0.0; 3],
+            upper: [1.0, 0.0, 0.0],
+            boundaries: BoundarySpec::default(),
+        },
+        materials: Vec::new(),
+        exchange: ExchangeSpec::default(),
+        output: OutputSpec {
+            frames: 10,
+            vtk: true,
+        },
+        analysis: toml::Table::new(),
+    }
+}
+
+fn gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> MaterialSpec {
+    MaterialSpec {
+        name: name.into(),
+        density: regions.first().and_then(|r| r.density).unwrap_or(1.0),
+        specific_heat: cv,
+        model: None,
+        eos: Some(EosSpec::IdealGas { gamma }),
+        viscosity: 0.0,
+        particles_per_cell: 2,
+        regions,
+    }
+}
+
+/// A region with (ρ, u, p) given and T = p/((γ − 1) ρ c_v) set consistently.
+fn state(shape: Shape, rho: f64, u: f64, p: f64, gamma: f64, cv: f64) -> Region {
+    Region {
+        shape,
+        velocity: [u, 0.0, 0.0],
+        velocity_profile: None,
+        temperature: p / ((gamma - 1.0) * rho * cv),
+        pressure: Some(p),
+        density: Some(rho),
+        volume_fraction: 1.0,
+    }
+}
+
+fn half(left: bool, x0: f64) -> Shape {
+    if left {
+        Shape::Box {
+            lower: [-1.0, -1.0, -1.0],
+            upper: [x0, 2.0, 2.0],
+        }
+    } else {
+        Shape::Box {
+            lower: [x0, -1.0, -1.0],
+            upper: [2.0, 2.0, 2.0],
+        }
+    }
+}
+
+fn gas_table(rho: f64, u: f64, p: f64, gamma: f64) -> toml::Value {
+    let mut t = toml::Table::new();
+    t.insert("rho".into(), rho.into());
+    t.insert("u".into(), u.into());
+    t.insert("p".into(), p.into());
+    t.insert("gamma".into(), gamma.into());
+    toml::Value::Table(t)
+}
+
+/// `[analysis]` of a shock tube: exact Riemann solution with these states.
+fn riemann_analysis(
+    x0: f64,
+    left: (f64, f64, f64, f64),
+    right: (f64, f64, f64, f64),
+    window: Option<usize>,
+) -> toml::Table {
+    let mut t = toml::Table::new();
+    t.insert("type".into(), "riemann".into());
+    t.insert("x0".into(), x0.into());
+    t.insert("left".into(), gas_table(left.0, left.1, left.2, left.3));
+    t.insert(
+        "right".into(),
+        gas_table(right.0, right.1, right.2, right.3),
+    );
+    if let Some(w) = window {
+        t.insert("interface_cells".into(), (w as i64).into());
+    }
+    t
+}
+
+/// The classical Sod tube (non-dimensional), γ = 1.4, t = 0.2.
+pub fn sod() -> Scene {
+    let (gamma, cv, x0) = (1.4, 2.5, 0.5);
+    let mut s = base(
+        "sod",
+        "Sod shock tube (1,0,1)|(0.125,0,0.1), γ = 1.4, exact Riemann solution",
+        100,
+        0.2,
+    );
+    s.reference_pressure = 1.0;
+    s.materials = vec![gas(
+        "gas",
+        gamma,
+        cv,
+        vec![
+            state(half(true, x0), 1.0, 0.0, 1.0, gamma, cv),
+            state(half(false, x0), 0.125, 0.0, 0.1, gamma, cv),
+        ],
+    )];
+    s.analysis = riemann_analysis(x0, (1.0, 0.0, 1.0, gamma), (0.125, 0.0, 0.1, gamma), None);
+    s
+}
+
+/// The reference's dimensional Sod tube: air at 300 K, 1 atm | 0.1 atm, t = 5e-4 s, CFL 0.25.
+pub fn sod_si() -> Scene {
+    let (gamma, x0) = (1.4, 0.5);
+    let [(rl, pl), (rr, pr)] = SI_TUBE;
+    let mut s = base(
+        "sod-si",
+        "dimensional Sod tube of the reference (air, 300 K, p ratio 10)",
+        100,
+        5e-4,
+    );
+    s.cfl = 0.25;
+    s.materials = vec![gas(
+        "air",
+        gamma,
+        AIR_CV,
+        vec![
+            state(half(true, x0), rl, 0.0, pl, gamma, AIR_CV),
+            state(half(false, x0), rr, 0.0, pr, gamma, AIR_CV),
+        ],
+    )];
+    s.analysis = riemann_analysis(x0, (rl, 0.0, pl, gamma), (rr, 0.0, pr, gamma), None);
+    s
+}
+
+/// The SI tube with air (γ = 1.4) left and helium (γ = 5/3) right, as two materials.
+pub fn air_helium() -> Scene {
+    let (ga, gh, x0) = (1.4, 5.0 / 3.0, 0.5);
+    let [(rl, pl), (rr, pr)] = SI_TUBE;
+    let mut s = base(
+        "air-helium",
+        "two-material shock tube: air | helium, exact two-γ Riemann solution",
+        100,
+        5e-4,
+    );
+    s.cfl = 0.25;
+    s.materials = vec![
+        gas(
+            "air",
+            ga,
+            AIR_CV,
+            vec![state(half(true, x0), rl, 0.0, pl, ga, AIR_CV)],
+        ),
+        gas(
+            "helium",
+            gh,
+            HELIUM_CV,
+            vec![state(half(false, x0), rr, 0.0, pr, gh, HELIUM_CV)],
+        ),
+    ];
+    s.analysis = riemann_analysis(x0, (rl, 0.0, pl, ga), (rr, 0.0, pr, gh), Some(3));
+    s
+}
+
+/// A uniform, periodic air/helium mixture (θ = ½ each, 1 atm) with u = (+10, −5) m/s and
+/// T = (300, 500) K relaxing through momentum exchange K and heat exchange H.
+pub fn exchange_relaxation() -> Scene {
+    let mut s = base(
+        "exchange-relaxation",
+        "uniform air/helium mixture relaxing by implicit momentum and heat exchange (exact discrete decay)",
+        8,
+        1e-3,
+    );
+    s.effects = vec![
+        Effect::FluidFlow,
+        Effect::MomentumExchange,
+        Effect::HeatExchange,
+    ];
+    s.domain.boundaries = BoundarySpec {
+        x_lower: FaceBc::Periodic,
+        x_upper: FaceBc::Periodic,
+        ..BoundarySpec::default()
+    };
+    let p = 101_325.0;
+    let mixed = |u: f64, temp: f64| Region {
+        shape: Shape::Everywhere,
+        velocity: [u, 0.0, 0.0],
+        velocity_profile: None,
+        temperature: temp,
+        pressure: Some(p),
+        density: None,
+        volume_fraction: 0.5,
+    };
+    s.materials = vec![
+        MaterialSpec {
+            density: p / (0.4 * AIR_CV * 300.0),
+            ..gas("air", 1.4, AIR_CV, vec![mixed(10.0, 300.0)])
+        },
+        MaterialSpec {
+            density: p / (2.0 / 3.0 * HELIUM_CV * 500.0),
+            ..gas("helium", 5.0 / 3.0, HELIUM_CV, vec![mixed(-5.0, 500.0)])
+        },
+    ];
+    s.exchange = ExchangeSpec {
+        momentum: vec![1e3],
+        heat: vec![1e3],
+    };
+    s.output.frames = 0;
+    s.analysis = [("type".to_string(), toml::Value::from("exchange_relaxation"))]
+        .into_iter()
+        .collect();
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenes_validate_and_states_are_consistent() {
+        for s in [sod(), sod_si(), air_helium(), exchange_relaxation()] {
+            s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name));
+            let back = Scene::from_toml(&s.to_toml()).unwrap();
+            assert_eq!(back, s);
+            for res in ["resolution=400", "advection_order=1", "end_time=1e-4"] {
+                s.with_overrides(&[res.to_string()])
+                    .unwrap()
+                    .validate()
+                    .unwrap();
+            }
+        }
+        // The SI tube is 300 K air with c_v = 717.5, γ = 1.4.
+        let s = sod_si();
+        for r in &s.materials[0].regions {
+            assert!((r.temperature - 300.0).abs() < 1e-3, "{}", r.temperature);
+        }
+        assert_eq!(s.grid().cells[0], 100);
+        assert_eq!(
+            sod()
+                .with_overrides(&["resolution=800".into()])
+                .unwrap()
+                .grid()
+                .cells[0],
+            800
+        );
+    }
+}
