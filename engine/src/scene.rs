@@ -322,6 +322,55 @@ pub struct Region {
     /// Fluid volume fraction in the region, in [0, 1].
     #[serde(default = "unit")]
     pub volume_fraction: f64,
+    /// A smooth variation added to `volume_fraction` (fluids), e.g. a bump to advect.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volume_fraction_profile: Option<ScalarProfile>,
+}
+
+/// A smooth scalar field added to a region's uniform value.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ScalarProfile {
+    /// amplitude · exp(−|x − center|²/width²) over the active axes.
+    Gaussian {
+        /// Peak value.
+        amplitude: f64,
+        /// Centre (m).
+        center: [f64; 3],
+        /// e-folding half-width (m), > 0.
+        width: f64,
+    },
+    /// amplitude · sin(wavenumber · (x − origin)).
+    SineX {
+        /// Amplitude.
+        amplitude: f64,
+        /// Wavenumber (1/m).
+        wavenumber: f64,
+        /// Origin of the phase (m).
+        #[serde(default)]
+        origin: f64,
+    },
+}
+
+impl ScalarProfile {
+    /// Value at point `p` (only the first `dim` axes count).
+    pub fn at(&self, p: DVec3, dim: usize) -> f64 {
+        match self {
+            ScalarProfile::Gaussian {
+                amplitude,
+                center,
+                width,
+            } => {
+                let r2: f64 = (0..dim).map(|d| (p[d] - center[d]).powi(2)).sum();
+                amplitude * (-r2 / (width * width)).exp()
+            }
+            ScalarProfile::SineX {
+                amplitude,
+                wavenumber,
+                origin,
+            } => amplitude * (wavenumber * (p.x - origin)).sin(),
+        }
+    }
 }
 
 /// Region geometry. In 2D, spheres are disks (distance in x–y); in 1D, intervals.

@@ -1,1 +1,2 @@
 //! Constructors of the built-in scenes.
+pub mod ice;

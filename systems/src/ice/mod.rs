@@ -1,24 +1,449 @@
-//! ICE: cell-centred multi-material compressible flow (paper §2.2; steps 2–6 and 8–12).
+//! ICE: cell-centred, fully compressible, multi-material flow (paper §2.2, Eqs. 1–4; steps
+//! 2–6 and 8–12 of §2.4), running on its own for fluid-only scenes.
+//!
+//! Every system loops over all N materials. Per step:
+//! * time step: acoustic CFL ([`diagnostics::ice_time_step`]);
+//! * 2: equilibrium pressure, ρ, θ, c, κ per material ([`pressure::equilibrium_pressure`]);
+//! * 3: face velocities, face momentum exchange (N > 1 with `momentum_exchange`), face BCs
+//!   ([`face`]);
+//! * 5: pressure increment ΔP, 6: face pressure ([`pressure`]);
+//! * 7: viscous stress (only with `viscosity`); 8 + 9: momentum/energy sources and the
+//!   Lagrangian values in one pass; 10: cell exchange (N > 1 with an exchange effect);
+//!   11: Lagrangian specific volume ([`lagrangian`]);
+//! * 12: advection, conserved → primitive, ghost BCs ([`advect`]);
+//! * diagnostics: health check.
+//!
+//! Energy bookkeeping: the scheme carries the thermal energy M c_v T of each material in a
+//! non-conservative internal-energy form (the p dV work θκPΔP V of step 8). Mass and
+//! momentum are moved by exact flux differences; exchange conserves Σ M u and Σ M c_v T to
+//! round-off. The total energy Σ (M c_v T + ½ M |u|²) is not conserved exactly; see the
+//! conservation test for the measured drift.
 
+pub mod advect;
+pub mod bc;
+pub mod diagnostics;
+pub mod eos;
+pub mod equilibrium;
+pub mod exchange;
+pub mod face;
+pub mod fields;
+pub mod lagrangian;
+pub mod pressure;
+pub mod split;
+
+use bc::{StateMut, fill_state_ghosts};
 use bevy_ecs::entity::Entity;
+use eos::{FluidEos, MAX_MATERIALS, MaterialEos};
+use fields::{
+    AdvectionScratch, FaceVelocity, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
+};
+use glam::DVec3;
+use mpmice_engine::components::{CellFields, Material, SharedCells};
+use mpmice_engine::effects::Effect;
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
-use mpmice_engine::scene::Scene;
-use mpmice_engine::schedule::SimBuilder;
+use mpmice_engine::scene::{FaceBc, Scene};
+use mpmice_engine::schedule::{SimBuilder, Step};
+
+/// Volume fractions of a cell must sum to one within this tolerance at setup.
+pub const VOL_FRAC_TOL: f64 = 1e-10;
+
+/// Smallest volume fraction used to form the mass of a material absent from a cell.
+pub const TINY_VOL_FRAC: f64 = 1e-12;
 
 /// Add the ICE systems of the scene to the schedule.
-pub fn schedule(_b: &mut SimBuilder, _scene: &Scene) {}
+pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
+    let grid = scene.grid();
+    let n_mat = scene.materials.len();
+    let effects = b.effects.clone();
+    let mut eos = Vec::with_capacity(n_mat);
+    for m in &scene.materials {
+        match &m.eos {
+            Some(e) => eos.push(MaterialEos::Fluid(FluidEos::from_spec(e, m.specific_heat))),
+            // solids join the equilibration with the coupling (their SolidEos)
+            None => eos.push(MaterialEos::Fluid(FluidEos::IdealGas {
+                gamma: 1.4,
+                cv: m.specific_heat,
+            })),
+        }
+    }
+    let matrix = |list: &[f64]| -> Vec<f64> {
+        let mut k = vec![0.0; n_mat * n_mat];
+        let mut idx = 0;
+        for r in 0..n_mat {
+            for s in r + 1..n_mat {
+                k[r * n_mat + s] = list[idx];
+                k[s * n_mat + r] = list[idx];
+                idx += 1;
+            }
+        }
+        k
+    };
+    let momentum = n_mat > 1 && effects.has(Effect::MomentumExchange);
+    let heat = n_mat > 1 && effects.has(Effect::HeatExchange);
+    let viscous =
+        effects.has(Effect::Viscosity) && scene.materials.iter().any(|m| m.viscosity > 0.0);
+    let cfg = IceConfig {
+        n_mat,
+        eos,
+        cv: scene.materials.iter().map(|m| m.specific_heat).collect(),
+        viscosity: scene
+            .materials
+            .iter()
+            .map(|m| if viscous { m.viscosity } else { 0.0 })
+            .collect(),
+        k_mom: if momentum {
+            matrix(&scene.exchange.momentum)
+        } else {
+            Vec::new()
+        },
+        k_heat: if heat {
+            matrix(&scene.exchange.heat)
+        } else {
+            Vec::new()
+        },
+        order: scene.advection_order,
+        gravity: if effects.has(Effect::Gravity) {
+            DVec3::from_array(scene.gravity)
+        } else {
+            DVec3::ZERO
+        },
+        p_ref: scene.reference_pressure,
+    };
+    let n = grid.num_cells();
+    let face_arrays = || {
+        [0, 1, 2].map(|d| {
+            if grid.active(d) {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            }
+        })
+    };
+    b.world.insert_resource(IceWork {
+        sum_kappa: vec![0.0; n],
+        sum_rho: vec![0.0; n],
+        press_face: face_arrays(),
+    });
+    b.world.insert_resource(cfg);
 
-/// Initialise the cell fields of fluid material `i` on `entity`.
+    b.add(Step::TimeStep, diagnostics::ice_time_step);
+    b.add(Step::EquilibriumPressure, pressure::equilibrium_pressure);
+    b.add(Step::FaceVelocities, face::face_velocities);
+    if momentum {
+        b.add(Step::FaceVelocities, face::face_momentum_exchange);
+    }
+    b.add(Step::FaceVelocities, face::face_velocity_boundaries);
+    b.add(Step::PressureIncrement, pressure::pressure_increment);
+    b.add(Step::FacePressure, pressure::face_pressure);
+    if viscous {
+        b.add(Step::MaterialStresses, lagrangian::viscous_stress);
+    }
+    b.add(
+        Step::AccumulateSources,
+        lagrangian::sources_and_lagrangian_values,
+    );
+    if momentum || heat {
+        b.add(Step::Exchange, lagrangian::cell_exchange);
+    }
+    b.add(Step::SpecificVolume, lagrangian::lagrangian_specific_volume);
+    b.add(Step::AdvectFluids, advect::advect_fluids);
+    b.add(Step::Diagnostics, diagnostics::ice_health_check);
+}
+
+/// Initial (ρ, T) of a region: `pressure` and `density` fix T; `pressure` alone fixes ρ(p, T);
+/// `density` alone or neither (the material's reference density) keep T.
+fn region_state(eos: &FluidEos, r: &mpmice_engine::scene::Region, rho0: f64) -> (f64, f64) {
+    let t = r.temperature;
+    match (r.pressure, r.density) {
+        (Some(p), Some(rho)) => {
+            // p is affine in T at fixed ρ for the fluid EOSs
+            let (p0, p1) = (eos.pressure(rho, 0.0), eos.pressure(rho, 1.0));
+            (rho, (p - p0) / (p1 - p0))
+        }
+        (Some(p), None) => (eos.density(p, t), t),
+        (None, Some(rho)) => (rho, t),
+        (None, None) => (rho0, t),
+    }
+}
+
+/// Initialise the cell fields of fluid material `i` on `entity` from its regions (later
+/// regions paint over earlier ones; shapes tested at cell centres).
 pub fn spawn_fluid(
-    _b: &mut SimBuilder,
-    _scene: &Scene,
+    b: &mut SimBuilder,
+    scene: &Scene,
     i: usize,
-    _grid: &Grid,
-    _entity: Entity,
+    grid: &Grid,
+    entity: Entity,
 ) -> Result<(), SceneErrors> {
-    Err(SceneErrors(vec![SceneError::new(
-        format!("materials[{i}].eos"),
-        "fluids are not implemented yet",
-    )]))
+    let spec = &scene.materials[i];
+    let field = |k: &str| format!("materials[{i}].{k}");
+    if scene.materials.len() > MAX_MATERIALS {
+        return Err(SceneErrors(vec![SceneError::new(
+            "materials",
+            format!(
+                "at most {MAX_MATERIALS} materials are supported, got {}",
+                scene.materials.len()
+            ),
+        )]));
+    }
+    let eos = FluidEos::from_spec(
+        spec.eos.as_ref().expect("fluid has an EOS"),
+        spec.specific_heat,
+    );
+    let l = Layout::new(grid);
+    let n = l.len();
+    let vol = l.vol;
+    let mut cf = CellFields::new(n);
+    let mut press = vec![f64::NAN; n];
+    let first_t = spec.regions.first().map(|r| r.temperature).unwrap_or(300.0);
+    let mut errors = Vec::new();
+    for c in grid.interior_cells() {
+        let x = grid.cell_center(grid.cell_ijk(c));
+        let (rho, t, theta, u) = match spec
+            .regions
+            .iter()
+            .rev()
+            .find(|r| r.shape.contains(x, grid.dim))
+        {
+            Some(r) => {
+                let (rho, t) = region_state(&eos, r, spec.density);
+                let mut theta = r.volume_fraction;
+                if let Some(p) = &r.volume_fraction_profile {
+                    theta += p.at(x, grid.dim);
+                }
+                let mut u = DVec3::from_array(r.velocity);
+                if let Some(p) = &r.velocity_profile {
+                    u += p.at(x);
+                }
+                (rho, t, theta, u)
+            }
+            None => (spec.density, first_t, 0.0, DVec3::ZERO),
+        };
+        if !(rho > 0.0 && t > 0.0 && rho.is_finite() && t.is_finite()) {
+            errors.push(SceneError::new(
+                field("regions"),
+                format!(
+                    "initial state in cell {:?} is not physical: ρ = {rho:e} kg/m³, T = {t:e} K",
+                    grid.cell_ijk(c)
+                ),
+            ));
+            break;
+        }
+        if !(-VOL_FRAC_TOL..=1.0 + VOL_FRAC_TOL).contains(&theta) {
+            errors.push(SceneError::new(
+                field("regions"),
+                format!(
+                    "volume fraction {theta} in cell {:?} is outside [0, 1]",
+                    grid.cell_ijk(c)
+                ),
+            ));
+            break;
+        }
+        let theta = theta.clamp(0.0, 1.0);
+        cf.mass[c] = rho * vol * theta.max(TINY_VOL_FRAC);
+        cf.vel[c] = u;
+        cf.temp[c] = t;
+        cf.sp_vol[c] = 1.0 / rho;
+        cf.rho_micro[c] = rho;
+        cf.vol_frac[c] = theta;
+        let c2 = eos.sound_speed_sq(rho, t);
+        cf.sound_speed[c] = c2.max(0.0).sqrt();
+        cf.kappa[c] = 1.0 / (rho * c2);
+        if theta > 0.0 {
+            press[c] = eos.pressure(rho, t);
+        }
+    }
+    if !errors.is_empty() {
+        return Err(SceneErrors(errors));
+    }
+    let gravity = if scene.effects.contains(&Effect::Gravity) {
+        DVec3::from_array(scene.gravity)
+    } else {
+        DVec3::ZERO
+    };
+    let n_fluids = scene.materials.iter().filter(|m| m.eos.is_some()).count();
+    if n_fluids == 1 && gravity != DVec3::ZERO {
+        hydrostatic_balance(
+            &l,
+            &eos,
+            gravity,
+            &scene.domain.boundaries.as_array(),
+            &mut cf,
+            &mut press,
+        );
+    }
+    {
+        let bcs = scene.domain.boundaries.as_array();
+        let CellFields {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+            ..
+        } = &mut cf;
+        fill_state_ghosts(
+            &l,
+            &bcs,
+            &eos,
+            gravity,
+            StateMut {
+                mass,
+                vel,
+                temp,
+                sp_vol,
+            },
+        );
+    }
+    if !b.world.contains_resource::<SharedCells>() {
+        b.world
+            .insert_resource(SharedCells::new(n, scene.reference_pressure));
+    }
+    {
+        let mut shared = b.world.resource_mut::<SharedCells>();
+        for (c, p) in press.iter().enumerate() {
+            if p.is_finite() {
+                shared.press[c] = *p;
+                shared.press_eq[c] = *p;
+            }
+        }
+    }
+    let face = FaceVelocity {
+        vel: [0, 1, 2].map(|d| {
+            if grid.active(d) {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            }
+        }),
+    };
+    let lag = LagrangianCells {
+        mass: vec![0.0; n],
+        vel: vec![DVec3::ZERO; n],
+        temp: vec![0.0; n],
+        sp_vol: vec![0.0; n],
+    };
+    let mut e = b.world.entity_mut(entity);
+    e.insert((cf, eos, face, lag));
+    if scene.advection_order == 2 {
+        let grad = [0, 1, 2].map(|d| {
+            std::array::from_fn(|_| {
+                if grid.active(d) {
+                    vec![0.0; n]
+                } else {
+                    Vec::new()
+                }
+            })
+        });
+        e.insert(AdvectionScratch { grad });
+    }
+    if scene.effects.contains(&Effect::Viscosity) && spec.viscosity > 0.0 {
+        e.insert(ViscousSource {
+            force: vec![DVec3::ZERO; n],
+        });
+    }
+    let last_fluid = scene.materials.iter().rposition(|m| m.eos.is_some());
+    if last_fluid == Some(i) && n_fluids == scene.materials.len() {
+        check_volume_fractions(b, scene, grid)?;
+    }
+    Ok(())
+}
+
+/// Σ_m θ_m = 1 ± [`VOL_FRAC_TOL`] in every interior cell (fluid-only scenes).
+fn check_volume_fractions(
+    b: &mut SimBuilder,
+    scene: &Scene,
+    grid: &Grid,
+) -> Result<(), SceneErrors> {
+    let mut q = b.world.query::<(&Material, &CellFields)>();
+    let mut fracs: Vec<(usize, &CellFields)> =
+        q.iter(&b.world).map(|(m, c)| (m.index, c)).collect();
+    fracs.sort_by_key(|(m, _)| *m);
+    for c in grid.interior_cells() {
+        let sum: f64 = fracs.iter().map(|(_, f)| f.vol_frac[c]).sum();
+        if (sum - 1.0).abs() > VOL_FRAC_TOL {
+            let ijk = grid.cell_ijk(c);
+            let parts: Vec<String> = fracs
+                .iter()
+                .map(|(m, f)| format!("`{}` θ = {}", scene.materials[*m].name, f.vol_frac[c]))
+                .collect();
+            return Err(SceneErrors(vec![SceneError::new(
+                "materials[*].regions.volume_fraction",
+                format!(
+                    "volume fractions sum to {sum} in cell {ijk:?} at {:?} ({}); they must sum to 1 in every cell",
+                    grid.cell_center(ijk).to_array(),
+                    parts.join(", ")
+                ),
+            )]));
+        }
+    }
+    Ok(())
+}
+
+/// With gravity along one grid axis and a single fluid, re-initialise each column in
+/// discrete hydrostatic balance: keeping every cell's temperature and volume fraction and the
+/// painted state of the top cell (the end gravity points away from), march down solving the
+/// face balance v̂_f (p_R − p_L)/Δx = g_d of step 3 for the lower cell's pressure. For an
+/// isothermal ideal gas the result is the geometric profile p_{k+1}/p_k = (1+h)/(1−h),
+/// h = g Δx/(2 R T), which also makes the step-8 force −(P_f+ − P_f−)A + M g vanish exactly.
+fn hydrostatic_balance(
+    l: &Layout,
+    eos: &FluidEos,
+    g: DVec3,
+    bcs: &[FaceBc; 6],
+    cf: &mut CellFields,
+    press: &mut [f64],
+) {
+    let axes: Vec<usize> = (0..3).filter(|d| g[*d] != 0.0).collect();
+    let [d] = axes[..] else { return };
+    if d >= l.dim || bcs[2 * d] == FaceBc::Periodic {
+        return;
+    }
+    let s = l.stride[d];
+    let nd = l.n[d];
+    let (gd, dx) = (g[d], l.dx[d]);
+    for c0 in 0..l.len() {
+        let ijk = [
+            c0 % l.dims[0],
+            (c0 / l.dims[0]) % l.dims[1],
+            c0 / (l.dims[0] * l.dims[1]),
+        ];
+        if ijk[d] != 1 || !(0..3).all(|a| a == d || l.inside(a, ijk[a])) {
+            continue;
+        }
+        // storage index along d of the top cell and the marching direction
+        let (top, step_down): (usize, isize) = if gd < 0.0 { (nd, -1) } else { (1, 1) };
+        let at = |k: usize| c0 + (k - 1) * s;
+        let mut p_hi = eos.pressure(cf.rho_micro[at(top)], cf.temp[at(top)]);
+        press[at(top)] = p_hi;
+        let mut k = top as isize;
+        for _ in 1..nd {
+            let (hi, lo) = (at(k as usize), at((k + step_down) as usize));
+            let v_hi = cf.sp_vol[hi];
+            // face between lo and hi; along the axis the pressure rises towards gravity:
+            // (p_up − p_down)/Δx = ρ̂ g with ρ̂ = 1/v̂ and p_up at the higher coordinate
+            let sign = if step_down < 0 { 1.0 } else { -1.0 };
+            let t_lo = cf.temp[lo];
+            let mut p_lo = p_hi;
+            for _ in 0..100 {
+                let v_lo = 1.0 / eos.density(p_lo, t_lo);
+                let next = p_hi - sign * gd * dx / face::harmonic(v_lo, v_hi);
+                if next == p_lo {
+                    break;
+                }
+                p_lo = next;
+            }
+            let rho = eos.density(p_lo, t_lo);
+            let theta = cf.vol_frac[lo].max(TINY_VOL_FRAC);
+            cf.mass[lo] = rho * l.vol * theta;
+            cf.rho_micro[lo] = rho;
+            cf.sp_vol[lo] = 1.0 / rho;
+            let c2 = eos.sound_speed_sq(rho, t_lo);
+            cf.sound_speed[lo] = c2.sqrt();
+            cf.kappa[lo] = 1.0 / (rho * c2);
+            press[lo] = p_lo;
+            p_hi = p_lo;
+            k += step_down;
+        }
+    }
 }

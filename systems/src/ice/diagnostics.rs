@@ -1,0 +1,135 @@
+//! The ICE stable time step (before step 1) and the health check of the fluid state (after
+//! step 13).
+//!
+//! Δt = CFL · min over interior cells, materials and active axes of Δx_d/(c + |u_d|), and with
+//! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²).
+
+use super::fields::{FaceVelocity, IceConfig, Layout};
+use bevy_ecs::prelude::*;
+use mpmice_engine::components::{CellFields, Material, SharedCells};
+use mpmice_engine::resources::{GridRes, RunStatus, SimClock, TimeStepControl};
+use mpmice_engine::schedule::Step;
+use rayon::prelude::*;
+
+/// Propose the acoustic (and viscous) stable time step.
+pub fn ice_time_step(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    mut ctl: ResMut<TimeStepControl>,
+    q: Query<(&Material, &CellFields)>,
+) {
+    let l = Layout::new(&grid.0);
+    let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);
+    let sum_inv_dx2: f64 = (0..l.dim).map(|d| inv_dx[d] * inv_dx[d]).sum();
+    let mut rate: f64 = 0.0;
+    for (mat, cf) in q.iter() {
+        let mu = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
+        let r = (0..l.len() / l.row())
+            .into_par_iter()
+            .map(|row| {
+                let start = row * l.row();
+                let (j, k) = l.row_jk(start);
+                if !l.interior_row(j, k) {
+                    return 0.0;
+                }
+                let mut r: f64 = 0.0;
+                for i in l.interior_i() {
+                    let c = start + i;
+                    let cs = cf.sound_speed[c];
+                    for d in 0..l.dim {
+                        r = r.max((cs + cf.vel[c][d].abs()) * inv_dx[d]);
+                    }
+                    if mu > 0.0 {
+                        r = r.max(2.0 * mu * cf.sp_vol[c] * sum_inv_dx2);
+                    }
+                }
+                r
+            })
+            .reduce(|| 0.0, f64::max);
+        rate = rate.max(r);
+    }
+    if rate > 0.0 {
+        let dt = ctl.cfl / rate;
+        ctl.propose(dt, "ice acoustic CFL");
+    } else if !rate.is_finite() || rate.is_nan() {
+        ctl.propose(f64::NAN, "ice (non-finite wave speed)");
+    }
+}
+
+fn bad_cell(cf: &CellFields, c: usize) -> Option<String> {
+    let (m, t, th) = (cf.mass[c], cf.temp[c], cf.vol_frac[c]);
+    if !(m.is_finite() && m > 0.0) {
+        return Some(format!("mass {m:e} kg"));
+    }
+    if !(t.is_finite() && t > 0.0) {
+        return Some(format!("temperature {t:e} K"));
+    }
+    if !(th >= -1e-10 && th <= 1.0 + 1e-10) {
+        return Some(format!("volume fraction {th:e} outside [0, 1]"));
+    }
+    if !cf.vel[c].is_finite() {
+        return Some(format!("velocity {:?} m/s", cf.vel[c]));
+    }
+    None
+}
+
+/// Non-finite or non-positive mass, temperature or pressure, θ ∉ [0, 1], a non-finite
+/// velocity, or a cell whose total outflux Courant number exceeds one → `RunStatus::fail`
+/// naming the material and the cell.
+pub fn ice_health_check(
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    shared: Res<SharedCells>,
+    mut status: ResMut<RunStatus>,
+    q: Query<(&Material, &CellFields, &FaceVelocity)>,
+) {
+    let l = Layout::new(&grid.0);
+    let label = Step::Diagnostics.label();
+    let interior = |c: usize| grid.0.is_interior_cell(grid.0.cell_ijk(c));
+    let n = l.len();
+    let courant = [0, 1, 2].map(|d| clock.dt / l.dx[d]);
+    for (mat, cf, fv) in q.iter() {
+        let outflux = |c: usize| -> f64 {
+            (0..l.dim)
+                .map(|d| {
+                    let s = l.stride[d];
+                    (fv.vel[d][c + s].max(0.0) - fv.vel[d][c].min(0.0)) * courant[d]
+                })
+                .sum()
+        };
+        if let Some(c) = (0..n)
+            .into_par_iter()
+            .with_min_len(mpmice_engine::par::MIN_LEN)
+            .position_first(|c| interior(c) && (bad_cell(cf, c).is_some() || outflux(c) > 1.0))
+        {
+            let why = bad_cell(cf, c)
+                .unwrap_or_else(|| format!("outflux {} cell volumes in one step", outflux(c)));
+            status.fail(
+                &clock,
+                label,
+                format!(
+                    "material {} (`{}`), cell {:?}: {why}",
+                    mat.index,
+                    mat.name,
+                    grid.0.cell_ijk(c)
+                ),
+            );
+            return;
+        }
+    }
+    if let Some(c) = (0..n)
+        .into_par_iter()
+        .with_min_len(mpmice_engine::par::MIN_LEN)
+        .position_first(|c| interior(c) && !(shared.press[c].is_finite() && shared.press[c] > 0.0))
+    {
+        status.fail(
+            &clock,
+            label,
+            format!(
+                "cell {:?}: pressure {:e} Pa",
+                grid.0.cell_ijk(c),
+                shared.press[c]
+            ),
+        );
+    }
+}

@@ -1,0 +1,149 @@
+//! Step 3: face-centred velocities of every material, the face momentum exchange and the
+//! face-velocity boundary conditions.
+//!
+//! u*_f = (ρ̄_L u_L + ρ̄_R u_R)/(ρ̄_L + ρ̄_R) − Δt v̂_f (p_eq,R − p_eq,L)/Δx + Δt g,
+//! v̂_f = 2 v_L v_R/(v_L + v_R), on every face bounding an interior cell (the domain-boundary
+//! faces are computed from the ghost state, then exchanged, then overwritten by the BCs).
+
+use super::bc::face_velocity_bcs;
+use super::eos::MAX_MATERIALS;
+use super::exchange::exchange_scalar;
+use super::fields::{FaceVelocity, IceConfig, Layout};
+use super::split::{PerMat, by_index, par_rows};
+use bevy_ecs::prelude::*;
+use mpmice_engine::components::{CellFields, Material, SharedCells};
+use mpmice_engine::par::MIN_LEN;
+use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
+
+/// Harmonic mean 2ab/(a + b) of two specific volumes.
+#[inline]
+pub fn harmonic(a: f64, b: f64) -> f64 {
+    2.0 * a * b / (a + b)
+}
+
+/// Predicted face velocities u*_f of every material (step 3).
+pub fn face_velocities(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    shared: Res<SharedCells>,
+    mut q: Query<(&CellFields, &mut FaceVelocity)>,
+) {
+    let l = Layout::new(&grid.0);
+    let dt = clock.dt;
+    let p = &shared.press_eq;
+    let grav = cfg.gravity;
+    for (cf, mut fv) in q.iter_mut() {
+        let (mass, vel, sv) = (&cf.mass, &cf.vel, &cf.sp_vol);
+        let [a, b, c] = &mut fv.vel;
+        par_rows(
+            (&mut a[..], &mut b[..], &mut c[..]),
+            l.len(),
+            l.row(),
+            MIN_LEN,
+            &|off, (f0, f1, f2)| {
+                let mut out: [&mut [f64]; 3] = [f0, f1, f2];
+                let len = out[0].len();
+                l.rows(off, len, |start, j, k| {
+                    for (d, o) in out.iter_mut().enumerate().take(l.dim) {
+                        let Some(range) = l.face_i(d, j, k) else {
+                            continue;
+                        };
+                        let s = l.stride[d];
+                        let (kdx, g) = (dt / l.dx[d], dt * grav[d]);
+                        for i in range {
+                            let hi = start + i;
+                            let lo = hi - s;
+                            let (ml, mr) = (mass[lo], mass[hi]);
+                            let adv = (ml * vel[lo][d] + mr * vel[hi][d]) / (ml + mr + 1e-100);
+                            o[hi - off] =
+                                adv - kdx * harmonic(sv[lo], sv[hi]) * (p[hi] - p[lo]) + g;
+                        }
+                    }
+                });
+            },
+        );
+    }
+}
+
+/// Face momentum exchange (step 3, only N > 1 with `momentum_exchange`): per face, the
+/// pointwise-implicit exchange of the normal velocities with β_rs = Δt v̂_f,r θ̄_f,s K_rs.
+pub fn face_momentum_exchange(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    mut q: Query<(&Material, (&CellFields, &mut FaceVelocity))>,
+) {
+    let l = Layout::new(&grid.0);
+    let dt = clock.dt;
+    let n = cfg.n_mat;
+    let k_mom = &cfg.k_mom;
+    let mut items = by_index(q.iter_mut());
+    let mut sv: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut out = PerMat::new();
+    for (m, slot) in items.iter_mut().enumerate() {
+        let Some((cf, fv)) = slot else { continue };
+        sv[m] = &cf.sp_vol;
+        th[m] = &cf.vol_frac;
+        let [a, b, c] = &mut fv.vel;
+        out.0[m] = Some((&mut a[..], &mut b[..], &mut c[..]));
+    }
+    let ones = [1.0; MAX_MATERIALS];
+    par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
+                                                   mut o: PerMat<(
+        &mut [f64],
+        &mut [f64],
+        &mut [f64],
+    )>| {
+        let len = o.get(0).0.len();
+        l.rows(off, len, |start, j, k| {
+            for d in 0..l.dim {
+                let Some(range) = l.face_i(d, j, k) else {
+                    continue;
+                };
+                let s = l.stride[d];
+                for i in range {
+                    let hi = start + i;
+                    let lo = hi - s;
+                    let mut u = [0.0; MAX_MATERIALS];
+                    let mut vh = [0.0; MAX_MATERIALS];
+                    let mut tf = [0.0; MAX_MATERIALS];
+                    for m in 0..n {
+                        let f = o.get(m);
+                        let arr: &[f64] = match d {
+                            0 => &f.0[..],
+                            1 => &f.1[..],
+                            _ => &f.2[..],
+                        };
+                        u[m] = arr[hi - off];
+                        vh[m] = harmonic(sv[m][lo], sv[m][hi]);
+                        tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
+                    }
+                    exchange_scalar(n, k_mom, &vh[..n], &tf[..n], &ones[..n], dt, &mut u[..n]);
+                    for (m, um) in u.iter().enumerate().take(n) {
+                        let f = o.get(m);
+                        let arr: &mut [f64] = match d {
+                            0 => &mut f.0[..],
+                            1 => &mut f.1[..],
+                            _ => &mut f.2[..],
+                        };
+                        arr[hi - off] = *um;
+                    }
+                }
+            }
+        });
+    });
+}
+
+/// Face-velocity BCs on the domain-boundary faces (after the exchange).
+pub fn face_velocity_boundaries(
+    grid: Res<GridRes>,
+    bcs: Res<Boundaries>,
+    mut q: Query<&mut FaceVelocity>,
+) {
+    let l = Layout::new(&grid.0);
+    for mut fv in q.iter_mut() {
+        face_velocity_bcs(&l, &bcs.0, &mut fv.vel);
+    }
+}

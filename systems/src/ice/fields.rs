@@ -1,0 +1,188 @@
+//! ICE-only data: per-material face velocities, Lagrangian cell values and advection scratch
+//! (components on the material entity), the scene constants of the ICE pipeline and the
+//! cell-wide work arrays (resources), and the row layout the loops iterate over.
+
+use super::eos::MaterialEos;
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use mpmice_engine::grid::Grid;
+
+/// Normal velocity on the cell faces of one material (steps 3, 5, 12), m/s.
+///
+/// `vel[d][c]` is the velocity on the face between cell `c − e_d` and cell `c` (so it is
+/// indexed by the cell on its upper side); faces exist for upper-side storage index
+/// `1..=n_d+1` along `d` (both domain-boundary faces included) and interior indices on the
+/// other axes. Arrays of inactive axes are empty.
+#[derive(Component, Clone, Debug, Default)]
+pub struct FaceVelocity {
+    /// Per axis.
+    pub vel: [Vec<f64>; 3],
+}
+
+/// Lagrangian (after sources and exchange, before advection) cell state of one material,
+/// in primitive form: M_L (kg), u_L = p_L/M_L (m/s), T_L = E_L/(M_L c_v) (K) and
+/// v_L = (Mv)_L/M_L (m³/kg). Steps 8–12.
+#[derive(Component, Clone, Debug, Default)]
+pub struct LagrangianCells {
+    /// M_L.
+    pub mass: Vec<f64>,
+    /// u_L.
+    pub vel: Vec<DVec3>,
+    /// T_L.
+    pub temp: Vec<f64>,
+    /// v_L.
+    pub sp_vol: Vec<f64>,
+}
+
+/// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v.
+pub const NQ: usize = 6;
+
+/// Limited gradients of the second-order advection (step 12), per active axis and
+/// quantity, as increments per cell width. Only present with `advection_order = 2`.
+#[derive(Component, Clone, Debug, Default)]
+pub struct AdvectionScratch {
+    /// `grad[d][q]`.
+    pub grad: [[Vec<f64>; NQ]; 3],
+}
+
+/// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.
+#[derive(Component, Clone, Debug, Default)]
+pub struct ViscousSource {
+    /// Σ_faces θ μ ∇u·n A (the viscous force on the cell).
+    pub force: Vec<DVec3>,
+}
+
+/// Constants of the ICE pipeline of a scene.
+#[derive(Resource, Clone, Debug)]
+pub struct IceConfig {
+    /// Number of materials N (every material takes part in steps 2, 3, 5 and 10).
+    pub n_mat: usize,
+    /// EOS per material, in material order.
+    pub eos: Vec<MaterialEos>,
+    /// c_v per material.
+    pub cv: Vec<f64>,
+    /// Dynamic viscosity per material (Pa·s).
+    pub viscosity: Vec<f64>,
+    /// Momentum exchange K (N×N row-major, zero diagonal); empty without the effect.
+    pub k_mom: Vec<f64>,
+    /// Heat exchange H (N×N row-major, zero diagonal); empty without the effect.
+    pub k_heat: Vec<f64>,
+    /// Advection order (1 or 2).
+    pub order: u8,
+    /// Gravity (zero without the effect).
+    pub gravity: DVec3,
+    /// Reference pressure (Pa).
+    pub p_ref: f64,
+}
+
+/// Cell-wide ICE work arrays (all storage cells).
+#[derive(Resource, Clone, Debug, Default)]
+pub struct IceWork {
+    /// Σ_m θ_m κ_m (1/Pa), step 2.
+    pub sum_kappa: Vec<f64>,
+    /// Σ_m ρ̄_m = Σ_m M_m/V (kg/m³), step 2.
+    pub sum_rho: Vec<f64>,
+    /// Face pressure P_f per axis (Pa), step 6; indexed like [`FaceVelocity`].
+    pub press_face: [Vec<f64>; 3],
+}
+
+/// The row structure of cell storage: loops run over x-rows (flat index = i + sx(j + sy k)).
+#[derive(Clone, Copy, Debug)]
+pub struct Layout {
+    /// Storage extent per axis.
+    pub dims: [usize; 3],
+    /// Interior cells per axis.
+    pub n: [usize; 3],
+    /// Ghost layers per axis (1 active, 0 inactive).
+    pub g: [usize; 3],
+    /// Flat stride per axis.
+    pub stride: [usize; 3],
+    /// Active axes.
+    pub dim: usize,
+    /// Cell size.
+    pub dx: DVec3,
+    /// Cell volume.
+    pub vol: f64,
+}
+
+impl Layout {
+    /// From the grid.
+    pub fn new(grid: &Grid) -> Self {
+        let dims = grid.cell_dims();
+        Self {
+            dims,
+            n: grid.cells,
+            g: [0, 1, 2].map(|d| grid.ghost(d)),
+            stride: [0, 1, 2].map(|d| grid.cell_stride(d)),
+            dim: grid.dim,
+            dx: grid.dx,
+            vol: grid.cell_volume(),
+        }
+    }
+
+    /// Storage cells.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// Never empty (a grid has at least one cell); for clippy.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Row length (x extent).
+    #[inline]
+    pub fn row(&self) -> usize {
+        self.dims[0]
+    }
+
+    /// Interior x range of a row.
+    #[inline]
+    pub fn interior_i(&self) -> std::ops::Range<usize> {
+        self.g[0]..self.g[0] + self.n[0]
+    }
+
+    /// (j, k) of the row starting at flat index `start`.
+    #[inline]
+    pub fn row_jk(&self, start: usize) -> (usize, usize) {
+        let r = start / self.dims[0];
+        (r % self.dims[1], r / self.dims[1])
+    }
+
+    /// Is storage index `x` interior along axis `d`?
+    #[inline]
+    pub fn inside(&self, d: usize, x: usize) -> bool {
+        x >= self.g[d] && x < self.g[d] + self.n[d]
+    }
+
+    /// Is the row (j, k) an interior row?
+    #[inline]
+    pub fn interior_row(&self, j: usize, k: usize) -> bool {
+        self.inside(1, j) && self.inside(2, k)
+    }
+
+    /// The x range of faces (upper-side cell) along axis `d` in row (j, k), if the row has
+    /// faces of axis `d`.
+    #[inline]
+    pub fn face_i(&self, d: usize, j: usize, k: usize) -> Option<std::ops::Range<usize>> {
+        match d {
+            0 => self.interior_row(j, k).then(|| 1..self.n[0] + 2),
+            1 => (j >= 1 && j <= self.n[1] + 1 && self.inside(2, k)).then(|| self.interior_i()),
+            _ => (k >= 1 && k <= self.n[2] + 1 && self.inside(1, j)).then(|| self.interior_i()),
+        }
+    }
+
+    /// Rows of the piece `[offset, offset + len)` (whole rows): calls `f(row_start, j, k)`.
+    #[inline]
+    pub fn rows(&self, offset: usize, len: usize, mut f: impl FnMut(usize, usize, usize)) {
+        let sx = self.dims[0];
+        let mut start = offset;
+        while start < offset + len {
+            let (j, k) = self.row_jk(start);
+            f(start, j, k);
+            start += sx;
+        }
+    }
+}

@@ -1,0 +1,265 @@
+//! The pressure of the ICE step: equilibration (step 2, paper Eq. 4), the pressure increment
+//! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6).
+
+use super::eos::MAX_MATERIALS;
+use super::equilibrium::{EquilibriumCell, equilibrate};
+use super::fields::{FaceVelocity, IceConfig, IceWork, Layout};
+use super::split::{PerMat, by_index, par_rows};
+use bevy_ecs::prelude::*;
+use mpmice_engine::components::{CellFields, Material, SharedCells};
+use mpmice_engine::par::MIN_LEN;
+use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
+use mpmice_engine::schedule::Step;
+use rayon::prelude::*;
+
+/// Iteration count marking a cell whose equilibration failed.
+const FAILED: u32 = u32::MAX;
+
+/// Step 2 over every storage cell (ghosts included, their state set by the BCs):
+/// p_eq with Σθ = 1, then per material ρ, v = 1/ρ, θ, c, κ = v/c², and Σθκ, Σρ̄.
+/// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T).
+#[allow(clippy::too_many_arguments)]
+pub fn equilibrium_pressure(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    mut shared: ResMut<SharedCells>,
+    mut work: ResMut<IceWork>,
+    mut status: ResMut<RunStatus>,
+    mut q: Query<(&Material, &mut CellFields)>,
+) {
+    let l = Layout::new(&grid.0);
+    let n = cfg.n_mat;
+    let vol = l.vol;
+    let mut mass: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut temp: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut outs = PerMat::new();
+    let mut items = by_index(q.iter_mut());
+    for (m, slot) in items.iter_mut().enumerate() {
+        let Some(cf) = slot else { continue };
+        let CellFields {
+            mass: ms,
+            temp: ts,
+            sp_vol,
+            vol_frac,
+            rho_micro,
+            sound_speed,
+            kappa,
+            ..
+        } = &mut **cf;
+        mass[m] = ms;
+        temp[m] = ts;
+        outs.0[m] = Some((
+            &mut sp_vol[..],
+            &mut rho_micro[..],
+            &mut vol_frac[..],
+            &mut sound_speed[..],
+            &mut kappa[..],
+        ));
+    }
+    let SharedCells {
+        press_eq,
+        press_eq_iters,
+        ..
+    } = &mut *shared;
+    let IceWork {
+        sum_kappa, sum_rho, ..
+    } = &mut *work;
+    let eos = &cfg.eos;
+    let p_ref = cfg.p_ref;
+    let bundle = (
+        outs,
+        &mut press_eq[..],
+        &mut press_eq_iters[..],
+        &mut sum_kappa[..],
+        &mut sum_rho[..],
+    );
+    par_rows(bundle, l.len(), l.row(), MIN_LEN / 4, &|off,
+                                                      (
+        mut o,
+        pe,
+        it,
+        sk,
+        sr,
+    )| {
+        for k in 0..pe.len() {
+            let c = off + k;
+            let mut m_c = [0.0; MAX_MATERIALS];
+            let mut t_c = [0.0; MAX_MATERIALS];
+            let mut v_c = [0.0; MAX_MATERIALS];
+            let mut rho_sum = 0.0;
+            for m in 0..n {
+                m_c[m] = mass[m][c];
+                t_c[m] = temp[m][c];
+                v_c[m] = o.get(m).0[k];
+                rho_sum += m_c[m] / vol;
+            }
+            let (press, rho, theta, iters) = if n == 1 {
+                let rho = m_c[0] / vol;
+                let (p, _) = eos[0].pressure(rho, t_c[0], p_ref);
+                let mut r = [0.0; MAX_MATERIALS];
+                let mut th = [0.0; MAX_MATERIALS];
+                r[0] = rho;
+                th[0] = 1.0;
+                (p, r, th, 0)
+            } else {
+                let cell = EquilibriumCell {
+                    eos: &eos[..n],
+                    mass: &m_c[..n],
+                    sp_vol: &v_c[..n],
+                    temp: &t_c[..n],
+                    cell_volume: vol,
+                    p_ref,
+                };
+                match equilibrate(&cell, pe[k]) {
+                    Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
+                    Err(_) => {
+                        it[k] = FAILED;
+                        continue;
+                    }
+                }
+            };
+            let mut skap = 0.0;
+            for m in 0..n {
+                let (sv, rm, vf, ss, ka) = o.get(m);
+                let c2 = eos[m].sound_speed_sq(rho[m], t_c[m]);
+                rm[k] = rho[m];
+                sv[k] = 1.0 / rho[m];
+                vf[k] = theta[m];
+                ss[k] = c2.max(0.0).sqrt();
+                ka[k] = sv[k] / c2;
+                skap += theta[m] * ka[k];
+            }
+            pe[k] = press;
+            it[k] = iters;
+            sk[k] = skap;
+            sr[k] = rho_sum;
+        }
+    });
+    if let Some(c) = press_eq_iters.par_iter().position_first(|&x| x == FAILED) {
+        let ijk = grid.0.cell_ijk(c);
+        let detail: Vec<String> = (0..n)
+            .map(|m| format!("M{m} = {:e} kg, T{m} = {:e} K", mass[m][c], temp[m][c]))
+            .collect();
+        status.fail(
+            &clock,
+            Step::EquilibriumPressure.label(),
+            format!(
+                "equilibrium pressure did not converge in cell {ijk:?} ({})",
+                detail.join(", ")
+            ),
+        );
+    }
+}
+
+/// Upwind θ of the face between `lo` and `hi` with Courant number `f` (> 0: flow to `hi`).
+#[inline]
+fn upwind(f: f64, theta: &[f64], lo: usize, hi: usize) -> f64 {
+    if f >= 0.0 {
+        theta[lo] * f
+    } else {
+        theta[hi] * f
+    }
+}
+
+/// Step 5: ΔP = −Σ_m (net outflow of θ_m through the faces)/Σθκ on interior cells, with
+/// first-order upwind θ and the exchanged face velocities; P = p_eq + ΔP. Ghosts keep
+/// P = p_eq (their equilibrium was computed from the BC-filled ghost state).
+pub fn pressure_increment(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    work: Res<IceWork>,
+    mut shared: ResMut<SharedCells>,
+    q: Query<(&Material, &CellFields, &FaceVelocity)>,
+) {
+    let l = Layout::new(&grid.0);
+    let dt = clock.dt;
+    let mut theta: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut face: [&[Vec<f64>; 3]; MAX_MATERIALS] = [&EMPTY3; MAX_MATERIALS];
+    for (mat, cf, fv) in q.iter() {
+        theta[mat.index] = &cf.vol_frac;
+        face[mat.index] = &fv.vel;
+    }
+    let n = cfg.n_mat;
+    let sum_kappa = &work.sum_kappa;
+    let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
+    let SharedCells {
+        press_eq,
+        press,
+        del_press,
+        ..
+    } = &mut *shared;
+    let press_eq = &*press_eq;
+    par_rows(
+        (&mut press[..], &mut del_press[..]),
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, (p, dp)| {
+            l.rows(off, p.len(), |start, j, k| {
+                let r = start - off;
+                let interior = l.interior_row(j, k);
+                for i in 0..l.row() {
+                    let c = start + i;
+                    if !interior || !l.inside(0, i) {
+                        p[r + i] = press_eq[c];
+                        dp[r + i] = 0.0;
+                        continue;
+                    }
+                    let mut outflow = 0.0;
+                    for m in 0..n {
+                        let th = theta[m];
+                        for d in 0..l.dim {
+                            let s = l.stride[d];
+                            let f_lo = face[m][d][c] * courant[d];
+                            let f_hi = face[m][d][c + s] * courant[d];
+                            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
+                        }
+                    }
+                    let delta = -outflow / sum_kappa[c];
+                    dp[r + i] = delta;
+                    p[r + i] = (press_eq[c] + delta).max(1e-12);
+                }
+            });
+        },
+    );
+}
+
+static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
+/// Step 6: P_f = (P_L Σρ̄_R + P_R Σρ̄_L)/(Σρ̄_L + Σρ̄_R) on every face.
+pub fn face_pressure(grid: Res<GridRes>, shared: Res<SharedCells>, mut work: ResMut<IceWork>) {
+    let l = Layout::new(&grid.0);
+    let IceWork {
+        sum_rho,
+        press_face,
+        ..
+    } = &mut *work;
+    let sum_rho = &*sum_rho;
+    let press = &shared.press;
+    let [a, b, c] = press_face;
+    par_rows(
+        (&mut a[..], &mut b[..], &mut c[..]),
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, (f0, f1, f2)| {
+            let mut out: [&mut [f64]; 3] = [f0, f1, f2];
+            l.rows(off, out[0].len(), |start, j, k| {
+                for (d, o) in out.iter_mut().enumerate().take(l.dim) {
+                    let Some(range) = l.face_i(d, j, k) else {
+                        continue;
+                    };
+                    let s = l.stride[d];
+                    for i in range {
+                        let hi = start + i;
+                        let lo = hi - s;
+                        let (rl, rr) = (sum_rho[lo], sum_rho[hi]);
+                        o[hi - off] = (press[lo] * rr + press[hi] * rl) / (rl + rr + 1e-100);
+                    }
+                }
+            });
+        },
+    );
+}

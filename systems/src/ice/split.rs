@@ -1,0 +1,155 @@
+//! Race-free parallel loops over several cell arrays at once, without allocation.
+//!
+//! A step that updates one field of every material per cell (equilibration, exchange) must
+//! hand each rayon task the *same* sub-range of N separate `Vec`s. [`Split`] cuts a bundle of
+//! mutable slices (tuples, per-material arrays) at one index; [`par_rows`] recursively halves
+//! the bundle at whole x-rows with `rayon::join` and calls the body once per piece with the
+//! flat index of its first cell. Every cell is written by exactly one task, and nothing is
+//! reduced, so results do not depend on the thread count.
+
+use super::eos::MAX_MATERIALS;
+
+/// A bundle of mutable slices that can be cut at one flat index.
+pub trait Split: Sized + Send {
+    /// Cut at `mid`: the first part holds indices `..mid`.
+    fn split_at(self, mid: usize) -> (Self, Self);
+}
+
+impl<T: Send> Split for &mut [T] {
+    #[inline]
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        if self.is_empty() {
+            (self, &mut [])
+        } else {
+            self.split_at_mut(mid)
+        }
+    }
+}
+
+impl<T: Split> Split for Option<T> {
+    #[inline]
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        match self {
+            Some(s) => {
+                let (a, b) = s.split_at(mid);
+                (Some(a), Some(b))
+            }
+            None => (None, None),
+        }
+    }
+}
+
+macro_rules! tuple_split {
+    ($($t:ident $i:tt),+) => {
+        #[allow(non_snake_case)]
+        impl<$($t: Split),+> Split for ($($t,)+) {
+            #[inline]
+            fn split_at(self, mid: usize) -> (Self, Self) {
+                $(let $t = self.$i.split_at(mid);)+
+                (($($t.0,)+), ($($t.1,)+))
+            }
+        }
+    };
+}
+tuple_split!(A 0);
+tuple_split!(A 0, B 1);
+tuple_split!(A 0, B 1, C 2);
+tuple_split!(A 0, B 1, C 2, D 3);
+tuple_split!(A 0, B 1, C 2, D 3, E 4);
+tuple_split!(A 0, B 1, C 2, D 3, E 4, F 5);
+
+/// One bundle per material (slot = material index; `None` past the last material).
+pub struct PerMat<T>(pub [Option<T>; MAX_MATERIALS]);
+
+impl<T> PerMat<T> {
+    /// Empty.
+    pub fn new() -> Self {
+        Self(std::array::from_fn(|_| None))
+    }
+    /// Bundle of material `m`.
+    #[inline]
+    pub fn get(&mut self, m: usize) -> &mut T {
+        self.0[m].as_mut().expect("material slot")
+    }
+}
+
+impl<T> Default for PerMat<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Split> Split for PerMat<T> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let mut a = PerMat::new();
+        let mut b = PerMat::new();
+        for (m, s) in self.0.into_iter().enumerate() {
+            let (x, y) = s.split_at(mid);
+            a.0[m] = x;
+            b.0[m] = y;
+        }
+        (a, b)
+    }
+}
+
+/// Query items placed by material index (a stack array: no allocation per step).
+pub fn by_index<'a, T>(
+    items: impl Iterator<Item = (&'a mpmice_engine::components::Material, T)>,
+) -> [Option<T>; MAX_MATERIALS] {
+    let mut out: [Option<T>; MAX_MATERIALS] = std::array::from_fn(|_| None);
+    for (mat, t) in items {
+        out[mat.index] = Some(t);
+    }
+    out
+}
+
+/// Run `body(first_index, piece)` over pieces of `len` cells cut at multiples of `row`
+/// cells, in parallel; a piece is at least `min_len` cells unless it is the whole range.
+pub fn par_rows<S, F>(bundle: S, len: usize, row: usize, min_len: usize, body: &F)
+where
+    S: Split,
+    F: Fn(usize, S) + Sync,
+{
+    rec(bundle, 0, len, row.max(1), min_len.max(1), body);
+}
+
+fn rec<S, F>(bundle: S, offset: usize, len: usize, row: usize, min_len: usize, body: &F)
+where
+    S: Split,
+    F: Fn(usize, S) + Sync,
+{
+    let rows = len / row;
+    if len < 2 * min_len || rows < 2 {
+        body(offset, bundle);
+        return;
+    }
+    let mid = (rows / 2) * row;
+    let (a, b) = bundle.split_at(mid);
+    rayon::join(
+        || rec(a, offset, mid, row, min_len, body),
+        || rec(b, offset + mid, len - mid, row, min_len, body),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_index_written_once_per_material() {
+        let mut a = vec![0usize; 1000];
+        let mut b = vec![0usize; 1000];
+        let mut pm: PerMat<&mut [usize]> = PerMat::new();
+        pm.0[0] = Some(&mut a);
+        pm.0[1] = Some(&mut b);
+        par_rows(pm, 1000, 10, 50, &|off, mut p: PerMat<&mut [usize]>| {
+            for m in 0..2 {
+                for (k, x) in p.get(m).iter_mut().enumerate() {
+                    *x += off + k + m;
+                }
+            }
+        });
+        assert!(a.iter().enumerate().all(|(i, x)| *x == i));
+        assert!(b.iter().enumerate().all(|(i, x)| *x == i + 1));
+    }
+}
