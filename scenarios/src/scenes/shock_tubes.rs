@@ -82,6 +82,7 @@ fn state(shape: Shape, rho: f64, u: f64, p: f64, gamma: f64, cv: f64) -> Region 
         pressure: Some(p),
         density: Some(rho),
         volume_fraction: 1.0,
+        volume_fraction_profile: None,
     }
 }
 
@@ -233,6 +234,7 @@ pub fn exchange_relaxation() -> Scene {
         pressure: Some(p),
         density: None,
         volume_fraction: 0.5,
+        volume_fraction_profile: None,
     };
     s.materials = vec![
         MaterialSpec {
