@@ -5,9 +5,12 @@
 //!   `l1_density`, `l1_velocity`, `l1_pressure` = Σ_c |q_c − q_exact(x_c, t)| Δx over the
 //!   interior cells, with the mixture density Σ_m ρ̄_m, the mass-weighted velocity
 //!   Σ M_m u_m / Σ M_m and the cell pressure; the exact solution is sampled at the cell centres.
-//!   With `interface_cells = w`, also the pressure and velocity oscillation at the material
-//!   interface: max |p − p*|/p* and max |u − u*|/|u*| over the cells within w cells of the exact
-//!   contact position x0 + u* t.
+//!   With `interface_cells = w`, also the behaviour at the material interface, over the cells
+//!   within w cells of the exact contact position x0 + u* t, where the exact p and u are the
+//!   uniform p*, u*: `interface_pressure_oscillation` = (max p − min p)/p* and
+//!   `interface_velocity_oscillation` = (max u − min u)/|u*| (spurious variation across the
+//!   contact), and `interface_pressure_error` = max |p − p*|/p*, `interface_velocity_error` =
+//!   max |u − u*|/|u*| (which include any error of the star state itself).
 //! * [`ExchangeRelaxation`] (`type = "exchange_relaxation"`): a uniform two-material box where
 //!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
 //!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
@@ -113,7 +116,13 @@ impl Analysis for RiemannTube {
         let (mut l1_rho, mut l1_u, mut l1_p) = (0.0, 0.0, 0.0);
         let (p_star, u_star) = (self.exact.p_star(), self.exact.u_star());
         let x_contact = self.x0 + u_star * t;
-        let (mut osc_p, mut osc_u) = (0.0_f64, 0.0_f64);
+        // Within the interface window: extreme values of p and u (the exact ones are p*, u*).
+        let (mut p_lo, mut p_hi, mut u_lo, mut u_hi) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         let mut nonfinite = 0usize;
         for c in grid.interior_cells() {
             let x = grid.cell_center(grid.cell_ijk(c)).x;
@@ -140,8 +149,8 @@ impl Analysis for RiemannTube {
             if let Some(w) = self.interface_cells
                 && (x - x_contact).abs() <= w as f64 * grid.dx.x
             {
-                osc_p = osc_p.max((p - p_star).abs() / p_star);
-                osc_u = osc_u.max((u - u_star).abs() / u_star.abs().max(f64::MIN_POSITIVE));
+                (p_lo, p_hi) = (p_lo.min(p), p_hi.max(p));
+                (u_lo, u_hi) = (u_lo.min(u), u_hi.max(u));
             }
         }
         let mut m = Map::new();
@@ -154,8 +163,19 @@ impl Analysis for RiemannTube {
         m.insert("cells".into(), json!(grid.cells[0]));
         m.insert("nonfinite_cells".into(), json!(nonfinite));
         if self.interface_cells.is_some() {
-            m.insert("interface_pressure_oscillation".into(), json!(osc_p));
-            m.insert("interface_velocity_oscillation".into(), json!(osc_u));
+            let u_scale = u_star.abs().max(f64::MIN_POSITIVE);
+            m.insert(
+                "interface_pressure_oscillation".into(),
+                json!((p_hi - p_lo) / p_star),
+            );
+            m.insert(
+                "interface_velocity_oscillation".into(),
+                json!((u_hi - u_lo) / u_scale),
+            );
+            let p_err = (p_hi - p_star).abs().max((p_lo - p_star).abs()) / p_star;
+            let u_err = (u_hi - u_star).abs().max((u_lo - u_star).abs()) / u_scale;
+            m.insert("interface_pressure_error".into(), json!(p_err));
+            m.insert("interface_velocity_error".into(), json!(u_err));
             m.insert("contact_position".into(), json!(x_contact));
         }
         m

@@ -248,7 +248,7 @@ pub fn exchange_relaxation() -> Scene {
     ];
     s.exchange = ExchangeSpec {
         momentum: vec![1e3],
-        heat: vec![1e3],
+        heat: vec![1e6],
     };
     s.output.frames = 0;
     s.analysis = [("type".to_string(), toml::Value::from("exchange_relaxation"))]
