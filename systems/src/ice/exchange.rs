@@ -361,6 +361,56 @@ mod tests {
     }
 
     #[test]
+    fn three_material_scan_over_k_and_dt_stays_in_the_convex_hull() {
+        // Validation §3.2: K from 1 to 1e18 (and beyond), Δt from 1e-9 to 1e-3 s.
+        let sp_vol = [1.0 / 1.2, 1.0 / 0.16, 1.0 / 1000.0];
+        let vol_frac = [0.45, 0.35, 0.2];
+        let w = weights(&vol_frac, &sp_vol, &[1.0; 3]);
+        let u0 = [
+            DVec3::new(30.0, -1.0, 2.0),
+            DVec3::new(-10.0, 5.0, 2.0),
+            DVec3::new(0.5, 0.0, -7.0),
+        ];
+        let total = |u: &[DVec3]| (0..3).fold(DVec3::ZERO, |a, r| a + u[r] * w[r]);
+        let mean = total(&u0) / w.iter().sum::<f64>();
+        for dt_exp in [-9, -6, -3] {
+            let dt = 10f64.powi(dt_exp);
+            for k_exp in (0..=30).step_by(3) {
+                let kk = 10f64.powi(k_exp);
+                let k = k_matrix(3, &[kk, 2.0 * kk, 0.5 * kk]);
+                let mut u = u0;
+                exchange_vec3(3, &k, &sp_vol, &vol_frac, dt, &mut u);
+                for c in 0..3 {
+                    let lo = u0.iter().map(|v| v[c]).fold(f64::INFINITY, f64::min);
+                    let hi = u0.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
+                    for (r, v) in u.iter().enumerate() {
+                        assert!(
+                            v[c] >= lo && v[c] <= hi,
+                            "dt=1e{dt_exp} K=1e{k_exp}: u[{r}][{c}] = {} outside [{lo}, {hi}]",
+                            v[c]
+                        );
+                    }
+                    let (p0, p1) = (total(&u0)[c], total(&u)[c]);
+                    let mag: f64 = (0..3).map(|r| (w[r] * u0[r][c]).abs()).sum();
+                    assert!(
+                        (p1 - p0).abs() <= 16.0 * f64::EPSILON * mag,
+                        "dt=1e{dt_exp} K=1e{k_exp}: momentum {p0} → {p1}"
+                    );
+                }
+                // Smallest λΔt of the three pairs ≳ 1e13: the mixture limit to 1e-12.
+                if kk * dt * 0.2 * 1e-3 >= 1e13 {
+                    for v in &u {
+                        assert!(
+                            (*v - mean).abs().max_element() <= 1e-12 * 30.0,
+                            "dt=1e{dt_exp} K=1e{k_exp}: {v} vs {mean}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn plain_elimination_of_i_plus_b_loses_the_answer_at_large_k() {
         // The reason for the subtraction-free form: the textbook 2×2 elimination of (I + B)Δq = b
         // at K = 1e20 cancels catastrophically in the second pivot.
