@@ -36,31 +36,28 @@ const K_MAX: f64 = 1e200;
 /// Largest coupling coefficient kept (guards overflow for absurd Δt·v).
 const BETA_MAX: f64 = f64::MAX / (4.0 * MAX_MATERIALS as f64);
 
-/// The eliminated exchange system of one cell (forward multipliers and back-substitution rows).
-struct Factor {
-    n: usize,
+/// The eliminated exchange system of one cell, stored in place: `lu[k][j]` (j > k) is the
+/// coupling b_kj of row k when k is eliminated (back substitution), `lu[i][k]` (i > k) the
+/// forward multiplier b_ik/pivot_k.
+struct Factor<const N: usize> {
     /// Row scaling 1/(1 + Σ_s β_rs) applied to the right-hand side.
-    row_scale: [f64; M],
+    row_scale: [f64; N],
     /// Pivot (diagonal) of row k when it is eliminated.
-    pivot: [f64; M],
-    /// lower[i][k] = b_ik / pivot_k (i > k): forward multipliers.
-    lower: [[f64; M]; M],
-    /// upper[k][j] = b_kj (j > k) at the elimination of k: back substitution.
-    upper: [[f64; M]; M],
+    pivot: [f64; N],
+    lu: [[f64; N]; N],
 }
 
 /// β_rs = Δt v_r θ_s K_rs scale_r, or `None` if nothing couples.
-fn coupling(
-    n: usize,
+fn coupling<const N: usize>(
     k: &[f64],
     sp_vol: &[f64],
     vol_frac: &[f64],
     scale: Option<&[f64]>,
     dt: f64,
-) -> Option<[[f64; M]; M]> {
-    assert!(n <= M, "exchange supports at most {M} materials, got {n}");
+) -> Option<[[f64; N]; N]> {
+    let n = N;
     assert!(k.len() >= n * n && sp_vol.len() >= n && vol_frac.len() >= n);
-    let mut beta = [[0.0; M]; M];
+    let mut beta = [[0.0; N]; N];
     let mut any = false;
     for r in 0..n {
         let s_r = scale.map_or(1.0, |s| s[r]);
@@ -80,36 +77,30 @@ fn coupling(
     any.then_some(beta)
 }
 
-/// Subtraction-free elimination of q'_r + Σ_s β_rs (q'_r − q'_s) = q_r.
-fn factor(n: usize, beta: &[[f64; M]; M]) -> Factor {
+/// Subtraction-free elimination of q'_r + Σ_s β_rs (q'_r − q'_s) = q_r (consumes β).
+fn factor<const N: usize>(mut b: [[f64; N]; N]) -> Factor<N> {
+    let n = N;
     let mut f = Factor {
-        n,
-        row_scale: [0.0; M],
-        pivot: [0.0; M],
-        lower: [[0.0; M]; M],
-        upper: [[0.0; M]; M],
+        row_scale: [0.0; N],
+        pivot: [0.0; N],
+        lu: [[0.0; N]; N],
     };
     // Scaled rows: weight a_r = 1/d_r, couplings b_rs = β_rs/d_r (all ≤ 1, no overflow).
-    let mut a = [0.0; M];
-    let mut b = [[0.0; M]; M];
+    let mut a = [0.0; N];
     for r in 0..n {
-        let sum: f64 = (0..n).map(|s| beta[r][s]).sum();
-        let d = 1.0 + sum;
+        let d = 1.0 + b[r][..n].iter().sum::<f64>();
         f.row_scale[r] = 1.0 / d;
         a[r] = 1.0 / d;
-        for s in 0..n {
-            b[r][s] = beta[r][s] / d;
+        for x in &mut b[r][..n] {
+            *x /= d;
         }
     }
     for kk in 0..n {
-        let piv = a[kk] + ((kk + 1)..n).map(|j| b[kk][j]).sum::<f64>();
+        let piv = a[kk] + b[kk][kk + 1..n].iter().sum::<f64>();
         f.pivot[kk] = piv;
-        for j in (kk + 1)..n {
-            f.upper[kk][j] = b[kk][j];
-        }
         for i in (kk + 1)..n {
             let l = b[i][kk] / piv;
-            f.lower[i][kk] = l;
+            b[i][kk] = l;
             if l == 0.0 {
                 continue;
             }
@@ -121,21 +112,23 @@ fn factor(n: usize, beta: &[[f64; M]; M]) -> Factor {
             }
         }
     }
+    f.lu = b;
     f
 }
 
 /// Overwrite `q` with the solution q' (a convex combination of the old q).
-fn solve<T>(f: &Factor, q: &mut [T])
+fn solve<const N: usize, T>(f: &Factor<N>, q: &mut [T])
 where
     T: Copy + Add<Output = T> + Mul<f64, Output = T>,
 {
-    let n = f.n;
+    let n = N;
     // Forward: f'_i = a_i q_i + Σ_{k<i} l_ik f'_k (kept in q).
     for i in 0..n {
         let mut acc = q[i] * f.row_scale[i];
         for kk in 0..i {
-            if f.lower[i][kk] != 0.0 {
-                acc = acc + q[kk] * f.lower[i][kk];
+            let l = f.lu[i][kk];
+            if l != 0.0 {
+                acc = acc + q[kk] * l;
             }
         }
         q[i] = acc;
@@ -144,11 +137,92 @@ where
     for kk in (0..n).rev() {
         let mut acc = q[kk];
         for j in (kk + 1)..n {
-            if f.upper[kk][j] != 0.0 {
-                acc = acc + q[j] * f.upper[kk][j];
+            let u = f.lu[kk][j];
+            if u != 0.0 {
+                acc = acc + q[j] * u;
             }
         }
         q[kk] = acc * (1.0 / f.pivot[kk]);
+    }
+}
+
+/// The same elimination written out for two materials (β₀₁ = b, β₁₀ = c):
+/// q'_1 = ((1 + b) q_1 + c q_0)/(1 + b + c), q'_0 = (q_0 + b q'_1)/(1 + b).
+#[inline]
+fn solve_two<T>(b: f64, c: f64, q: &mut [T])
+where
+    T: Copy + Add<Output = T> + Mul<f64, Output = T>,
+{
+    let q1 = (q[1] * (1.0 + b) + q[0] * c) * (1.0 / (1.0 + b + c));
+    q[0] = (q[0] + q1 * b) * (1.0 / (1.0 + b));
+    q[1] = q1;
+}
+
+/// β for two materials (no arrays), or `None` if they do not couple.
+#[inline]
+fn coupling_two(
+    k: &[f64],
+    sp_vol: &[f64],
+    vol_frac: &[f64],
+    scale: [f64; 2],
+    dt: f64,
+) -> Option<(f64, f64)> {
+    let one = |r: usize, s: usize| {
+        let k_rs = k[r * 2 + s];
+        if !(k_rs > 0.0 && vol_frac[s] > 0.0) {
+            return 0.0;
+        }
+        let b = dt * sp_vol[r] * vol_frac[s] * k_rs.min(K_MAX) * scale[r];
+        if b > 0.0 { b.min(BETA_MAX) } else { 0.0 }
+    };
+    let (b, c) = (one(0, 1), one(1, 0));
+    (b > 0.0 || c > 0.0).then_some((b, c))
+}
+
+/// Exchange among exactly N materials (N ≥ 3; two use [`solve_two`]).
+fn exchange_n<const N: usize, T>(
+    k: &[f64],
+    sp_vol: &[f64],
+    vol_frac: &[f64],
+    scale: Option<&[f64]>,
+    dt: f64,
+    q: &mut [T],
+) where
+    T: Copy + Add<Output = T> + Mul<f64, Output = T>,
+{
+    if let Some(beta) = coupling::<N>(k, sp_vol, vol_frac, scale, dt) {
+        solve(&factor(beta), &mut q[..N]);
+    }
+}
+
+/// Fixed-size dispatch on the number of materials.
+fn exchange_any<T>(
+    n: usize,
+    k: &[f64],
+    sp_vol: &[f64],
+    vol_frac: &[f64],
+    scale: Option<&[f64]>,
+    dt: f64,
+    q: &mut [T],
+) where
+    T: Copy + Add<Output = T> + Mul<f64, Output = T>,
+{
+    match n {
+        0 | 1 => {}
+        2 => {
+            assert!(k.len() >= 4 && sp_vol.len() >= 2 && vol_frac.len() >= 2 && q.len() >= 2);
+            let sc = scale.map_or([1.0, 1.0], |s| [s[0], s[1]]);
+            if let Some((b, c)) = coupling_two(k, sp_vol, vol_frac, sc, dt) {
+                solve_two(b, c, q);
+            }
+        }
+        3 => exchange_n::<3, T>(k, sp_vol, vol_frac, scale, dt, q),
+        4 => exchange_n::<4, T>(k, sp_vol, vol_frac, scale, dt, q),
+        5 => exchange_n::<5, T>(k, sp_vol, vol_frac, scale, dt, q),
+        6 => exchange_n::<6, T>(k, sp_vol, vol_frac, scale, dt, q),
+        7 => exchange_n::<7, T>(k, sp_vol, vol_frac, scale, dt, q),
+        8 => exchange_n::<8, T>(k, sp_vol, vol_frac, scale, dt, q),
+        _ => panic!("exchange supports at most {M} materials, got {n}"),
     }
 }
 
@@ -169,9 +243,7 @@ pub fn exchange_scalar(
         return;
     }
     assert!(scale.len() >= n && q.len() >= n);
-    if let Some(beta) = coupling(n, k, sp_vol, vol_frac, Some(scale), dt) {
-        solve(&factor(n, &beta), &mut q[..n]);
-    }
+    exchange_any(n, k, sp_vol, vol_frac, Some(scale), dt, q);
 }
 
 /// Same matrix for the three components of a velocity (factorise once).
@@ -187,9 +259,7 @@ pub fn exchange_vec3(
         return;
     }
     assert!(u.len() >= n);
-    if let Some(beta) = coupling(n, k, sp_vol, vol_frac, None, dt) {
-        solve(&factor(n, &beta), &mut u[..n]);
-    }
+    exchange_any(n, k, sp_vol, vol_frac, None, dt, u);
 }
 
 #[cfg(test)]
@@ -411,6 +481,25 @@ mod tests {
     }
 
     #[test]
+    fn two_material_closed_form_equals_the_general_elimination() {
+        let scale = [1.0 / CV[0], 1.0 / CV[1]];
+        for e in (0..=24).step_by(2) {
+            let k = k_matrix(2, &[10f64.powi(e)]);
+            let mut fast = [350.0, 290.0];
+            exchange_scalar(2, &k, &SP_VOL, &VOL_FRAC, &scale, 1e-4, &mut fast);
+            let beta = coupling::<2>(&k, &SP_VOL, &VOL_FRAC, Some(&scale), 1e-4).unwrap();
+            let mut general = [350.0, 290.0];
+            solve(&factor(beta), &mut general);
+            for r in 0..2 {
+                assert!(
+                    (fast[r] - general[r]).abs() <= 4.0 * f64::EPSILON * 350.0,
+                    "K=1e{e}: {fast:?} vs {general:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn plain_elimination_of_i_plus_b_loses_the_answer_at_large_k() {
         // The reason for the subtraction-free form: the textbook 2×2 elimination of (I + B)Δq = b
         // at K = 1e20 cancels catastrophically in the second pivot.
@@ -423,10 +512,7 @@ mod tests {
             (plain_pivot - exact_pivot).abs() > 1e-3 * exact_pivot,
             "{plain_pivot} vs {exact_pivot}"
         );
-        let f = factor(
-            2,
-            &coupling(2, &k_matrix(2, &[kk]), &SP_VOL, &VOL_FRAC, None, dt).unwrap(),
-        );
+        let f = factor(coupling::<2>(&k_matrix(2, &[kk]), &SP_VOL, &VOL_FRAC, None, dt).unwrap());
         // Our pivot of row 1 is (a_1 + l b...) scaled by 1/d_1: compare in the same scaling.
         let scaled = exact_pivot / (1.0 + b10);
         assert!(
