@@ -1,4 +1,4 @@
-//! The `mpmice` command line: `list`, `show`, `run`, `schedule`, `bench`.
+//! The `mpmice` command line: `list`, `show`, `run`, `schedule`, `bench`, `study`.
 //!
 //! Exit codes: 0 success, 1 the run failed (diagnosis printed, last good frames kept),
 //! 2 invalid input (unknown scene, bad parameter, unreadable file).
@@ -63,6 +63,30 @@ enum Command {
         /// Override a field (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// Accuracy against cost: run a scene at several resolutions, tabulate and plot an error
+    /// metric against resolution and wall-clock time, fit the order of accuracy.
+    Study {
+        /// Built-in scene name or path to a scene .toml file.
+        scene: String,
+        /// Comma-separated resolutions, coarse to fine.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![16usize, 32, 64])]
+        resolutions: Vec<usize>,
+        /// The metric of summary.json to study (e.g. velocity_error, l1_density).
+        #[arg(long)]
+        metric: String,
+        /// Also vary one key: KEY=V1,V2,... (one series per value).
+        #[arg(long, value_name = "KEY=V1,V2")]
+        vary: Option<String>,
+        /// Override a field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output directory for study.md, study.csv, study.svg (default: out/study-<scene>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
     },
     /// Time the stepping loop alone (no output, warm-up excluded); prints one JSON object.
     Bench {
@@ -201,6 +225,39 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 Err(e) => {
                     eprintln!("error: {e}");
                     1
+                }
+            }
+        }
+        Command::Study {
+            scene,
+            resolutions,
+            metric,
+            vary,
+            sets,
+            out,
+            threads,
+        } => {
+            let s = match scene_with(&scene, &sets) {
+                Ok(s) => s,
+                Err(e) => return fail_input(&e),
+            };
+            match crate::study::run_study(&s, &[], &resolutions, &metric, vary.as_deref(), threads)
+            {
+                Ok(points) => {
+                    let dir = out
+                        .unwrap_or_else(|| PathBuf::from("out").join(format!("study-{}", s.name)));
+                    let title = format!("{}: {metric} vs cost", s.name);
+                    if let Err(e) = crate::study::write(&dir, &points, &title, &metric) {
+                        eprintln!("error: {e}");
+                        return 1;
+                    }
+                    print!("{}", crate::study::markdown(&points, &metric));
+                    eprintln!("wrote {}/study.{{md,csv,svg}}", dir.display());
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    if e.contains("no metric") { 2 } else { 1 }
                 }
             }
         }

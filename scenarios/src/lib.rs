@@ -7,6 +7,7 @@
 //! * [`scenes`]: scene constructors.
 //! * [`analysis`]: accuracy metrics against exact solutions.
 //! * [`runner`]: the run loop, output, `summary.json`.
+//! * [`study`]: accuracy against cost over resolutions.
 //! * [`cli`]: the command line.
 #![warn(missing_docs)]
 
@@ -17,3 +18,4 @@ pub mod invariants;
 pub mod output;
 pub mod runner;
 pub mod scenes;
+pub mod study;
