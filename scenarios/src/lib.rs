@@ -4,3 +4,5 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod builtin;
+pub mod scenes;

@@ -68,7 +68,7 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
         return Err(SceneErrors(errors));
     }
     if effects.has(Effect::SolidMechanics) {
-        crate::mpm::schedule(&mut b, scene);
+        crate::mpm::schedule(&mut b, scene)?;
     }
     if effects.has(Effect::FluidFlow) {
         crate::ice::schedule(&mut b, scene);

@@ -7,6 +7,8 @@ use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
+pub mod mpm;
+
 /// A scene-specific measurement of accuracy.
 pub trait Analysis: Send {
     /// Observe the state (called once before the first step and after every step; cheap
@@ -23,6 +25,9 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
     };
     let kind = kind.as_str().ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
     match kind {
+        "vibrating_bar" => Ok(Some(Box::new(mpm::VibratingBar::new(scene)?))),
+        "colliding_disks" => Ok(Some(Box::new(mpm::CollidingDisks::new(scene)?))),
+        "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
         other => Err(SceneError::new("analysis.type", format!("unknown analysis `{other}`"))),
     }
 }

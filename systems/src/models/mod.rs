@@ -145,6 +145,10 @@ pub fn propose_time_step<M: ConstitutiveModel>(
     mut ctl: ResMut<TimeStepControl>,
     q: Query<(&M, &Particles, &mpmice_engine::components::Material)>,
 ) {
+    if ctl.fixed.is_some() {
+        // A fixed step ignores proposals: do not pay for the velocity reductions.
+        return;
+    }
     let g = &grid.0;
     for (model, p, mat) in &q {
         let c = model.wave_speed(mat.density);

@@ -1,7 +1,185 @@
-//! MPM for solids (paper §2.3, Eqs. 5–10; steps 1, 7, 8 and 13).
+//! MPM for solids (paper §2.3, Eqs. 5–10; steps 1, 7, 8 and 13 of §2.4).
+//!
+//! * Step 1 ([`p2g`]): lumped nodal mass and momentum, nodal velocity v_i (Eqs. 5–6), velocity BCs.
+//! * Step 7: σ_p from F_p by the material's constitutive model (`models::update_stress`).
+//! * Step 8 ([`forces`]): internal force f_int = −Σ_p V_p σ_p ∇S_ip (Eq. 7), grid acceleration
+//!   a_i = f_int/m_i + g − c·v_i and v*_i = v_i + Δt a_i (Eq. 8), BCs on v*.
+//! * Step 13 ([`g2p`]): FLIP particle update (Eqs. 9–10), L_p, F_p, V_p, and the particle
+//!   health check (non-finite state, J ≤ 0, particle leaving the grid).
+//!
+//! Each system is monomorphised over the number of active axes `D` and the stencil width `N`
+//! (2 linear, 3 uGIMP), see [`shape`]. Scatters go through [`slabs`] (deterministic, no atomics).
 
-use mpmice_engine::scene::Scene;
-use mpmice_engine::schedule::SimBuilder;
+pub mod forces;
+pub mod g2p;
+pub mod p2g;
+pub mod shape;
+pub mod slabs;
 
-/// Add the MPM systems of the scene to the schedule.
-pub fn schedule(_b: &mut SimBuilder, _scene: &Scene) {}
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use mpmice_engine::components::{Material, NodeFields, ParticleLayout, Particles};
+use mpmice_engine::error::{SceneError, SceneErrors};
+use mpmice_engine::grid::{Face, Grid, Side};
+use mpmice_engine::scene::{FaceBc, Scene, ShapeFunction};
+use mpmice_engine::schedule::{SimBuilder, Step};
+use shape::ShapeGeom;
+use slabs::Slabs;
+
+/// Fraction of a full node's mass below which a node gets no internal-force acceleration.
+pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
+
+/// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum NodeBc {
+    /// Zero the component normal to the face (`symmetry`).
+    ZeroNormal,
+    /// Zero all components (`wall`).
+    ZeroAll,
+    /// Prescribe the velocity (`dirichlet` with a velocity).
+    Value(DVec3),
+}
+
+/// One velocity constraint: the node planes `planes` along `axis` get `bc`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeConstraint {
+    /// Axis normal to the face.
+    pub axis: usize,
+    /// Storage node indices along `axis` of the boundary plane and the ghost plane beyond.
+    pub planes: [usize; 2],
+    /// The constraint.
+    pub bc: NodeBc,
+}
+
+/// Per-material MPM scratch state created at setup (no allocation during a step).
+#[derive(Component, Clone, Debug)]
+pub struct MpmScratch {
+    /// Shape-function constants of this material.
+    pub geom: ShapeGeom,
+    /// Particle binning and slab scatter buffers.
+    pub slabs: Slabs,
+    /// Whether node plane k held mass in the last P2G (planes without mass are skipped).
+    pub plane_active: Vec<bool>,
+    /// Nodes lighter than this get no internal-force acceleration (kg).
+    pub tiny_mass: f64,
+    /// Velocity BCs of the domain faces.
+    pub constraints: Vec<NodeConstraint>,
+    /// Lower and upper limit of particle positions (the grid with its half ghost layer).
+    pub bounds: [DVec3; 2],
+}
+
+/// The velocity constraints of the faces of `grid`; `periodic` is rejected.
+pub fn node_constraints(
+    grid: &Grid,
+    faces: &[FaceBc; 6],
+) -> Result<Vec<NodeConstraint>, SceneError> {
+    let mut out = Vec::new();
+    for face in Face::ALL {
+        if !grid.active(face.axis) {
+            continue;
+        }
+        let n = grid.cells[face.axis];
+        let planes = match face.side {
+            Side::Lower => [1, 0],
+            Side::Upper => [n + 1, n + 2],
+        };
+        let bc = match &faces[face.slot()] {
+            FaceBc::Symmetry => NodeBc::ZeroNormal,
+            FaceBc::Wall => NodeBc::ZeroAll,
+            FaceBc::Dirichlet {
+                velocity: Some(v), ..
+            } => NodeBc::Value(DVec3::from_array(*v)),
+            FaceBc::Dirichlet { velocity: None, .. } | FaceBc::ZeroGradient => continue,
+            FaceBc::Periodic => {
+                return Err(SceneError::new(
+                    format!("domain.boundaries.{}", face.name()),
+                    "periodic boundaries are not supported for solid (MPM) materials; use symmetry, wall, zero_gradient or dirichlet",
+                ));
+            }
+        };
+        out.push(NodeConstraint {
+            axis: face.axis,
+            planes,
+            bc,
+        });
+    }
+    Ok(out)
+}
+
+/// Apply the velocity constraints to `vel` (all nodes of the constrained planes).
+pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut [DVec3]) {
+    let dims = grid.node_dims();
+    for c in constraints {
+        let (a, b) = ((c.axis + 1) % 3, (c.axis + 2) % 3);
+        for &k in &c.planes {
+            for j in 0..dims[b] {
+                for i in 0..dims[a] {
+                    let mut ijk = [0; 3];
+                    ijk[c.axis] = k;
+                    ijk[a] = i;
+                    ijk[b] = j;
+                    let v = &mut vel[grid.node_index(ijk[0], ijk[1], ijk[2])];
+                    match c.bc {
+                        NodeBc::ZeroNormal => v[c.axis] = 0.0,
+                        NodeBc::ZeroAll => *v = DVec3::ZERO,
+                        NodeBc::Value(u) => *v = u,
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Add the MPM systems of the scene to the schedule and the MPM scratch components to the
+/// solid material entities.
+pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
+    let grid = scene.grid();
+    let faces = scene.domain.boundaries.as_array();
+    let constraints = node_constraints(&grid, &faces).map_err(|e| SceneErrors(vec![e]))?;
+    let width = match scene.shape_function {
+        ShapeFunction::Linear => 2,
+        ShapeFunction::Gimp => 3,
+    };
+    let mut lo = grid.lower;
+    let mut hi = grid.upper();
+    for d in 0..grid.dim {
+        lo[d] -= 0.5 * grid.dx[d];
+        hi[d] += 0.5 * grid.dx[d];
+    }
+    let mut q = b
+        .world
+        .query::<(Entity, &Material, &Particles, &ParticleLayout)>();
+    let solids: Vec<_> = q
+        .iter(&b.world)
+        .map(|(e, m, p, l)| (e, m.density, p.len(), l.half_width))
+        .collect();
+    for (e, density, n, half_width) in solids {
+        let scratch = MpmScratch {
+            geom: ShapeGeom::new(&grid, half_width),
+            slabs: Slabs::new(&grid, width, n),
+            plane_active: vec![false; grid.node_dims()[grid.dim - 1]],
+            tiny_mass: TINY_NODE_MASS_FRACTION * density * grid.cell_volume(),
+            constraints: constraints.clone(),
+            bounds: [lo, hi],
+        };
+        b.world
+            .entity_mut(e)
+            .insert((NodeFields::new(grid.num_nodes()), scratch));
+    }
+    macro_rules! add_all {
+        ($d:literal, $n:literal) => {{
+            b.add(Step::ParticlesToGrid, p2g::particles_to_grid::<$d, $n>);
+            b.add(Step::AccumulateSources, forces::grid_acceleration::<$d, $n>);
+            b.add(Step::AdvectSolids, g2p::advect_particles::<$d, $n>);
+        }};
+    }
+    match (grid.dim, width) {
+        (1, 2) => add_all!(1, 2),
+        (1, _) => add_all!(1, 3),
+        (2, 2) => add_all!(2, 2),
+        (2, _) => add_all!(2, 3),
+        (_, 2) => add_all!(3, 2),
+        _ => add_all!(3, 3),
+    }
+    Ok(())
+}

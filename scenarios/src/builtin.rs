@@ -1,0 +1,40 @@
+//! The registry of built-in scenes (`mpmice run <name>`).
+
+use crate::scenes;
+use mpmice_engine::scene::Scene;
+
+/// A named built-in scene.
+pub struct Builtin {
+    /// Name used on the command line.
+    pub name: &'static str,
+    /// One-line description.
+    pub description: &'static str,
+    /// Constructor of the scene at its default settings.
+    pub make: fn() -> Scene,
+}
+
+/// All built-in scenes.
+pub fn all() -> Vec<Builtin> {
+    vec![
+        Builtin {
+            name: "vibrating-bar",
+            description: "1D fixed-free elastic bar, exact solution",
+            make: scenes::mpm::vibrating_bar,
+        },
+        Builtin {
+            name: "colliding-disks",
+            description: "Sulsky's colliding elastic disks",
+            make: scenes::mpm::colliding_disks,
+        },
+        Builtin {
+            name: "elastic-drop",
+            description: "soft neo-Hookean block dropped on a floor",
+            make: scenes::mpm::elastic_drop,
+        },
+        Builtin {
+            name: "bench-block",
+            description: "MPM throughput benchmark block (n² particles)",
+            make: scenes::mpm::bench_block,
+        },
+    ]
+}

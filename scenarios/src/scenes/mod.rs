@@ -1,0 +1,3 @@
+//! Built-in scene constructors, one module per area.
+
+pub mod mpm;

@@ -1,0 +1,132 @@
+//! Step 8, the MPM part (paper Eqs. 7–8): internal force f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
+//! (p_p is the gauge fluid pressure at the particle in coupled runs, absent otherwise), grid
+//! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
+//! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).
+//!
+//! Nodes lighter than `MpmScratch::tiny_mass` get no internal-force acceleration: their
+//! f/m is meaningless and makes the linear scheme blow up.
+
+use super::{MpmScratch, apply_constraints, slabs::summed};
+use bevy_ecs::prelude::*;
+use glam::{DMat3, DVec3};
+use mpmice_engine::components::{NodeFields, Particles};
+use mpmice_engine::resources::{GridRes, Physics, SimClock};
+use rayon::prelude::*;
+
+/// The internal-force and grid-acceleration system for `D` active axes and stencil width `N`.
+pub fn grid_acceleration<const D: usize, const N: usize>(
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    physics: Res<Physics>,
+    mut q: Query<(&Particles, &mut NodeFields, &mut MpmScratch)>,
+) {
+    let dt = clock.dt;
+    for (p, mut nodes, mut scratch) in &mut q {
+        let scratch = &mut *scratch;
+        let geom = scratch.geom;
+        let (vol, stress, press) = (&p.vol, &p.stress, &p.pressure);
+        let coupled = press.len() == p.len();
+        scratch.slabs.scatter::<D, N, DMat3>(
+            &geom,
+            &p.x,
+            |i| {
+                let s = if coupled {
+                    stress[i] - DMat3::from_diagonal(DVec3::splat(press[i]))
+                } else {
+                    stress[i]
+                };
+                s * (-vol[i])
+            },
+            |vs, _, grad| {
+                let f = *vs * grad;
+                [f.x, f.y, f.z, 0.0]
+            },
+        );
+        integrate_grid(&mut nodes, scratch, physics.gravity, physics.damping, dt);
+        let NodeFields {
+            vel, vel_new, acc, ..
+        } = &mut *nodes;
+        apply_constraints(&grid.0, &scratch.constraints, vel_new);
+        if dt > 0.0 {
+            recompute_constrained_acc(&grid.0, scratch, vel, vel_new, acc, dt);
+        }
+    }
+}
+
+/// f_int from the slab buffers, then a_i and v*_i on every plane that holds mass.
+fn integrate_grid(
+    nodes: &mut NodeFields,
+    scratch: &MpmScratch,
+    gravity: DVec3,
+    damping: f64,
+    dt: f64,
+) {
+    let slabs = &scratch.slabs;
+    let ps = slabs.plane_size;
+    let tiny = scratch.tiny_mass;
+    let NodeFields {
+        mass,
+        vel,
+        vel_new,
+        acc,
+        f_int,
+        ..
+    } = nodes;
+    let min_len = (mpmice_engine::par::MIN_LEN / ps).max(1);
+    mass.par_chunks(ps)
+        .zip(vel.par_chunks(ps))
+        .zip(vel_new.par_chunks_mut(ps))
+        .zip(acc.par_chunks_mut(ps))
+        .zip(f_int.par_chunks_mut(ps))
+        .zip(scratch.plane_active.par_iter())
+        .enumerate()
+        .with_min_len(min_len)
+        .for_each(|(k, (((((m, v), vn), a), f), active))| {
+            if !*active {
+                return;
+            }
+            let src = slabs.sources(k);
+            for i in 0..ps {
+                let s = summed(&src, i);
+                let fi = DVec3::new(s[0], s[1], s[2]);
+                f[i] = fi;
+                let mi = m[i];
+                let ai = if mi > tiny {
+                    fi / mi + gravity - damping * v[i]
+                } else if mi > 0.0 {
+                    gravity - damping * v[i]
+                } else {
+                    DVec3::ZERO
+                };
+                a[i] = ai;
+                vn[i] = v[i] + dt * ai;
+            }
+        });
+}
+
+/// a = (v* − v)/Δt on the constrained node planes, so the FLIP update sees the BCs.
+fn recompute_constrained_acc(
+    grid: &mpmice_engine::grid::Grid,
+    scratch: &MpmScratch,
+    vel: &[DVec3],
+    vel_new: &[DVec3],
+    acc: &mut [DVec3],
+    dt: f64,
+) {
+    let dims = grid.node_dims();
+    for c in &scratch.constraints {
+        let (a, b) = ((c.axis + 1) % 3, (c.axis + 2) % 3);
+        for &k in &c.planes {
+            for j in 0..dims[b] {
+                for i in 0..dims[a] {
+                    let mut ijk = [0; 3];
+                    ijk[c.axis] = k;
+                    ijk[a] = i;
+                    ijk[b] = j;
+                    let n = grid.node_index(ijk[0], ijk[1], ijk[2]);
+                    acc[n] = (vel_new[n] - vel[n]) / dt;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,220 @@
+//! Step 13, grid → particles (paper Eqs. 9–10), in one fused gather per particle:
+//! v_p ← v_p + Δt Σ_i S_ip a_i (FLIP), x_p ← x_p + Δt Σ_i S_ip v*_i,
+//! L_p = Σ_i v*_i ⊗ ∇S_ip, F_p ← (I + Δt L_p) F_p, V_p = V_p⁰ det F_p.
+//!
+//! The same pass bins the moved particle for the next step's scatter and checks its health
+//! (finite x and v, J > 0, inside the grid); the first offending particle (lowest index, so the
+//! report is deterministic) is recorded in `RunStatus`.
+
+use super::shape::{ShapeGeom, Stencil};
+use super::{MpmScratch, slabs::Slabs};
+use bevy_ecs::prelude::*;
+use glam::{DMat3, DVec3};
+use mpmice_engine::components::{Material, NodeFields, Particles};
+use mpmice_engine::resources::{RunStatus, SimClock};
+use rayon::prelude::*;
+
+/// Particles per parallel work item.
+const CHUNK: usize = 1024;
+
+/// Why a particle failed the health check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sick {
+    NonFinite,
+    Inverted,
+    LeftGrid,
+}
+
+/// The G2P system for `D` active axes and stencil width `N`.
+pub fn advect_particles<const D: usize, const N: usize>(
+    clock: Res<SimClock>,
+    mut status: ResMut<RunStatus>,
+    mut q: Query<(&Material, &mut Particles, &NodeFields, &mut MpmScratch)>,
+) {
+    let dt = clock.dt;
+    for (mat, mut p, nodes, mut scratch) in &mut q {
+        let scratch = &mut *scratch;
+        let p = &mut *p;
+        let geom = scratch.geom;
+        let bounds = scratch.bounds;
+        let slabs = &mut scratch.slabs;
+        if slabs.keys.len() != p.len() {
+            slabs.keys.resize(p.len(), 0);
+        }
+        let ctx = Ctx {
+            geom: &geom,
+            nodes,
+            bounds,
+            dt,
+        };
+        let sick = if p.vel_grad.len() == p.len() {
+            update::<D, N, true>(p, slabs, &ctx)
+        } else {
+            update::<D, N, false>(p, slabs, &ctx)
+        };
+        slabs.keys_valid = true;
+        if let Some((i, why)) = sick {
+            let (x, v, j) = (p.x[i], p.v[i], p.def_grad[i].determinant());
+            let what = match why {
+                Sick::NonFinite => "non-finite position or velocity",
+                Sick::Inverted => "J = det F ≤ 0",
+                Sick::LeftGrid => "left the grid",
+            };
+            status.fail(
+                &clock,
+                "13 advect solids",
+                format!(
+                    "material `{}` particle {} (id {}): {what}: x = {x}, v = {v}, J = {j:e}",
+                    mat.name, i, p.id[i]
+                ),
+            );
+        }
+    }
+}
+
+struct Ctx<'a> {
+    geom: &'a ShapeGeom,
+    nodes: &'a NodeFields,
+    bounds: [DVec3; 2],
+    dt: f64,
+}
+
+fn update<const D: usize, const N: usize, const STORE_L: bool>(
+    p: &mut Particles,
+    slabs: &mut Slabs,
+    ctx: &Ctx,
+) -> Option<(usize, Sick)> {
+    let keyer = slabs.keyer();
+    let Particles {
+        x,
+        v,
+        def_grad,
+        vol,
+        vol0,
+        vel_grad,
+        ..
+    } = p;
+    let chunks = x
+        .par_chunks_mut(CHUNK)
+        .zip(v.par_chunks_mut(CHUNK))
+        .zip(def_grad.par_chunks_mut(CHUNK))
+        .zip(vol.par_chunks_mut(CHUNK))
+        .zip(vol0.par_chunks(CHUNK))
+        .zip(slabs.keys.par_chunks_mut(CHUNK));
+    let first_of = |a: Option<(usize, Sick)>, b: Option<(usize, Sick)>| match (a, b) {
+        (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+        (a, None) => a,
+        (None, b) => b,
+    };
+    if STORE_L {
+        chunks
+            .zip(vel_grad.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((((((x, v), f), vol), vol0), keys), l))| {
+                gather_chunk::<D, N>(
+                    c,
+                    ChunkMut {
+                        x,
+                        v,
+                        f,
+                        vol,
+                        vol0,
+                        keys,
+                        l: Some(l),
+                    },
+                    ctx,
+                    &keyer,
+                )
+            })
+            .reduce(|| None, first_of)
+    } else {
+        chunks
+            .enumerate()
+            .map(|(c, (((((x, v), f), vol), vol0), keys))| {
+                gather_chunk::<D, N>(
+                    c,
+                    ChunkMut {
+                        x,
+                        v,
+                        f,
+                        vol,
+                        vol0,
+                        keys,
+                        l: None,
+                    },
+                    ctx,
+                    &keyer,
+                )
+            })
+            .reduce(|| None, first_of)
+    }
+}
+
+struct ChunkMut<'a> {
+    x: &'a mut [DVec3],
+    v: &'a mut [DVec3],
+    f: &'a mut [DMat3],
+    vol: &'a mut [f64],
+    vol0: &'a [f64],
+    keys: &'a mut [u32],
+    l: Option<&'a mut [DMat3]>,
+}
+
+#[inline(always)]
+fn gather_chunk<const D: usize, const N: usize>(
+    c: usize,
+    ch: ChunkMut,
+    ctx: &Ctx,
+    keyer: &super::slabs::Keyer,
+) -> Option<(usize, Sick)> {
+    let ChunkMut {
+        x,
+        v,
+        f,
+        vol,
+        vol0,
+        keys,
+        mut l,
+    } = ch;
+    let s = ctx.geom.strides;
+    let (acc, vel_new) = (&ctx.nodes.acc, &ctx.nodes.vel_new);
+    let mut first = None;
+    for k in 0..x.len() {
+        let st = Stencil::<N>::new::<D>(x[k], ctx.geom);
+        let origin = st.base[0] * s[0] + st.base[1] * s[1] + st.base[2] * s[2];
+        let (mut a_p, mut v_p) = (DVec3::ZERO, DVec3::ZERO);
+        let mut cols = [DVec3::ZERO; 3];
+        st.for_each::<D>(s, |off, w, grad| {
+            let n = origin + off;
+            let vn = vel_new[n];
+            a_p += w * acc[n];
+            v_p += w * vn;
+            for (d, col) in cols.iter_mut().enumerate().take(D) {
+                *col += vn * grad[d];
+            }
+        });
+        let lv = DMat3::from_cols(cols[0], cols[1], cols[2]);
+        v[k] += ctx.dt * a_p;
+        x[k] += ctx.dt * v_p;
+        f[k] = (DMat3::IDENTITY + lv * ctx.dt) * f[k];
+        let j = f[k].determinant();
+        vol[k] = vol0[k] * j;
+        if let Some(l) = l.as_deref_mut() {
+            l[k] = lv;
+        }
+        keys[k] = keyer.key_of::<N>(x[k], ctx.geom);
+        if first.is_none() {
+            let why = if !(x[k].is_finite() && v[k].is_finite()) {
+                Some(Sick::NonFinite)
+            } else if !(j > 0.0 && j.is_finite()) {
+                Some(Sick::Inverted)
+            } else if (0..D).any(|d| x[k][d] < ctx.bounds[0][d] || x[k][d] >= ctx.bounds[1][d]) {
+                Some(Sick::LeftGrid)
+            } else {
+                None
+            };
+            first = why.map(|w| (c * CHUNK + k, w));
+        }
+    }
+    first
+}

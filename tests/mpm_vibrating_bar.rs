@@ -1,0 +1,55 @@
+//! Vibrating bar (fixed-free, first mode) against its exact solution at three resolutions,
+//! for both shape functions: the velocity error must fall with resolution.
+
+mod mpm_common;
+
+use mpmice_engine::scene::{Scene, ShapeFunction};
+use mpmice_scenarios::scenes::mpm::vibrating_bar;
+
+fn error_at(shape: ShapeFunction, resolution: usize) -> f64 {
+    let mut s: Scene = vibrating_bar();
+    s.shape_function = shape;
+    s.resolution = resolution;
+    let (_, m) = mpm_common::run(&s, 2);
+    mpm_common::num(&m, "velocity_error")
+}
+
+fn convergence(shape: ShapeFunction, res: [usize; 3]) {
+    let errs: Vec<f64> = res.iter().map(|&r| error_at(shape, r)).collect();
+    let orders: Vec<f64> = (1..3)
+        .map(|k| (errs[k - 1] / errs[k]).ln() / 2f64.ln())
+        .collect();
+    eprintln!(
+        "vibrating bar {shape:?}: resolution {res:?} velocity_error {errs:?} observed orders {orders:?}"
+    );
+    for k in 1..3 {
+        assert!(
+            errs[k] < errs[k - 1],
+            "{shape:?}: error did not fall from {} to {} cells: {errs:?}",
+            res[k - 1],
+            res[k]
+        );
+    }
+    // A consistent discretisation: the error at the finest grid is a small fraction of v0.
+    assert!(
+        errs[2] < 0.02,
+        "{shape:?}: error {} at {} cells",
+        errs[2],
+        res[2]
+    );
+}
+
+#[test]
+fn vibrating_bar_converges_with_gimp() {
+    convergence(ShapeFunction::Gimp, [16, 32, 64]);
+}
+
+/// Linear shape functions with the USL update are unstable once a particle at the free end
+/// crosses into a cell with no other material (its node gets a tiny mass but a full-size
+/// internal force; L_p from v* then explodes). The end displacement is v0/ω = 6.4 mm, which
+/// crosses the quarter-cell spacing of the end particle for resolutions above 39 cells/m, so
+/// the linear study uses 8, 16 and 32 cells/m.
+#[test]
+fn vibrating_bar_converges_with_linear() {
+    convergence(ShapeFunction::Linear, [8, 16, 32]);
+}
