@@ -1,0 +1,47 @@
+//! Sulsky's colliding elastic disks: they approach, touch, and rebound, and the total energy
+//! (kinetic + strain) changes by a few percent at most.
+//!
+//! Bound: FLIP/USL MPM without contact dissipates a little energy at impact (the disks share
+//! one velocity field, so the contact is perfectly "sticky" on the contact nodes while they
+//! overlap, and the grid-to-particle transfer of FLIP is not exactly energy-conserving).
+//! Published runs of this problem lose a few percent to about 10 % of the energy; we assert
+//! |ΔE|/E₀ < 10 % at the end and never a gain above 1 % (an energy gain would mean an
+//! unstable scheme).
+//!
+//! The test runs uGIMP, the shape function the reference uses for this problem. With linear
+//! shape functions the USL update fails (J ≤ 0 at a disk's free surface near t ≈ 1.8 s, at
+//! the default 20 cells/m): a surface particle crossing into an empty cell gives its new node a
+//! tiny mass but a full-size internal force, and L_p from v* explodes (cell-crossing
+//! instability). The health check reports it as
+//! a run failure naming the particle.
+
+mod mpm_common;
+
+use mpmice_engine::scene::ShapeFunction;
+use mpmice_scenarios::scenes::mpm::colliding_disks;
+
+#[test]
+fn colliding_disks_rebound_with_bounded_energy_change() {
+    for shape in [ShapeFunction::Gimp] {
+        let mut s = colliding_disks();
+        s.shape_function = shape;
+        let (sim, m) = mpm_common::run(&s, 2);
+        let de = mpm_common::num(&m, "energy_relative_change");
+        let dev = mpm_common::num(&m, "energy_max_deviation");
+        eprintln!(
+            "colliding disks {shape:?} ({} steps): ΔE/E0 = {de:.4}, max |ΔE|/E0 = {dev:.4}, min gap = {:.4} m at t = {:.3} s, velocity ratio = {:.3}, rebounded = {}",
+            sim.clock().step,
+            mpm_common::num(&m, "min_gap"),
+            mpm_common::num(&m, "time_of_min_gap"),
+            mpm_common::num(&m, "velocity_ratio"),
+            m["rebounded"]
+        );
+        assert_eq!(
+            m["rebounded"],
+            serde_json::Value::Bool(true),
+            "{shape:?}: {m:?}"
+        );
+        assert!(de.abs() < 0.10, "{shape:?}: energy change {de}");
+        assert!(de < 0.01, "{shape:?}: energy gain {de}");
+    }
+}
