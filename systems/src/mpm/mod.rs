@@ -148,11 +148,16 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
     }
     let mut q = b
         .world
-        .query::<(Entity, &Material, &Particles, &ParticleLayout)>();
-    let solids: Vec<_> = q
-        .iter(&b.world)
-        .map(|(e, m, p, l)| (e, m.density, p.len(), l.half_width))
-        .collect();
+        .query::<(Entity, &Material, &mut Particles, &ParticleLayout)>();
+    let mut solids = Vec::new();
+    for (e, m, mut p, l) in q.iter_mut(&mut b.world) {
+        // L_p is stored only for models that ask for it.
+        let n = p.len();
+        if l.store_vel_grad && p.vel_grad.len() != n {
+            p.vel_grad = vec![glam::DMat3::ZERO; n];
+        }
+        solids.push((e, m.density, n, l.half_width));
+    }
     for (e, density, n, half_width) in solids {
         let scratch = MpmScratch {
             geom: ShapeGeom::new(&grid, half_width),
