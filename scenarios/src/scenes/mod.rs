@@ -1,1 +1,3 @@
-//! Constructors of the built-in scenes.
+//! Built-in scene constructors, one module per area.
+
+pub mod mpm;
