@@ -51,6 +51,11 @@ pub struct Scene {
     /// A fixed time step (s) instead of the CFL-based one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fixed_dt: Option<f64>,
+    /// If set, `fixed_dt` is the step at this resolution and scales as
+    /// `fixed_dt · fixed_dt_resolution / resolution` (so `--set resolution=N` keeps the same
+    /// Courant number).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_dt_resolution: Option<usize>,
     /// Upper bound on the time step (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_dt: Option<f64>,
@@ -480,6 +485,15 @@ impl Scene {
         Scene::from_table(table)
     }
 
+    /// The fixed time step at the scene's resolution, if any.
+    pub fn effective_fixed_dt(&self) -> Option<f64> {
+        let dt = self.fixed_dt?;
+        Some(match self.fixed_dt_resolution {
+            Some(r) if r > 0 => dt * r as f64 / self.resolution as f64,
+            _ => dt,
+        })
+    }
+
     /// The effects as a set.
     pub fn effect_set(&self) -> Effects {
         Effects::from_list(&self.effects)
@@ -552,6 +566,9 @@ impl Scene {
             && !(dt > 0.0 && dt.is_finite())
         {
             bad("fixed_dt".into(), format!("must be > 0 s, got {dt}"));
+        }
+        if self.fixed_dt_resolution == Some(0) {
+            bad("fixed_dt_resolution".into(), "must be ≥ 1".into());
         }
         if let Some(dt) = self.max_dt
             && !(dt > 0.0)

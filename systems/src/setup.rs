@@ -45,7 +45,7 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
     });
     b.world.insert_resource(TimeStepControl {
         cfl: scene.cfl,
-        fixed: scene.fixed_dt,
+        fixed: scene.effective_fixed_dt(),
         max: scene.max_dt.unwrap_or(f64::INFINITY),
         proposal: f64::INFINITY,
         limited_by: String::new(),

@@ -30,6 +30,7 @@ fn scene(
         advection_order: 2,
         cfl: 0.4,
         fixed_dt: None,
+        fixed_dt_resolution: None,
         max_dt: None,
         effects: vec![Effect::SolidMechanics],
         gravity: [0.0; 3],
@@ -239,8 +240,8 @@ pub fn elastic_drop() -> Scene {
 /// [0.25, 0.75]² with 2 × 2 particles per cell (n² particles), ρ = 1, E = 10³, ν = 0.2,
 /// gravity 9.8 m/s² downward, slip walls, Δt = 10⁻⁴·128/n (fixed), linear shape functions.
 ///
-/// `bench-block` is this at n = 128. `--set resolution=N` alone keeps that Δt (still stable
-/// for N ≤ 128); set `fixed_dt` with it, or build the scene with `bench_block_n(N)`.
+/// `bench-block` is this at n = 128; `fixed_dt_resolution = n` makes `--set resolution=N`
+/// rescale Δt to 10⁻⁴·128/N.
 pub fn bench_block_n(n: usize) -> Scene {
     let domain = Domain {
         lower: [0.0; 3],
@@ -257,6 +258,7 @@ pub fn bench_block_n(n: usize) -> Scene {
     );
     s.shape_function = ShapeFunction::Linear;
     s.fixed_dt = Some(1e-4 * 128.0 / n as f64);
+    s.fixed_dt_resolution = Some(n);
     s.effects.push(Effect::Gravity);
     s.gravity = [0.0, -9.8, 0.0];
     s.output.frames = 0;
