@@ -8,6 +8,7 @@ use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
 pub mod mpm;
+pub mod riemann;
 
 /// A scene-specific measurement of accuracy.
 pub trait Analysis: Send {
@@ -30,6 +31,8 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "vibrating_bar" => Ok(Some(Box::new(mpm::VibratingBar::new(scene)?))),
         "colliding_disks" => Ok(Some(Box::new(mpm::CollidingDisks::new(scene)?))),
         "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
+        "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
+        "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

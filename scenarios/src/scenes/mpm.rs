@@ -66,6 +66,7 @@ fn region(shape: Shape, velocity: [f64; 3]) -> Region {
         pressure: None,
         density: None,
         volume_fraction: 1.0,
+        volume_fraction_profile: None,
     }
 }
 
