@@ -23,6 +23,7 @@ fn box_scene(
 ) -> Scene {
     let mut s = bench_block_n(16);
     s.name = "test-box".into();
+    s.fixed_dt_resolution = None;
     s.effects = vec![Effect::SolidMechanics];
     s.gravity = [0.0; 3];
     s.end_time = 10.0;
