@@ -45,7 +45,7 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
     });
     b.world.insert_resource(TimeStepControl {
         cfl: scene.cfl,
-        fixed: scene.fixed_dt,
+        fixed: scene.effective_fixed_dt(),
         max: scene.max_dt.unwrap_or(f64::INFINITY),
         proposal: f64::INFINITY,
         limited_by: String::new(),
@@ -92,7 +92,7 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
         return Err(SceneErrors(errors));
     }
     if effects.has(Effect::SolidMechanics) {
-        crate::mpm::schedule(&mut b, scene);
+        crate::mpm::schedule(&mut b, scene)?;
     }
     if effects.has(Effect::FluidFlow) {
         crate::ice::schedule(&mut b, scene);

@@ -7,6 +7,7 @@ use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
+pub mod mpm;
 pub mod riemann;
 
 /// A scene-specific measurement of accuracy.
@@ -26,8 +27,10 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
     let kind = kind
         .as_str()
         .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
-    #[allow(clippy::match_single_binding)] // one arm per analysis is added below `other`
     match kind {
+        "vibrating_bar" => Ok(Some(Box::new(mpm::VibratingBar::new(scene)?))),
+        "colliding_disks" => Ok(Some(Box::new(mpm::CollidingDisks::new(scene)?))),
+        "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
         "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
         "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         other => Err(SceneError::new(

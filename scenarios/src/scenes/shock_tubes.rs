@@ -39,6 +39,7 @@ fn base(name: &str, description: &str, resolution: usize, end_time: f64) -> Scen
         advection_order: 2,
         cfl: 0.4,
         fixed_dt: None,
+        fixed_dt_resolution: None,
         max_dt: None,
         effects: vec![Effect::FluidFlow],
         gravity: [0.0; 3],
