@@ -15,7 +15,23 @@ pub struct Builtin {
 
 /// All built-in scenes, in listing order.
 pub fn all() -> Vec<Builtin> {
-    vec![]
+    vec![
+        Builtin {
+            name: "advect",
+            description: "ICE: smooth bump advected once around a periodic box",
+            make: crate::scenes::ice::advect,
+        },
+        Builtin {
+            name: "hydrostatic",
+            description: "ICE: isothermal gas column at rest under gravity",
+            make: crate::scenes::ice::hydrostatic,
+        },
+        Builtin {
+            name: "bench-gas",
+            description: "ICE: two-gas 2D throughput benchmark (resolution = n)",
+            make: crate::scenes::ice::bench_gas,
+        },
+    ]
 }
 
 /// Look a built-in scene up by name.

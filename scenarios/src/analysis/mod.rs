@@ -2,6 +2,8 @@
 //! An analysis is called at the start and after every step, and at the end returns the
 //! scene's metrics for `summary.json`.
 
+pub mod ice;
+
 use bevy_ecs::world::World;
 use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
@@ -24,8 +26,9 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
     let kind = kind
         .as_str()
         .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
-    #[allow(clippy::match_single_binding)] // one arm per analysis is added below `other`
     match kind {
+        "advect" => Ok(Some(Box::new(ice::Advect::new(scene)))),
+        "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

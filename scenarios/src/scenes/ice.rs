@@ -95,7 +95,7 @@ pub fn fluid_scene(
 /// Advection speed of the `advect` scene (m/s).
 pub const ADVECT_SPEED: f64 = 100.0;
 
-/// `advect`: a smooth Gaussian bump of air volume fraction (θ = 0.2 + 0.6 e^{−(x−½)²/w²},
+/// `advect`: a smooth Gaussian bump of air volume fraction (θ = 0.2 + 0.6 e^{−(x−½)²/w²}, w = 0.12 m,
 /// helium fills the rest) at uniform 1 atm and 300 K, carried once around a periodic 1 m
 /// box at 100 m/s. Both gases are at the same p and T, so the equilibrium pressure and the
 /// velocity stay uniform while the mixture density ρ̄ = Σ θ_m ρ_m travels; the exact final
@@ -104,7 +104,7 @@ pub fn advect() -> Scene {
     let bump = |sign: f64| ScalarProfile::Gaussian {
         amplitude: sign * 0.6,
         center: [0.5, 0.0, 0.0],
-        width: 0.08,
+        width: 0.12,
     };
     let mut air = region(Shape::Everywhere);
     air.velocity = [ADVECT_SPEED, 0.0, 0.0];

@@ -176,3 +176,50 @@ pub fn face_velocity_bcs(l: &Layout, bcs: &[FaceBc; 6], vel: &mut [Vec<f64>; 3])
         }
     }
 }
+
+/// Pressure in the ghost cells after step 5: periodic faces copy P of the opposite interior
+/// cell, Dirichlet-pressure faces take the value, every other face keeps its ghost
+/// equilibrium pressure (computed from the BC-filled ghost state, hydrostatic with gravity)
+/// plus the adjacent cell's ΔP.
+pub fn pressure_ghosts(
+    l: &Layout,
+    bcs: &[FaceBc; 6],
+    press_eq: &[f64],
+    press: &mut [f64],
+    del_press: &mut [f64],
+) {
+    for d in 0..l.dim {
+        for upper in [false, true] {
+            let bc = &bcs[2 * d + usize::from(upper)];
+            for_face(l, d, upper, |gc, ic, _, pc| match bc {
+                FaceBc::Periodic => {
+                    press[gc] = press[pc];
+                    del_press[gc] = del_press[pc];
+                }
+                FaceBc::Dirichlet {
+                    pressure: Some(p), ..
+                } => {
+                    press[gc] = *p;
+                    del_press[gc] = 0.0;
+                }
+                _ => {
+                    del_press[gc] = del_press[ic];
+                    press[gc] = press_eq[gc] + del_press[ic];
+                }
+            });
+        }
+    }
+}
+
+/// Ghost values of a scalar by copy: periodic faces from the opposite interior cell, every
+/// other face from the adjacent one (the initial pressure guess of the ghost cells).
+pub fn copy_scalar_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [f64]) {
+    for d in 0..l.dim {
+        for upper in [false, true] {
+            let periodic = bcs[2 * d + usize::from(upper)] == FaceBc::Periodic;
+            for_face(l, d, upper, |gc, ic, _, pc| {
+                a[gc] = if periodic { a[pc] } else { a[ic] }
+            });
+        }
+    }
+}

@@ -126,6 +126,14 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         press_face: face_arrays(),
     });
     b.world.insert_resource(cfg);
+    {
+        let l = Layout::new(&grid);
+        let bcs = scene.domain.boundaries.as_array();
+        let mut shared = b.world.resource_mut::<SharedCells>();
+        bc::copy_scalar_ghosts(&l, &bcs, &mut shared.press);
+        let p = shared.press.clone();
+        shared.press_eq = p;
+    }
 
     b.add(Step::TimeStep, diagnostics::ice_time_step);
     b.add(Step::EquilibriumPressure, pressure::equilibrium_pressure);

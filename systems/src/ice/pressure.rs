@@ -1,6 +1,7 @@
 //! The pressure of the ICE step: equilibration (step 2, paper Eq. 4), the pressure increment
 //! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6).
 
+use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
 use super::fields::{FaceVelocity, IceConfig, IceWork, Layout};
@@ -8,7 +9,7 @@ use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::par::MIN_LEN;
-use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
+use mpmice_engine::resources::{Boundaries, GridRes, RunStatus, SimClock};
 use mpmice_engine::schedule::Step;
 use rayon::prelude::*;
 
@@ -60,8 +61,10 @@ pub fn equilibrium_pressure(
     let SharedCells {
         press_eq,
         press_eq_iters,
+        press: press_old,
         ..
     } = &mut *shared;
+    let press_old = &*press_old;
     let IceWork {
         sum_kappa, sum_rho, ..
     } = &mut *work;
@@ -111,7 +114,7 @@ pub fn equilibrium_pressure(
                     cell_volume: vol,
                     p_ref,
                 };
-                match equilibrate(&cell, pe[k]) {
+                match equilibrate(&cell, press_old[c]) {
                     Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
                     Err(_) => {
                         it[k] = FAILED;
@@ -170,6 +173,7 @@ pub fn pressure_increment(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
     work: Res<IceWork>,
+    bcs: Res<Boundaries>,
     mut shared: ResMut<SharedCells>,
     q: Query<(&Material, &CellFields, &FaceVelocity)>,
 ) {
@@ -224,6 +228,7 @@ pub fn pressure_increment(
             });
         },
     );
+    pressure_ghosts(&l, &bcs.0, press_eq, press, del_press);
 }
 
 static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
