@@ -94,13 +94,26 @@ fn sod_errors_fall_with_resolution_and_orders_are_reported() {
 
 #[test]
 fn sod_second_order_l1_density_order_at_least_0_6() {
-    let [rho, ..] = study("sod", 2);
+    let mut rho = vec![];
+    let mut star = String::new();
+    for n in RESOLUTIONS {
+        let s = run_scene("sod", &sets(&[("resolution", n.to_string())]));
+        rho.push(s.metric("l1_density"));
+        star += &format!(
+            " {n}: u {:+.2e} p {:+.2e};",
+            s.metric("star_velocity_error"),
+            s.metric("star_pressure_error")
+        );
+    }
     let order = fitted_order(&RESOLUTIONS, &rho);
     eprintln!(
-        "sod second order: L1(ρ) {}, fitted order {order:.3}",
+        "sod second order: L1(ρ) {}, fitted order {order:.3}; mean star-state errors{star}",
         list(&rho)
     );
-    assert!(order >= 0.6, "fitted L1(ρ) order {order:.3} < 0.6: {rho:?}");
+    assert!(
+        order >= 0.6,
+        "fitted L1(ρ) order {order:.3} < 0.6: {rho:?}; mean star-state errors{star}"
+    );
 }
 
 #[test]

@@ -11,6 +11,9 @@
 //!   `interface_velocity_oscillation` = (max u − min u)/|u*| (spurious variation across the
 //!   contact), and `interface_pressure_error` = max |p − p*|/p*, `interface_velocity_error` =
 //!   max |u − u*|/|u*| (which include any error of the star state itself).
+//!   `star_velocity_error` and `star_pressure_error` are the mean relative errors
+//!   (u − u*)/|u*| and (p − p*)/p* over the star region between the two nonlinear waves
+//!   (4 cells in from each): a star state that does not converge shows up here.
 //! * [`ExchangeRelaxation`] (`type = "exchange_relaxation"`): a uniform two-material box where
 //!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
 //!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
@@ -24,7 +27,7 @@
 //!   frictional heating term).
 
 use super::{Analysis, params};
-use crate::exact::riemann::{GasState, RiemannSolution, try_solve};
+use crate::exact::riemann::{GasState, RiemannSolution, Wave, try_solve};
 use bevy_ecs::world::World;
 use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
 use mpmice_engine::error::SceneError;
@@ -116,6 +119,14 @@ impl Analysis for RiemannTube {
         let (mut l1_rho, mut l1_u, mut l1_p) = (0.0, 0.0, 0.0);
         let (p_star, u_star) = (self.exact.p_star(), self.exact.u_star());
         let x_contact = self.x0 + u_star * t;
+        // The star region between the two nonlinear waves, 4 cells in from each edge.
+        let edge = |w: Wave, left: bool| match w {
+            Wave::Shock { speed } => speed,
+            Wave::Rarefaction { tail, .. } => tail,
+        } + if left { 1.0 } else { -1.0 } * 4.0 * grid.dx.x / t.max(f64::MIN_POSITIVE);
+        let (wl, wr) = self.exact.waves();
+        let (xi_lo, xi_hi) = (edge(wl, true), edge(wr, false));
+        let (mut star_n, mut star_du, mut star_dp) = (0usize, 0.0, 0.0);
         // Within the interface window: extreme values of p and u (the exact ones are p*, u*).
         let (mut p_lo, mut p_hi, mut u_lo, mut u_hi) = (
             f64::INFINITY,
@@ -143,6 +154,14 @@ impl Analysis for RiemannTube {
             if !(rho.is_finite() && u.is_finite() && p.is_finite()) {
                 nonfinite += 1;
             }
+            if t > 0.0 {
+                let xi = (x - self.x0) / t;
+                if xi > xi_lo && xi < xi_hi {
+                    star_n += 1;
+                    star_du += u - u_star;
+                    star_dp += p - p_star;
+                }
+            }
             l1_rho += (rho - re).abs() * dx;
             l1_u += (u - ue).abs() * dx;
             l1_p += (p - pe).abs() * dx;
@@ -162,6 +181,14 @@ impl Analysis for RiemannTube {
         m.insert("time".into(), json!(t));
         m.insert("cells".into(), json!(grid.cells[0]));
         m.insert("nonfinite_cells".into(), json!(nonfinite));
+        if star_n > 0 {
+            let n = star_n as f64;
+            m.insert(
+                "star_velocity_error".into(),
+                json!(star_du / n / u_star.abs().max(f64::MIN_POSITIVE)),
+            );
+            m.insert("star_pressure_error".into(), json!(star_dp / n / p_star));
+        }
         if self.interface_cells.is_some() {
             let u_scale = u_star.abs().max(f64::MIN_POSITIVE);
             m.insert(
