@@ -104,6 +104,19 @@ impl RiemannTube {
     }
 }
 
+impl RiemannTube {
+    /// |u*|, or the larger initial speed if that is larger (u* = 0 in symmetric problems).
+    fn velocity_scale(&self) -> f64 {
+        let (l, r) = self.exact.states();
+        self.exact
+            .u_star()
+            .abs()
+            .max(l.u.abs())
+            .max(r.u.abs())
+            .max(f64::MIN_POSITIVE)
+    }
+}
+
 impl Analysis for RiemannTube {
     fn observe(&mut self, _world: &World) {}
 
@@ -185,12 +198,12 @@ impl Analysis for RiemannTube {
             let n = star_n as f64;
             m.insert(
                 "star_velocity_error".into(),
-                json!(star_du / n / u_star.abs().max(f64::MIN_POSITIVE)),
+                json!(star_du / n / self.velocity_scale()),
             );
             m.insert("star_pressure_error".into(), json!(star_dp / n / p_star));
         }
         if self.interface_cells.is_some() {
-            let u_scale = u_star.abs().max(f64::MIN_POSITIVE);
+            let u_scale = self.velocity_scale();
             m.insert(
                 "interface_pressure_oscillation".into(),
                 json!((p_hi - p_lo) / p_star),

@@ -208,6 +208,11 @@ impl RiemannSolution {
         self.u_star
     }
 
+    /// The initial left and right states.
+    pub fn states(&self) -> (GasState, GasState) {
+        (self.left, self.right)
+    }
+
     /// Densities left and right of the contact in the star region.
     pub fn rho_star(&self) -> (f64, f64) {
         (self.rho_star_left, self.rho_star_right)
