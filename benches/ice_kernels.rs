@@ -10,6 +10,8 @@ use mpmice_systems::models::{SolidEos, SolidEosKind};
 use std::hint::black_box;
 
 const CELLS: usize = 1024;
+
+type Case = (&'static str, Vec<MaterialEos>, Vec<f64>, Vec<f64>, Vec<f64>);
 const P_REF: f64 = 101_325.0;
 
 fn cells(eos: &[MaterialEos], p: &[f64], frac: &[f64], temp: &[f64]) -> Vec<(Vec<f64>, Vec<f64>)> {
@@ -48,7 +50,8 @@ fn bench_equilibrate(c: &mut Criterion) {
         density0: 7850.0,
         modified: true,
     });
-    let cases: [(&str, Vec<MaterialEos>, Vec<f64>, Vec<f64>, Vec<f64>); 3] = [
+    // (name, EOS, pressures, volume fractions, temperatures)
+    let cases: [Case; 3] = [
         (
             "air+helium",
             vec![air, helium],
