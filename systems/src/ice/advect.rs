@@ -28,17 +28,11 @@ use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
 
 const TINY: f64 = 1e-100;
 
-/// Quantity `q` of cell `c`: 0 mass, 1–3 velocity, 4 temperature, 5 specific volume.
-#[inline]
-fn value(lag: &LagrangianCells, q: usize, c: usize) -> f64 {
-    match q {
-        0 => lag.mass[c],
-        1 => lag.vel[c].x,
-        2 => lag.vel[c].y,
-        3 => lag.vel[c].z,
-        4 => lag.temp[c],
-        _ => lag.sp_vol[c],
-    }
+/// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v].
+#[inline(always)]
+fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
+    let u = lag.vel[c];
+    [lag.mass[c], u.x, u.y, u.z, lag.temp[c], lag.sp_vol[c]]
 }
 
 /// Limited slope of a cell (increments per cell width) given the neighbours along the axis
@@ -67,23 +61,8 @@ fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) 
     for d in 0..l.dim {
         let s = l.stride[d];
         let [g0, g1, g2, g3, g4, g5] = &mut scratch.grad[d];
-        let bundle = (
-            &mut g0[..],
-            &mut g1[..],
-            &mut g2[..],
-            &mut g3[..],
-            &mut g4[..],
-            &mut g5[..],
-        );
-        par_rows(bundle, l.len(), l.row(), MIN_LEN, &|off,
-                                                      (
-            a0,
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-        )| {
+        let bundle = (&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..], &mut g4[..], &mut g5[..]);
+        par_rows(bundle, l.len(), l.row(), MIN_LEN, &|off, (a0, a1, a2, a3, a4, a5)| {
             let mut out: [&mut [f64]; NQ] = [a0, a1, a2, a3, a4, a5];
             let len = out[0].len();
             l.rows(off, len, |start, j, k| {
@@ -93,19 +72,13 @@ fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) 
                 for i in l.interior_i() {
                     let c = start + i;
                     let r = c - off;
-                    let (mm, mc, mp) = (lag.mass[c - s], lag.mass[c], lag.mass[c + s]);
-                    let gm = limited(mm, mc, mp, 1.0, 1.0);
+                    let (qm, qc, qp) = (load(lag, c - s), load(lag, c), load(lag, c + s));
+                    let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
                     out[0][r] = gm;
-                    let wp = mc / (mc + 0.5 * gm);
-                    let wm = mc / (mc - 0.5 * gm);
-                    for (q, o) in out.iter_mut().enumerate().skip(1) {
-                        o[r] = limited(
-                            value(lag, q, c - s),
-                            value(lag, q, c),
-                            value(lag, q, c + s),
-                            wm,
-                            wp,
-                        );
+                    let wp = qc[0] / (qc[0] + 0.5 * gm);
+                    let wm = qc[0] / (qc[0] - 0.5 * gm);
+                    for q in 1..NQ {
+                        out[q][r] = limited(qm[q], qc[q], qp[q], wm, wp);
                     }
                 }
             });
@@ -113,36 +86,27 @@ fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) 
     }
 }
 
-/// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
-#[inline]
-fn face_flux(
-    lag: &LagrangianCells,
-    grad: Option<&[Vec<f64>; NQ]>,
-    f: f64,
-    lo: usize,
-    hi: usize,
-) -> [f64; NQ] {
-    let (donor, s) = if f >= 0.0 {
-        (lo, 0.5 * (1.0 - f))
-    } else {
-        (hi, -0.5 * (1.0 + f))
-    };
-    let md = lag.mass[donor];
-    let mut out = [0.0; NQ];
+/// Limited gradients of the donor cell, or none (first order).
+#[inline(always)]
+fn donor_grad(grad: Option<&[Vec<f64>; NQ]>, c: usize) -> [f64; NQ] {
     match grad {
-        None => {
-            out[0] = f * md;
-            for (q, o) in out.iter_mut().enumerate().skip(1) {
-                *o = f * md * value(lag, q, donor);
-            }
-        }
-        Some(g) => {
-            let ms = md + g[0][donor] * s;
-            out[0] = f * ms;
-            for (q, o) in out.iter_mut().enumerate().skip(1) {
-                *o = f * (ms * value(lag, q, donor) + md * g[q][donor] * s);
-            }
-        }
+        Some(g) => [g[0][c], g[1][c], g[2][c], g[3][c], g[4][c], g[5][c]],
+        None => [0.0; NQ],
+    }
+}
+
+/// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
+#[inline(always)]
+fn face_flux(lag: &LagrangianCells, grad: Option<&[Vec<f64>; NQ]>, f: f64, lo: usize, hi: usize) -> [f64; NQ] {
+    let (donor, s) = if f >= 0.0 { (lo, 0.5 * (1.0 - f)) } else { (hi, -0.5 * (1.0 + f)) };
+    let q = load(lag, donor);
+    let g = donor_grad(grad, donor);
+    let md = q[0];
+    let ms = md + g[0] * s;
+    let mut out = [0.0; NQ];
+    out[0] = f * ms;
+    for k in 1..NQ {
+        out[k] = f * (ms * q[k] + md * g[k] * s);
     }
     out
 }
@@ -153,37 +117,15 @@ pub fn advect_fluids(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
     bcs: Res<Boundaries>,
-    mut q: Query<(
-        &FluidEos,
-        &FaceVelocity,
-        &mut LagrangianCells,
-        &mut CellFields,
-        Option<&mut AdvectionScratch>,
-    )>,
+    mut q: Query<(&FluidEos, &FaceVelocity, &mut LagrangianCells, &mut CellFields, Option<&mut AdvectionScratch>)>,
 ) {
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
     for (eos, fv, mut lag, mut cf, mut scratch) in q.iter_mut() {
         {
-            let LagrangianCells {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-            } = &mut *lag;
-            fill_state_ghosts(
-                &l,
-                &bcs.0,
-                eos,
-                cfg.gravity,
-                StateMut {
-                    mass,
-                    vel,
-                    temp,
-                    sp_vol,
-                },
-            );
+            let LagrangianCells { mass, vel, temp, sp_vol } = &mut *lag;
+            fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut { mass, vel, temp, sp_vol });
         }
         if let Some(sc) = scratch.as_deref_mut() {
             gradients(&l, &lag, sc);
@@ -200,13 +142,7 @@ pub fn advect_fluids(
         let lag = &*lag;
         let fvel = &fv.vel;
         {
-            let CellFields {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-                ..
-            } = &mut *cf;
+            let CellFields { mass, vel, temp, sp_vol, .. } = &mut *cf;
             par_rows(
                 (&mut mass[..], &mut vel[..], &mut temp[..], &mut sp_vol[..]),
                 l.len(),
@@ -217,52 +153,44 @@ pub fn advect_fluids(
                         if !l.interior_row(j, k) {
                             return;
                         }
-                        for i in l.interior_i() {
+                        let range = l.interior_i();
+                        // x fluxes: the upper face of one cell is the lower face of the next
+                        let first = start + range.start;
+                        let mut f_x_lo = face_flux(lag, grad[0], fvel[0][first] * courant[0], first - 1, first);
+                        for i in range {
                             let c = start + i;
                             let r = c - off;
+                            let qc = load(lag, c);
                             let mut acc = [0.0; NQ];
-                            acc[0] = lag.mass[c];
-                            for (qi, a) in acc.iter_mut().enumerate().skip(1) {
-                                *a = lag.mass[c] * value(lag, qi, c);
+                            acc[0] = qc[0];
+                            for q in 1..NQ {
+                                acc[q] = qc[0] * qc[q];
                             }
-                            for d in 0..l.dim {
+                            let f_x_hi = face_flux(lag, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                            for q in 0..NQ {
+                                acc[q] += f_x_lo[q] - f_x_hi[q];
+                            }
+                            f_x_lo = f_x_hi;
+                            for d in 1..l.dim {
                                 let s = l.stride[d];
-                                let f_lo =
-                                    face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
-                                let f_hi =
-                                    face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
-                                for qi in 0..NQ {
-                                    acc[qi] += f_lo[qi] - f_hi[qi];
+                                let f_lo = face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
+                                let f_hi = face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                for q in 0..NQ {
+                                    acc[q] += f_lo[q] - f_hi[q];
                                 }
                             }
                             let m = acc[0];
+                            let inv = 1.0 / m;
                             mo[r] = m;
-                            uo[r] = DVec3::new(acc[1], acc[2], acc[3]) / m;
-                            to[r] = acc[4] / m;
-                            vo[r] = acc[5] / m;
+                            uo[r] = DVec3::new(acc[1], acc[2], acc[3]) * inv;
+                            to[r] = acc[4] * inv;
+                            vo[r] = acc[5] * inv;
                         }
                     });
                 },
             );
         }
-        let CellFields {
-            mass,
-            vel,
-            temp,
-            sp_vol,
-            ..
-        } = &mut *cf;
-        fill_state_ghosts(
-            &l,
-            &bcs.0,
-            eos,
-            cfg.gravity,
-            StateMut {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-            },
-        );
+        let CellFields { mass, vel, temp, sp_vol, .. } = &mut *cf;
+        fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut { mass, vel, temp, sp_vol });
     }
 }

@@ -85,51 +85,32 @@ pub fn ice_health_check(
 ) {
     let l = Layout::new(&grid.0);
     let label = Step::Diagnostics.label();
-    let interior = |c: usize| grid.0.is_interior_cell(grid.0.cell_ijk(c));
-    let n = l.len();
+    let rows = l.len() / l.row();
     let courant = [0, 1, 2].map(|d| clock.dt / l.dx[d]);
+    // first bad interior cell in flat order, found row by row
+    let first_bad = |bad: &(dyn Fn(usize) -> bool + Sync)| -> Option<usize> {
+        let row = (0..rows).into_par_iter().find_first(|row| {
+            let start = row * l.row();
+            let (j, k) = l.row_jk(start);
+            l.interior_row(j, k) && l.interior_i().any(|i| bad(start + i))
+        })?;
+        let start = row * l.row();
+        l.interior_i().map(|i| start + i).find(|c| bad(*c))
+    };
     for (mat, cf, fv) in q.iter() {
         let outflux = |c: usize| -> f64 {
             (0..l.dim)
-                .map(|d| {
-                    let s = l.stride[d];
-                    (fv.vel[d][c + s].max(0.0) - fv.vel[d][c].min(0.0)) * courant[d]
-                })
+                .map(|d| (fv.vel[d][c + l.stride[d]].max(0.0) - fv.vel[d][c].min(0.0)) * courant[d])
                 .sum()
         };
-        if let Some(c) = (0..n)
-            .into_par_iter()
-            .with_min_len(mpmice_engine::par::MIN_LEN)
-            .position_first(|c| interior(c) && (bad_cell(cf, c).is_some() || outflux(c) > 1.0))
-        {
-            let why = bad_cell(cf, c)
-                .unwrap_or_else(|| format!("outflux {} cell volumes in one step", outflux(c)));
-            status.fail(
-                &clock,
-                label,
-                format!(
-                    "material {} (`{}`), cell {:?}: {why}",
-                    mat.index,
-                    mat.name,
-                    grid.0.cell_ijk(c)
-                ),
-            );
+        if let Some(c) = first_bad(&|c| bad_cell(cf, c).is_some() || outflux(c) > 1.0) {
+            let why = bad_cell(cf, c).unwrap_or_else(|| format!("outflux {} cell volumes in one step", outflux(c)));
+            status.fail(&clock, label, format!("material {} (`{}`), cell {:?}: {why}", mat.index, mat.name, grid.0.cell_ijk(c)));
             return;
         }
     }
-    if let Some(c) = (0..n)
-        .into_par_iter()
-        .with_min_len(mpmice_engine::par::MIN_LEN)
-        .position_first(|c| interior(c) && !(shared.press[c].is_finite() && shared.press[c] > 0.0))
-    {
-        status.fail(
-            &clock,
-            label,
-            format!(
-                "cell {:?}: pressure {:e} Pa",
-                grid.0.cell_ijk(c),
-                shared.press[c]
-            ),
-        );
+    let p = &shared.press;
+    if let Some(c) = first_bad(&|c| !(p[c].is_finite() && p[c] > 0.0)) {
+        status.fail(&clock, label, format!("cell {:?}: pressure {:e} Pa", grid.0.cell_ijk(c), p[c]));
     }
 }

@@ -74,6 +74,15 @@ pub fn exchange_scalar(
     dt: f64,
     q: &mut [f64],
 ) {
+    if n == 2 {
+        // closed form: Δq₀ = β₀₁(q₁ − q₀)/(1 + β₀₁ + β₁₀), Δq₁ = β₁₀(q₀ − q₁)/(…)
+        let b01 = dt * sp_vol[0] * vol_frac[1] * k[1] * scale[0];
+        let b10 = dt * sp_vol[1] * vol_frac[0] * k[2] * scale[1];
+        let d = (q[1] - q[0]) / (1.0 + b01 + b10);
+        q[0] += b01 * d;
+        q[1] -= b10 * d;
+        return;
+    }
     let a = matrix(n, k, sp_vol, vol_frac, scale, dt);
     let mut b = [[0.0; 3]; MAX_MATERIALS];
     for r in 0..n {
@@ -98,6 +107,14 @@ pub fn exchange_vec3(
     dt: f64,
     u: &mut [DVec3],
 ) {
+    if n == 2 {
+        let b01 = dt * sp_vol[0] * vol_frac[1] * k[1];
+        let b10 = dt * sp_vol[1] * vol_frac[0] * k[2];
+        let d = (u[1] - u[0]) / (1.0 + b01 + b10);
+        u[0] += b01 * d;
+        u[1] -= b10 * d;
+        return;
+    }
     let ones = [1.0; MAX_MATERIALS];
     let a = matrix(n, k, sp_vol, vol_frac, &ones, dt);
     let mut b = [[0.0; 3]; MAX_MATERIALS];
