@@ -18,15 +18,15 @@
 
 use super::bc::{StateMut, fill_gradient_ghosts, fill_state_ghosts};
 use super::eos::FluidEos;
-use super::fields::{AdvectionScratch, FaceVelocity, IceConfig, LagrangianCells, Layout, NQ};
+use super::fields::{
+    AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout, NQ,
+};
 use super::split::par_rows;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::CellFields;
 use mpmice_engine::par::MIN_LEN;
 use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
-
-const TINY: f64 = 1e-100;
 
 /// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v].
 #[inline(always)]
@@ -35,70 +35,81 @@ fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
     [lag.mass[c], u.x, u.y, u.z, lag.temp[c], lag.sp_vol[c]]
 }
 
-/// Limited slope of a cell (increments per cell width) given the neighbours along the axis
-/// and the weights (w₋, w₊) by which the face extrapolations q ∓ w₋ g/2, q ± w₊ g/2 are scaled.
-#[inline]
-fn limited(qm: f64, qc: f64, qp: f64, wm: f64, wp: f64) -> f64 {
+/// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
+/// The face extrapolations q_c + g/(2a) (upper face) and q_c − g/(2b) (lower face) must stay
+/// within [min, max] of the three cells; `a`, `b` are the inverse weights the compatible flux
+/// puts on the slope (M_face/M_c, 1 for the mass itself). Without division: for g > 0,
+/// φg = min(g, 2a(q_max − q_c), 2b(q_c − q_min)), and symmetrically for g < 0.
+#[inline(always)]
+fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
     let g = 0.5 * (qp - qm);
-    if g == 0.0 {
-        return 0.0;
+    let up = (qp - qc).max(qm - qc).max(0.0);
+    let down = (qc - qp).max(qc - qm).max(0.0);
+    if g > 0.0 {
+        g.min(2.0 * a * up).min(2.0 * b * down)
+    } else {
+        g.max(-2.0 * a * down).max(-2.0 * b * up)
     }
-    let (qmax, qmin) = (qc.max(qm).max(qp), qc.min(qm).min(qp));
-    let (inc_p, inc_m) = (0.5 * wp * g, -0.5 * wm * g);
-    let (hi, lo) = (inc_p.max(inc_m), inc_p.min(inc_m));
-    let mut phi: f64 = 1.0;
-    if hi > 0.0 {
-        phi = phi.min((qmax - qc) / (hi + TINY));
-    }
-    if lo < 0.0 {
-        phi = phi.min((qmin - qc) / (lo - TINY));
-    }
-    phi.clamp(0.0, 1.0) * g
 }
 
 /// Limited gradients of all quantities on interior cells (second order only).
 fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) {
     for d in 0..l.dim {
         let s = l.stride[d];
-        let [g0, g1, g2, g3, g4, g5] = &mut scratch.grad[d];
-        let bundle = (&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..], &mut g4[..], &mut g5[..]);
-        par_rows(bundle, l.len(), l.row(), MIN_LEN, &|off, (a0, a1, a2, a3, a4, a5)| {
-            let mut out: [&mut [f64]; NQ] = [a0, a1, a2, a3, a4, a5];
-            let len = out[0].len();
-            l.rows(off, len, |start, j, k| {
-                if !l.interior_row(j, k) {
-                    return;
-                }
-                for i in l.interior_i() {
-                    let c = start + i;
-                    let r = c - off;
-                    let (qm, qc, qp) = (load(lag, c - s), load(lag, c), load(lag, c + s));
-                    let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
-                    out[0][r] = gm;
-                    let wp = qc[0] / (qc[0] + 0.5 * gm);
-                    let wm = qc[0] / (qc[0] - 0.5 * gm);
-                    for q in 1..NQ {
-                        out[q][r] = limited(qm[q], qc[q], qp[q], wm, wp);
+        par_rows(
+            &mut scratch.grad[d][..],
+            l.len(),
+            l.row(),
+            MIN_LEN,
+            &|off, out: &mut [[f64; NQ]]| {
+                l.rows(off, out.len(), |start, j, k| {
+                    if !l.interior_row(j, k) {
+                        return;
                     }
-                }
-            });
-        });
+                    for i in l.interior_i() {
+                        let c = start + i;
+                        let (qm, qc, qp) = (load(lag, c - s), load(lag, c), load(lag, c + s));
+                        let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
+                        // M_face/M_c on the upper and lower faces
+                        let inv_mc = 1.0 / qc[0];
+                        let a = 1.0 + 0.5 * gm * inv_mc;
+                        let b = 1.0 - 0.5 * gm * inv_mc;
+                        let mut g = [0.0; NQ];
+                        g[0] = gm;
+                        for q in 1..NQ {
+                            g[q] = limited(qm[q], qc[q], qp[q], a, b);
+                        }
+                        out[c - off] = g;
+                    }
+                });
+            },
+        );
     }
 }
 
 /// Limited gradients of the donor cell, or none (first order).
 #[inline(always)]
-fn donor_grad(grad: Option<&[Vec<f64>; NQ]>, c: usize) -> [f64; NQ] {
+fn donor_grad(grad: Option<&[[f64; NQ]]>, c: usize) -> [f64; NQ] {
     match grad {
-        Some(g) => [g[0][c], g[1][c], g[2][c], g[3][c], g[4][c], g[5][c]],
+        Some(g) => g[c],
         None => [0.0; NQ],
     }
 }
 
 /// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
 #[inline(always)]
-fn face_flux(lag: &LagrangianCells, grad: Option<&[Vec<f64>; NQ]>, f: f64, lo: usize, hi: usize) -> [f64; NQ] {
-    let (donor, s) = if f >= 0.0 { (lo, 0.5 * (1.0 - f)) } else { (hi, -0.5 * (1.0 + f)) };
+fn face_flux(
+    lag: &LagrangianCells,
+    grad: Option<&[[f64; NQ]]>,
+    f: f64,
+    lo: usize,
+    hi: usize,
+) -> [f64; NQ] {
+    let (donor, s) = if f >= 0.0 {
+        (lo, 0.5 * (1.0 - f))
+    } else {
+        (hi, -0.5 * (1.0 + f))
+    };
     let q = load(lag, donor);
     let g = donor_grad(grad, donor);
     let md = q[0];
@@ -117,32 +128,60 @@ pub fn advect_fluids(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
     bcs: Res<Boundaries>,
-    mut q: Query<(&FluidEos, &FaceVelocity, &mut LagrangianCells, &mut CellFields, Option<&mut AdvectionScratch>)>,
+    flag: Res<HealthFlag>,
+    mut q: Query<(
+        &FluidEos,
+        &FaceVelocity,
+        &mut LagrangianCells,
+        &mut CellFields,
+        Option<&mut AdvectionScratch>,
+    )>,
 ) {
+    let flag = &*flag;
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
     for (eos, fv, mut lag, mut cf, mut scratch) in q.iter_mut() {
         {
-            let LagrangianCells { mass, vel, temp, sp_vol } = &mut *lag;
-            fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut { mass, vel, temp, sp_vol });
+            let LagrangianCells {
+                mass,
+                vel,
+                temp,
+                sp_vol,
+            } = &mut *lag;
+            fill_state_ghosts(
+                &l,
+                &bcs.0,
+                eos,
+                cfg.gravity,
+                StateMut {
+                    mass,
+                    vel,
+                    temp,
+                    sp_vol,
+                },
+            );
         }
         if let Some(sc) = scratch.as_deref_mut() {
             gradients(&l, &lag, sc);
             for d in 0..l.dim {
-                for g in sc.grad[d].iter_mut() {
-                    fill_gradient_ghosts(&l, &bcs.0, g);
-                }
+                fill_gradient_ghosts(&l, &bcs.0, &mut sc.grad[d]);
             }
         }
-        let grad: [Option<&[Vec<f64>; NQ]>; 3] = match scratch.as_deref() {
-            Some(sc) => [0, 1, 2].map(|d| Some(&sc.grad[d])),
+        let grad: [Option<&[[f64; NQ]]>; 3] = match scratch.as_deref() {
+            Some(sc) => [0, 1, 2].map(|d| Some(&sc.grad[d][..])),
             None => [None; 3],
         };
         let lag = &*lag;
         let fvel = &fv.vel;
         {
-            let CellFields { mass, vel, temp, sp_vol, .. } = &mut *cf;
+            let CellFields {
+                mass,
+                vel,
+                temp,
+                sp_vol,
+                ..
+            } = &mut *cf;
             par_rows(
                 (&mut mass[..], &mut vel[..], &mut temp[..], &mut sp_vol[..]),
                 l.len(),
@@ -156,7 +195,8 @@ pub fn advect_fluids(
                         let range = l.interior_i();
                         // x fluxes: the upper face of one cell is the lower face of the next
                         let first = start + range.start;
-                        let mut f_x_lo = face_flux(lag, grad[0], fvel[0][first] * courant[0], first - 1, first);
+                        let mut f_x_lo =
+                            face_flux(lag, grad[0], fvel[0][first] * courant[0], first - 1, first);
                         for i in range {
                             let c = start + i;
                             let r = c - off;
@@ -166,15 +206,18 @@ pub fn advect_fluids(
                             for q in 1..NQ {
                                 acc[q] = qc[0] * qc[q];
                             }
-                            let f_x_hi = face_flux(lag, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                            let f_x_hi =
+                                face_flux(lag, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
                             for q in 0..NQ {
                                 acc[q] += f_x_lo[q] - f_x_hi[q];
                             }
                             f_x_lo = f_x_hi;
                             for d in 1..l.dim {
                                 let s = l.stride[d];
-                                let f_lo = face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
-                                let f_hi = face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                let f_lo =
+                                    face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
+                                let f_hi =
+                                    face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
                                 for q in 0..NQ {
                                     acc[q] += f_lo[q] - f_hi[q];
                                 }
@@ -185,12 +228,44 @@ pub fn advect_fluids(
                             uo[r] = DVec3::new(acc[1], acc[2], acc[3]) * inv;
                             to[r] = acc[4] * inv;
                             vo[r] = acc[5] * inv;
+                            // the health check scans only if something looks wrong
+                            let mut out_c = 0.0;
+                            for d in 0..l.dim {
+                                let s = l.stride[d];
+                                out_c +=
+                                    (fvel[d][c + s].max(0.0) - fvel[d][c].min(0.0)) * courant[d];
+                            }
+                            if !(m > 0.0
+                                && to[r] > 0.0
+                                && to[r].is_finite()
+                                && uo[r].is_finite()
+                                && out_c <= 1.0)
+                            {
+                                flag.raise();
+                            }
                         }
                     });
                 },
             );
         }
-        let CellFields { mass, vel, temp, sp_vol, .. } = &mut *cf;
-        fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut { mass, vel, temp, sp_vol });
+        let CellFields {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+            ..
+        } = &mut *cf;
+        fill_state_ghosts(
+            &l,
+            &bcs.0,
+            eos,
+            cfg.gravity,
+            StateMut {
+                mass,
+                vel,
+                temp,
+                sp_vol,
+            },
+        );
     }
 }

@@ -133,7 +133,7 @@ pub fn fill_state_ghosts(
 
 /// Ghost values of a limited-gradient array: periodic faces copy the opposite interior
 /// cell, every other face gets zero (first-order inflow from a ghost donor).
-pub fn fill_gradient_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [f64]) {
+pub fn fill_gradient_ghosts<T: Copy + Default>(l: &Layout, bcs: &[FaceBc; 6], a: &mut [T]) {
     if a.is_empty() {
         return;
     }
@@ -141,7 +141,7 @@ pub fn fill_gradient_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [f64]) {
         for upper in [false, true] {
             let periodic = bcs[2 * d + usize::from(upper)] == FaceBc::Periodic;
             for_face(l, d, upper, |gc, _, _, pc| {
-                a[gc] = if periodic { a[pc] } else { 0.0 }
+                a[gc] = if periodic { a[pc] } else { T::default() }
             });
         }
     }

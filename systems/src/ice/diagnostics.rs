@@ -4,7 +4,7 @@
 //! Δt = CFL · min over interior cells, materials and active axes of Δx_d/(c + |u_d|), and with
 //! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²).
 
-use super::fields::{FaceVelocity, IceConfig, Layout};
+use super::fields::{FaceVelocity, HealthFlag, IceConfig, Layout};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::resources::{GridRes, RunStatus, SimClock, TimeStepControl};
@@ -81,8 +81,12 @@ pub fn ice_health_check(
     clock: Res<SimClock>,
     shared: Res<SharedCells>,
     mut status: ResMut<RunStatus>,
+    flag: Res<HealthFlag>,
     q: Query<(&Material, &CellFields, &FaceVelocity)>,
 ) {
+    if !flag.take() {
+        return;
+    }
     let l = Layout::new(&grid.0);
     let label = Step::Diagnostics.label();
     let rows = l.len() / l.row();
@@ -104,13 +108,27 @@ pub fn ice_health_check(
                 .sum()
         };
         if let Some(c) = first_bad(&|c| bad_cell(cf, c).is_some() || outflux(c) > 1.0) {
-            let why = bad_cell(cf, c).unwrap_or_else(|| format!("outflux {} cell volumes in one step", outflux(c)));
-            status.fail(&clock, label, format!("material {} (`{}`), cell {:?}: {why}", mat.index, mat.name, grid.0.cell_ijk(c)));
+            let why = bad_cell(cf, c)
+                .unwrap_or_else(|| format!("outflux {} cell volumes in one step", outflux(c)));
+            status.fail(
+                &clock,
+                label,
+                format!(
+                    "material {} (`{}`), cell {:?}: {why}",
+                    mat.index,
+                    mat.name,
+                    grid.0.cell_ijk(c)
+                ),
+            );
             return;
         }
     }
     let p = &shared.press;
     if let Some(c) = first_bad(&|c| !(p[c].is_finite() && p[c] > 0.0)) {
-        status.fail(&clock, label, format!("cell {:?}: pressure {:e} Pa", grid.0.cell_ijk(c), p[c]));
+        status.fail(
+            &clock,
+            label,
+            format!("cell {:?}: pressure {:e} Pa", grid.0.cell_ijk(c), p[c]),
+        );
     }
 }

@@ -41,8 +41,8 @@ pub const NQ: usize = 6;
 /// quantity, as increments per cell width. Only present with `advection_order = 2`.
 #[derive(Component, Clone, Debug, Default)]
 pub struct AdvectionScratch {
-    /// `grad[d][q]`.
-    pub grad: [[Vec<f64>; NQ]; 3],
+    /// `grad[d][c][q]` (one array of packed quantities per axis: one memory stream).
+    pub grad: [Vec<[f64; NQ]>; 3],
 }
 
 /// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.
@@ -84,6 +84,23 @@ pub struct IceWork {
     pub sum_rho: Vec<f64>,
     /// Face pressure P_f per axis (Pa), step 6; indexed like [`FaceVelocity`].
     pub press_face: [Vec<f64>; 3],
+}
+
+/// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value
+/// looks unhealthy; the health check then scans the state and names the first bad cell.
+#[derive(Resource, Debug, Default)]
+pub struct HealthFlag(std::sync::atomic::AtomicBool);
+
+impl HealthFlag {
+    /// Something looks wrong.
+    #[inline]
+    pub fn raise(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    /// Read and clear.
+    pub fn take(&self) -> bool {
+        self.0.swap(false, std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 /// The row structure of cell storage: loops run over x-rows (flat index = i + sx(j + sy k)).

@@ -126,6 +126,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         press_face: face_arrays(),
     });
     b.world.insert_resource(cfg);
+    b.world.insert_resource(fields::HealthFlag::default());
     {
         let l = Layout::new(&grid);
         let bcs = scene.domain.boundaries.as_array();
@@ -335,13 +336,11 @@ pub fn spawn_fluid(
     e.insert((cf, eos, face, lag));
     if scene.advection_order == 2 {
         let grad = [0, 1, 2].map(|d| {
-            std::array::from_fn(|_| {
-                if grid.active(d) {
-                    vec![0.0; n]
-                } else {
-                    Vec::new()
-                }
-            })
+            if grid.active(d) {
+                vec![[0.0; fields::NQ]; n]
+            } else {
+                Vec::new()
+            }
         });
         e.insert(AdvectionScratch { grad });
     }

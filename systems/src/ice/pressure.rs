@@ -4,7 +4,7 @@
 use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
-use super::fields::{FaceVelocity, IceConfig, IceWork, Layout};
+use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, Layout};
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -27,6 +27,7 @@ pub fn equilibrium_pressure(
     mut shared: ResMut<SharedCells>,
     mut work: ResMut<IceWork>,
     mut status: ResMut<RunStatus>,
+    flag: Res<HealthFlag>,
     mut q: Query<(&Material, &mut CellFields)>,
 ) {
     let l = Layout::new(&grid.0);
@@ -129,6 +130,9 @@ pub fn equilibrium_pressure(
                 rm[k] = rho[m];
                 sv[k] = 1.0 / rho[m];
                 vf[k] = theta[m];
+                if !(theta[m] >= -1e-10 && theta[m] <= 1.0 + 1e-10) {
+                    flag.raise();
+                }
                 ss[k] = c2.max(0.0).sqrt();
                 ka[k] = sv[k] / c2;
                 skap += theta[m] * ka[k];
@@ -174,6 +178,7 @@ pub fn pressure_increment(
     clock: Res<SimClock>,
     work: Res<IceWork>,
     bcs: Res<Boundaries>,
+    flag: Res<HealthFlag>,
     mut shared: ResMut<SharedCells>,
     q: Query<(&Material, &CellFields, &FaceVelocity)>,
 ) {
@@ -223,7 +228,11 @@ pub fn pressure_increment(
                     }
                     let delta = -outflow / sum_kappa[c];
                     dp[r + i] = delta;
-                    p[r + i] = (press_eq[c] + delta).max(1e-12);
+                    let pc = press_eq[c] + delta;
+                    if !(pc > 1e-12) {
+                        flag.raise();
+                    }
+                    p[r + i] = pc.max(1e-12);
                 }
             });
         },
