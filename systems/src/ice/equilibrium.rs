@@ -7,12 +7,13 @@
 //! M/V). Both fluids ([`FluidEos`](super::eos::FluidEos)) and solids
 //! ([`SolidEos`](crate::models::SolidEos)) take part, in any mix.
 //!
-//! The root of r(p) = Σθ(p) − 1 is found by Newton's method on R(s) = ln Σθ(e^s) in s = ln p
+//! A guess that already satisfies the tolerance is returned as is. For cells of ideal gases
+//! only, Σθ = Σ_m ρ̂_m (γ_m − 1) c_v,m T_m / p and p_eq is explicit. Otherwise the root of r(p) = Σθ(p) − 1 is found by Newton's method on R(s) = ln Σθ(e^s) in s = ln p
 //! (exact in one step for ideal gases, where Σθ ∝ 1/p), safeguarded by a bracket that every
 //! evaluation narrows and by bisection in ln p whenever the Newton step leaves the bracket or
 //! does not shrink fast enough. Pressures are kept in [`PRESS_MIN`, `PRESS_MAX`].
 
-use super::eos::{MAX_MATERIALS, MaterialEos};
+use super::eos::{FluidEos, MAX_MATERIALS, MaterialEos};
 
 /// Convergence tolerance on |Σθ − 1|.
 pub const EQUILIBRIUM_TOLERANCE: f64 = 1e-12;
@@ -109,12 +110,29 @@ pub fn equilibrate_with_stats(
     };
     let n = cell.eos.len();
 
+    // A guess that already satisfies the tolerance is kept (no drift of an equilibrated cell).
+    if p_guess.is_finite()
+        && (PRESS_MIN..=PRESS_MAX).contains(&p_guess)
+        && let Some(ev) = evaluate(cell, &rho_hat, p_guess)
+        && (ev.sum_theta - 1.0).abs() < EQUILIBRIUM_TOLERANCE
+    {
+        return (Ok(converged(p_guess, &ev, n, 1)), stats);
+    }
+    // Ideal gases only: Σθ = Σ ρ̂_m (γ_m − 1) c_v,m T_m / p, so p_eq is explicit.
+    let p_ideal = ideal_gas_pressure(cell, &rho_hat);
+    if let Some(p) = p_ideal
+        && let Some(ev) = evaluate(cell, &rho_hat, p)
+        && (ev.sum_theta - 1.0).abs() < EQUILIBRIUM_TOLERANCE
+    {
+        return (Ok(converged(p, &ev, n, 2)), stats);
+    }
+
     let (mut lo, mut hi) = (PRESS_MIN.ln(), PRESS_MAX.ln());
     let (mut lo_seen, mut hi_seen) = (false, false);
-    let p0 = if p_guess.is_finite() && p_guess > 0.0 {
-        p_guess
-    } else {
-        cell.p_ref
+    let p0 = match p_ideal {
+        Some(p) => p,
+        None if p_guess.is_finite() && p_guess > 0.0 => p_guess,
+        None => cell.p_ref,
     };
     let mut s = p0.clamp(PRESS_MIN, PRESS_MAX).ln();
     let mut step_old = hi - lo;
@@ -137,15 +155,7 @@ pub fn equilibrate_with_stats(
         let r = ev.sum_theta - 1.0;
         last = r;
         if r.abs() < EQUILIBRIUM_TOLERANCE {
-            let mut out = EquilibriumResult {
-                press: p,
-                rho_micro: [0.0; MAX_MATERIALS],
-                vol_frac: [0.0; MAX_MATERIALS],
-                iterations: it,
-            };
-            out.rho_micro[..n].copy_from_slice(&ev.rho[..n]);
-            out.vol_frac[..n].copy_from_slice(&ev.theta[..n]);
-            return (Ok(out), stats);
+            return (Ok(converged(p, &ev, n, it)), stats);
         }
         // Σθ decreases with p: r > 0 means the root lies at higher pressure.
         if r > 0.0 {
@@ -197,6 +207,36 @@ pub fn equilibrate_with_stats(
         ));
     }
     (Err(fail(msg, used, p)), stats)
+}
+
+/// The result at a converged pressure.
+fn converged(p: f64, ev: &Evaluation, n: usize, iterations: u32) -> EquilibriumResult {
+    let mut out = EquilibriumResult {
+        press: p,
+        rho_micro: [0.0; MAX_MATERIALS],
+        vol_frac: [0.0; MAX_MATERIALS],
+        iterations,
+    };
+    out.rho_micro[..n].copy_from_slice(&ev.rho[..n]);
+    out.vol_frac[..n].copy_from_slice(&ev.theta[..n]);
+    out
+}
+
+/// p = Σ_m ρ̂_m (γ_m − 1) c_v,m T_m if every material present is an ideal gas.
+fn ideal_gas_pressure(cell: &EquilibriumCell, rho_hat: &[f64; MAX_MATERIALS]) -> Option<f64> {
+    let mut p = 0.0;
+    for (m, eos) in cell.eos.iter().enumerate() {
+        if cell.mass[m] == 0.0 {
+            continue;
+        }
+        match eos {
+            MaterialEos::Fluid(FluidEos::IdealGas { gamma, cv }) => {
+                p += rho_hat[m] * (gamma - 1.0) * cv * cell.temp[m];
+            }
+            _ => return None,
+        }
+    }
+    (PRESS_MIN..=PRESS_MAX).contains(&p).then_some(p)
 }
 
 /// Check the cell and return ρ̂_m = M_m/TMV with TMV = Σ M_m v_m.
@@ -385,7 +425,7 @@ mod tests {
     }
 
     #[test]
-    fn air_helium_two_ideal_gases_converge_in_one_newton_step() {
+    fn air_helium_ideal_gases_equilibrate_explicitly() {
         let eos = [MaterialEos::Fluid(AIR), MaterialEos::Fluid(HELIUM)];
         let temp = [300.0, 450.0];
         // Air at 2 bar in 0.3 of the cell, helium at 0.5 bar in 0.7: out of equilibrium.
