@@ -26,8 +26,14 @@ use mpmice_engine::schedule::{SimBuilder, Step};
 use shape::ShapeGeom;
 use slabs::Slabs;
 
-/// Fraction of a full node's mass below which a node gets no internal-force acceleration.
-pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
+/// Fraction of a full node's mass (ρ₀·V_cell) below which a node gets no internal-force
+/// acceleration. A node reached by a particle only through the edge of its stencil gets the
+/// mass m_p·S (S → 0) but an internal force ∝ ∇S that does not vanish, so f/m — and with it
+/// L_p and F_p — blows up with linear shape functions. Measured on `bench-block` (linear,
+/// n = 256): with 1e-12 or 1e-4 the bottom corner inverts (J < 0) at step 302, the moment the
+/// falling block's lowest particles cross into the next row of cells; with 1e-2 it runs 1500
+/// steps clean. The skipped nodes carry under 1 % of a node's mass.
+pub const TINY_NODE_MASS_FRACTION: f64 = 1e-2;
 
 /// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.
 #[derive(Clone, Copy, Debug, PartialEq)]
