@@ -23,7 +23,8 @@ fn bench_block_throughput_report() {
     if std::env::var("MPM_SHAPE").as_deref() == Ok("gimp") {
         s.shape_function = ShapeFunction::Gimp;
     }
-    let mut sim = mpmice_systems::setup::build(&s, 2).unwrap();
+    let threads = env("MPM_THREADS", 2);
+    let mut sim = mpmice_systems::setup::build(&s, threads).unwrap();
     let np = sim
         .world
         .query::<&Particles>()
@@ -36,16 +37,18 @@ fn bench_block_throughput_report() {
     sim.world
         .resource_mut::<mpmice_engine::schedule::StepTimings>()
         .reset();
-    let t0 = Instant::now();
+    let (t0, c0) = (Instant::now(), cpu_seconds());
     for _ in 0..steps {
         sim.step().unwrap();
     }
-    let wall = t0.elapsed().as_secs_f64();
+    let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
     let rate = (np * steps) as f64 / wall;
     eprintln!(
-        "bench-block n={n} {:?}: {np} particles, {steps} steps, {wall:.3} s, {:.2} M particle-steps/s",
+        "bench-block n={n} {:?} {threads} threads: {np} particles, {steps} steps, {wall:.3} s wall, {cpu:.2} s CPU: \
+         {:.2} M particle-steps/s (wall), {:.2} M per CPU-second",
         s.shape_function,
-        rate / 1e6
+        rate / 1e6,
+        (np * steps) as f64 / cpu / 1e6
     );
     let t = sim.timings();
     for st in mpmice_engine::schedule::Step::ALL {
@@ -59,4 +62,13 @@ fn bench_block_throughput_report() {
         }
     }
     assert!(rate > 0.0);
+}
+
+/// User + system CPU time of this process (s), from /proc (Linux; 0 elsewhere).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
 }

@@ -38,7 +38,7 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
                 s * (-vol[i])
             },
             |vs, _, grad| {
-                let f = *vs * grad;
+                let f = super::shape::mat_vec::<D>(vs, grad);
                 [f.x, f.y, f.z, 0.0]
             },
         );

@@ -194,26 +194,38 @@ fn gather_chunk<const D: usize, const N: usize>(
             }
         });
         let lv = DMat3::from_cols(cols[0], cols[1], cols[2]);
-        v[k] += ctx.dt * a_p;
-        x[k] += ctx.dt * v_p;
-        f[k] = (DMat3::IDENTITY + lv * ctx.dt) * f[k];
+        let dt = ctx.dt;
+        v[k] += dt * a_p;
+        x[k] += dt * v_p;
+        // F ← (I + Δt L) F, using that only the first D columns of L are non-zero:
+        // column j of L F is Σ_{d<D} L_col_d · F_dj.
+        let fo = f[k];
+        let step = |c: DVec3| {
+            let mut r = c;
+            for (d, col) in cols.iter().enumerate().take(D) {
+                r += *col * (dt * c[d]);
+            }
+            r
+        };
+        f[k] = DMat3::from_cols(step(fo.x_axis), step(fo.y_axis), step(fo.z_axis));
         let j = f[k].determinant();
         vol[k] = vol0[k] * j;
         if let Some(l) = l.as_deref_mut() {
             l[k] = lv;
         }
-        keys[k] = keyer.key_of::<N>(x[k], ctx.geom);
-        if first.is_none() {
-            let why = if !(x[k].is_finite() && v[k].is_finite()) {
-                Some(Sick::NonFinite)
+        let xk = x[k];
+        keys[k] = keyer.key_of::<N>(xk, ctx.geom);
+        let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
+        let healthy = xk.is_finite() & v[k].is_finite() & (j > 0.0) & j.is_finite() & inside;
+        if !healthy && first.is_none() {
+            let why = if !(xk.is_finite() && v[k].is_finite()) {
+                Sick::NonFinite
             } else if !(j > 0.0 && j.is_finite()) {
-                Some(Sick::Inverted)
-            } else if (0..D).any(|d| x[k][d] < ctx.bounds[0][d] || x[k][d] >= ctx.bounds[1][d]) {
-                Some(Sick::LeftGrid)
+                Sick::Inverted
             } else {
-                None
+                Sick::LeftGrid
             };
-            first = why.map(|w| (c * CHUNK + k, w));
+            first = Some((c * CHUNK + k, why));
         }
     }
     first

@@ -48,6 +48,19 @@ impl ShapeGeom {
     }
 }
 
+/// m·g using only the first `D` components of g (the others are zero in a D-dim grid).
+#[inline(always)]
+pub fn mat_vec<const D: usize>(m: &glam::DMat3, g: DVec3) -> DVec3 {
+    let mut r = m.x_axis * g.x;
+    if D >= 2 {
+        r += m.y_axis * g.y;
+    }
+    if D >= 3 {
+        r += m.z_axis * g.z;
+    }
+    r
+}
+
 /// Weights and gradients of one particle at its `N`^D stencil nodes, per axis.
 #[derive(Clone, Copy, Debug)]
 pub struct Stencil<const N: usize> {
@@ -78,10 +91,11 @@ fn gimp(r: f64, l: f64) -> (f64, f64) {
 /// Index of the first stencil node along one axis for node coordinate ξ (node k sits at ξ = k).
 #[inline(always)]
 pub fn base_index<const N: usize>(xi: f64, nodes: usize) -> usize {
-    let b = if N == 2 { xi.floor() } else { xi.round() - 1.0 };
-    // A particle outside the grid (reported by the health check) is clamped, never indexed
-    // out of bounds. NaN casts to 0.
-    (b.max(0.0) as usize).min(nodes - N)
+    // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. For t ≥ 0 the truncating cast is the floor
+    // (no libm call on baseline x86-64); a particle outside the grid (t < 0, NaN, or too large,
+    // reported by the health check) is clamped, never indexed out of bounds.
+    let t = if N == 2 { xi } else { xi - 0.5 };
+    (t as usize).min(nodes - N)
 }
 
 impl<const N: usize> Stencil<N> {
