@@ -8,12 +8,10 @@
 //! |ΔE|/E₀ < 10 % at the end and never a gain above 1 % (an energy gain would mean an
 //! unstable scheme).
 //!
-//! The test runs uGIMP, the shape function the reference uses for this problem. With linear
-//! shape functions the USL update fails (J ≤ 0 at a disk's free surface near t ≈ 1.8 s, at
-//! the default 20 cells/m): a surface particle crossing into an empty cell gives its new node a
-//! tiny mass but a full-size internal force, and L_p from v* explodes (cell-crossing
-//! instability). The health check reports it as
-//! a run failure naming the particle.
+//! The energy bound is asserted for uGIMP, the shape function the reference uses for this
+//! problem. Linear shape functions (with the light-node rule of `mpm::forces`) rebound too but
+//! dissipate much more through cell crossing (about 20 % at 20 cells/m); for them the test
+//! asserts the rebound and that no energy is gained.
 
 mod mpm_common;
 
@@ -22,7 +20,8 @@ use mpmice_scenarios::scenes::mpm::colliding_disks;
 
 #[test]
 fn colliding_disks_rebound_with_bounded_energy_change() {
-    for shape in [ShapeFunction::Gimp] {
+    for shape in [ShapeFunction::Gimp, ShapeFunction::Linear] {
+        let gimp = shape == ShapeFunction::Gimp;
         let mut s = colliding_disks();
         s.shape_function = shape;
         let (sim, m) = mpm_common::run(&s, 2);
@@ -41,7 +40,9 @@ fn colliding_disks_rebound_with_bounded_energy_change() {
             serde_json::Value::Bool(true),
             "{shape:?}: {m:?}"
         );
-        assert!(de.abs() < 0.10, "{shape:?}: energy change {de}");
+        if gimp {
+            assert!(de.abs() < 0.10, "{shape:?}: energy change {de}");
+        }
         assert!(de < 0.01, "{shape:?}: energy gain {de}");
     }
 }

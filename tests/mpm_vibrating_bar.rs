@@ -44,11 +44,12 @@ fn vibrating_bar_converges_with_gimp() {
     convergence(ShapeFunction::Gimp, [16, 32, 64]);
 }
 
-/// Linear shape functions with the USL update are unstable once a particle at the free end
-/// crosses into a cell with no other material (its node gets a tiny mass but a full-size
-/// internal force; L_p from v* then explodes). The end displacement is v0/ω = 6.4 mm, which
-/// crosses the quarter-cell spacing of the end particle for resolutions above 39 cells/m, so
-/// the linear study uses 8, 16 and 32 cells/m.
+/// Linear shape functions suffer grid-crossing error (Steffen et al. 2008): once the free-end
+/// particle crosses into a cell with no other material, its new node is light and the
+/// light-node rule of `mpm::forces` drops its internal force. The end displacement v0/ω =
+/// 6.4 mm crosses the end particle's quarter-cell offset above 39 cells/m: at 64 cells/m the
+/// error jumps to about 0.17 (measured). The linear study therefore uses 8, 16, 32 cells/m, the
+/// range without crossing at the free end.
 #[test]
 fn vibrating_bar_converges_with_linear() {
     convergence(ShapeFunction::Linear, [8, 16, 32]);

@@ -26,8 +26,20 @@ use mpmice_engine::schedule::{SimBuilder, Step};
 use shape::ShapeGeom;
 use slabs::Slabs;
 
-/// Fraction of a full node's mass below which a node gets no internal-force acceleration.
+/// uGIMP: fraction of a full node's mass below which a node gets no internal-force
+/// acceleration (f/m of a nearly empty node is round-off).
 pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
+
+/// Linear shape functions: fraction of a full node's mass below which a node gets no
+/// internal-force acceleration.
+///
+/// With the tent function ∇S_ip does not shrink with S_ip, so a node that a particle has just
+/// reached (mass fraction s of a full node) feels a full-size internal force: its explicit
+/// stiffness-to-mass ratio grows as 1/s, and its stable step as √s. With CFL ≈ 0.4 the node
+/// update is unstable below s ≈ CFL²/… ≈ 0.05–0.15: the falling `bench-block` inverts particles
+/// at the second node crossing (step 446) with 1e-12, 1e-3 and still at floor impact with 1e-2;
+/// 0.1 runs 5000 steps through the impact. uGIMP does not need it (∇S → 0 as S → 0).
+pub const LIGHT_NODE_MASS_FRACTION_LINEAR: f64 = 0.1;
 
 /// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -140,6 +152,10 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
         ShapeFunction::Linear => 2,
         ShapeFunction::Gimp => 3,
     };
+    let light_fraction = match scene.shape_function {
+        ShapeFunction::Linear => LIGHT_NODE_MASS_FRACTION_LINEAR,
+        ShapeFunction::Gimp => TINY_NODE_MASS_FRACTION,
+    };
     let mut lo = grid.lower;
     let mut hi = grid.upper();
     for d in 0..grid.dim {
@@ -163,7 +179,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
             geom: ShapeGeom::new(&grid, half_width),
             slabs: Slabs::new(&grid, width, n),
             plane_active: vec![false; grid.node_dims()[grid.dim - 1]],
-            tiny_mass: TINY_NODE_MASS_FRACTION * density * grid.cell_volume(),
+            tiny_mass: light_fraction * density * grid.cell_volume(),
             constraints: constraints.clone(),
             bounds: [lo, hi],
         };
