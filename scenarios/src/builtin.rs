@@ -4,6 +4,7 @@ use crate::scenes;
 use mpmice_engine::scene::Scene;
 
 /// A named built-in scene.
+#[derive(Clone, Copy)]
 pub struct Builtin {
     /// Name used on the command line.
     pub name: &'static str,
@@ -36,5 +37,30 @@ pub fn all() -> Vec<Builtin> {
             description: "MPM throughput benchmark block (n² particles)",
             make: scenes::mpm::bench_block,
         },
+        Builtin {
+            name: "sod",
+            description: "Sod shock tube (non-dimensional), exact Riemann solution",
+            make: crate::scenes::shock_tubes::sod,
+        },
+        Builtin {
+            name: "sod-si",
+            description: "the reference's dimensional Sod tube (air, 300 K), exact Riemann solution",
+            make: crate::scenes::shock_tubes::sod_si,
+        },
+        Builtin {
+            name: "air-helium",
+            description: "two-material air | helium shock tube, exact two-γ Riemann solution",
+            make: crate::scenes::shock_tubes::air_helium,
+        },
+        Builtin {
+            name: "exchange-relaxation",
+            description: "uniform two-gas box relaxing by implicit momentum/heat exchange, exact discrete decay",
+            make: crate::scenes::shock_tubes::exchange_relaxation,
+        },
     ]
+}
+
+/// Look a built-in scene up by name.
+pub fn find(name: &str) -> Option<Builtin> {
+    all().into_iter().find(|b| b.name == name)
 }

@@ -8,6 +8,7 @@ use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
 pub mod mpm;
+pub mod riemann;
 
 /// A scene-specific measurement of accuracy.
 pub trait Analysis: Send {
@@ -23,12 +24,19 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
     let Some(kind) = scene.analysis.get("type") else {
         return Ok(None);
     };
-    let kind = kind.as_str().ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
+    let kind = kind
+        .as_str()
+        .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
     match kind {
         "vibrating_bar" => Ok(Some(Box::new(mpm::VibratingBar::new(scene)?))),
         "colliding_disks" => Ok(Some(Box::new(mpm::CollidingDisks::new(scene)?))),
         "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
-        other => Err(SceneError::new("analysis.type", format!("unknown analysis `{other}`"))),
+        "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
+        "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
+        other => Err(SceneError::new(
+            "analysis.type",
+            format!("unknown analysis `{other}`"),
+        )),
     }
 }
 
@@ -36,5 +44,7 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
 pub fn params<T: serde::de::DeserializeOwned>(scene: &Scene) -> Result<T, SceneError> {
     let mut t = scene.analysis.clone();
     t.remove("type");
-    toml::Value::Table(t).try_into().map_err(|e: toml::de::Error| SceneError::new("analysis", e.message().to_string()))
+    toml::Value::Table(t)
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::new("analysis", e.message().to_string()))
 }

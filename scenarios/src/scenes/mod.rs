@@ -1,3 +1,5 @@
-//! Built-in scene constructors, one module per area.
+//! Constructors of the built-in scenes, one module per area.
 
+pub mod ice;
 pub mod mpm;
+pub mod shock_tubes;
