@@ -57,6 +57,21 @@ pub fn all() -> Vec<Builtin> {
             description: "uniform two-gas box relaxing by implicit momentum/heat exchange, exact discrete decay",
             make: crate::scenes::shock_tubes::exchange_relaxation,
         },
+        Builtin {
+            name: "advect",
+            description: "ICE: smooth bump advected once around a periodic box",
+            make: crate::scenes::ice::advect,
+        },
+        Builtin {
+            name: "hydrostatic",
+            description: "ICE: isothermal gas column at rest under gravity",
+            make: crate::scenes::ice::hydrostatic,
+        },
+        Builtin {
+            name: "bench-gas",
+            description: "ICE: two-gas 2D throughput benchmark (resolution = n)",
+            make: crate::scenes::ice::bench_gas,
+        },
     ]
 }
 

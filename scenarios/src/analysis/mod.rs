@@ -2,6 +2,8 @@
 //! An analysis is called at the start and after every step, and at the end returns the
 //! scene's metrics for `summary.json`.
 
+pub mod ice;
+
 use bevy_ecs::world::World;
 use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
@@ -33,6 +35,8 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
         "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
         "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
+        "advect" => Ok(Some(Box::new(ice::Advect::new(scene)))),
+        "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),
