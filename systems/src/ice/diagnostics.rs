@@ -64,7 +64,7 @@ fn bad_cell(cf: &CellFields, c: usize) -> Option<String> {
     if !(t.is_finite() && t > 0.0) {
         return Some(format!("temperature {t:e} K"));
     }
-    if !(th >= -1e-10 && th <= 1.0 + 1e-10) {
+    if !(-1e-10..=1.0 + 1e-10).contains(&th) {
         return Some(format!("volume fraction {th:e} outside [0, 1]"));
     }
     if !cf.vel[c].is_finite() {

@@ -19,6 +19,10 @@
 //! round-off. The total energy Σ (M c_v T + ½ M |u|²) is not conserved exactly; see the
 //! conservation test for the measured drift.
 
+// Loops over materials and axes index several parallel arrays at once; range checks are
+// written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, clippy::too_many_arguments)]
+
 pub mod advect;
 pub mod bc;
 pub mod diagnostics;

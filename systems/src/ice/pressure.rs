@@ -130,7 +130,7 @@ pub fn equilibrium_pressure(
                 rm[k] = rho[m];
                 sv[k] = 1.0 / rho[m];
                 vf[k] = theta[m];
-                if !(theta[m] >= -1e-10 && theta[m] <= 1.0 + 1e-10) {
+                if !(-1e-10..=1.0 + 1e-10).contains(&theta[m]) {
                     flag.raise();
                 }
                 ss[k] = c2.max(0.0).sqrt();
