@@ -81,12 +81,20 @@ fn bad_fluid_input_is_rejected_with_the_field_named() {
     let mut s = sod(20, 1);
     s.materials[0].regions[1].pressure = Some(-5.0);
     let e = errors_of(&s);
-    assert!(e.iter().any(|e| e.field == "materials[0].regions[1].pressure"), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|e| e.field == "materials[0].regions[1].pressure"),
+        "{e:?}"
+    );
 
     let mut s = sod(20, 1);
     s.materials[0].eos = Some(mpmice_engine::scene::EosSpec::IdealGas { gamma: 1.0 });
     let e = errors_of(&s);
-    assert!(e.iter().any(|e| e.field == "materials[0].eos.gamma" && e.message.contains("> 1")), "{e:?}");
+    assert!(
+        e.iter()
+            .any(|e| e.field == "materials[0].eos.gamma" && e.message.contains("> 1")),
+        "{e:?}"
+    );
 
     // two gases whose volume fractions sum to 0.9 in the right half
     let mut s = sod(20, 1);
@@ -98,8 +106,14 @@ fn bad_fluid_input_is_rejected_with_the_field_named() {
     s.materials.push(other);
     let e = errors_of(&s);
     let msg = &e[0].message;
-    assert!(msg.contains("sum to") && msg.contains("`air`") && msg.contains("`other`"), "{msg}");
-    assert!(msg.contains("[11, 0, 0]"), "names the first bad cell: {msg}");
+    assert!(
+        msg.contains("sum to") && msg.contains("`air`") && msg.contains("`other`"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("[11, 0, 0]"),
+        "names the first bad cell: {msg}"
+    );
 }
 
 #[test]
@@ -110,11 +124,22 @@ fn single_material_schedules_no_exchange_or_viscosity() {
     };
     let one = names(&sod(20, 2));
     for absent in ["face_momentum_exchange", "cell_exchange", "viscous_stress"] {
-        assert!(!one.iter().any(|n| n == absent), "{absent} scheduled: {one:?}");
+        assert!(
+            !one.iter().any(|n| n == absent),
+            "{absent} scheduled: {one:?}"
+        );
     }
     let two = names(&mpmice_scenarios::scenes::ice::bench_gas());
-    for present in ["face_momentum_exchange", "cell_exchange", "advect_fluids", "equilibrium_pressure"] {
-        assert!(two.iter().any(|n| n == present), "{present} missing: {two:?}");
+    for present in [
+        "face_momentum_exchange",
+        "cell_exchange",
+        "advect_fluids",
+        "equilibrium_pressure",
+    ] {
+        assert!(
+            two.iter().any(|n| n == present),
+            "{present} missing: {two:?}"
+        );
     }
 }
 
@@ -130,7 +155,8 @@ fn results_do_not_depend_on_the_thread_count() {
         }
         let w = &mut sim.world;
         let mut q = w.query::<(&mpmice_engine::components::Material, &CellFields)>();
-        let mut v: Vec<(usize, CellFields)> = q.iter(w).map(|(m, c)| (m.index, c.clone())).collect();
+        let mut v: Vec<(usize, CellFields)> =
+            q.iter(w).map(|(m, c)| (m.index, c.clone())).collect();
         v.sort_by_key(|x| x.0);
         let p = w.resource::<SharedCells>().press.clone();
         (v, p)
@@ -139,9 +165,24 @@ fn results_do_not_depend_on_the_thread_count() {
     let (b, pb) = state(2);
     assert!(pa.iter().zip(&pb).all(|(x, y)| x.to_bits() == y.to_bits()));
     for ((_, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x.mass.iter().zip(&y.mass).all(|(p, q)| p.to_bits() == q.to_bits()));
-        assert!(x.temp.iter().zip(&y.temp).all(|(p, q)| p.to_bits() == q.to_bits()));
-        assert!(x.vel.iter().zip(&y.vel).all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits()));
+        assert!(
+            x.mass
+                .iter()
+                .zip(&y.mass)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        );
+        assert!(
+            x.temp
+                .iter()
+                .zip(&y.temp)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+        );
+        assert!(
+            x.vel
+                .iter()
+                .zip(&y.vel)
+                .all(|(p, q)| p.x.to_bits() == q.x.to_bits() && p.y.to_bits() == q.y.to_bits())
+        );
     }
 }
 
@@ -157,5 +198,9 @@ fn non_finite_state_fails_the_run_naming_material_and_cell() {
     }
     let err = sim.step().expect_err("NaN temperature must fail the step");
     // caught where it first shows (the NaN reaches cell 4 through the face velocities)
-    assert!(err.message.contains("material 0") && err.message.contains("cell [4, 0, 0]"), "{}", err.message);
+    assert!(
+        err.message.contains("material 0") && err.message.contains("cell [4, 0, 0]"),
+        "{}",
+        err.message
+    );
 }

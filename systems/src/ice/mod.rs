@@ -21,7 +21,11 @@
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, clippy::too_many_arguments)]
+#![allow(
+    clippy::needless_range_loop,
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::too_many_arguments
+)]
 
 pub mod advect;
 pub mod bc;
