@@ -7,13 +7,16 @@
 //! * [`scenes`]: scene constructors.
 //! * [`analysis`]: accuracy metrics against exact solutions.
 //! * [`runner`]: the run loop, output, `summary.json`.
+//! * [`study`]: accuracy against cost over resolutions.
 //! * [`cli`]: the command line.
 #![warn(missing_docs)]
 
 pub mod analysis;
 pub mod builtin;
 pub mod cli;
+pub mod exact;
 pub mod invariants;
 pub mod output;
 pub mod runner;
 pub mod scenes;
+pub mod study;

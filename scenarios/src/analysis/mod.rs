@@ -9,6 +9,9 @@ use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
 use serde_json::{Map, Value};
 
+pub mod mpm;
+pub mod riemann;
+
 /// A scene-specific measurement of accuracy.
 pub trait Analysis: Send {
     /// Observe the state (called once before the first step and after every step; cheap
@@ -27,6 +30,11 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         .as_str()
         .ok_or_else(|| SceneError::new("analysis.type", "must be a string"))?;
     match kind {
+        "vibrating_bar" => Ok(Some(Box::new(mpm::VibratingBar::new(scene)?))),
+        "colliding_disks" => Ok(Some(Box::new(mpm::CollidingDisks::new(scene)?))),
+        "elastic_drop" => Ok(Some(Box::new(mpm::SolidHealth::new()))),
+        "riemann" => Ok(Some(Box::new(riemann::RiemannTube::new(scene)?))),
+        "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         "advect" => Ok(Some(Box::new(ice::Advect::new(scene)))),
         "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
         other => Err(SceneError::new(

@@ -75,6 +75,7 @@ pub fn fluid_scene(
         advection_order: 2,
         cfl: 0.4,
         fixed_dt: None,
+        fixed_dt_resolution: None,
         max_dt: None,
         effects,
         gravity: [0.0; 3],

@@ -1,2 +1,5 @@
-//! Constructors of the built-in scenes.
+//! Constructors of the built-in scenes, one module per area.
+
 pub mod ice;
+pub mod mpm;
+pub mod shock_tubes;
