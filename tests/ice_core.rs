@@ -204,3 +204,64 @@ fn non_finite_state_fails_the_run_naming_material_and_cell() {
         err.message
     );
 }
+
+#[test]
+fn viscous_shear_wave_decays_at_the_viscous_rate() {
+    // transverse velocity u_y = A sin(2πx) in a periodic 1D box decays as exp(−μ v k² t)
+    let mut air = region(Shape::Everywhere);
+    air.pressure = Some(1e5);
+    let mut s = fluid_scene(
+        "shear",
+        "",
+        1,
+        32,
+        [1.0, 0.0, 0.0],
+        0.02,
+        vec![Effect::FluidFlow, Effect::Viscosity],
+        all_faces(FaceBc::Periodic),
+        vec![ideal_gas("air", 1.4, 716.0, vec![air])],
+    );
+    s.materials[0].viscosity = 1.0;
+    let k = 2.0 * std::f64::consts::PI;
+    let amp = 1.0;
+    let mut sim = mpmice_systems::setup::build(&s, 1).unwrap();
+    let grid = sim.world.resource::<GridRes>().0.clone();
+    let project = |cf: &CellFields| -> f64 {
+        let n = grid.cells[0] as f64;
+        grid.interior_cells()
+            .map(|c| cf.vel[c].y * (k * grid.cell_center(grid.cell_ijk(c)).x).sin())
+            .sum::<f64>()
+            * 2.0
+            / n
+    };
+    {
+        let w = &mut sim.world;
+        let mut q = w.query::<&mut CellFields>();
+        let mut cf = q.single_mut(w).unwrap();
+        let n = grid.cells[0];
+        for i in 0..n + 2 {
+            // ghosts 0 and n+1 carry the periodic images
+            let x = grid.cell_center([i, 0, 0]).x;
+            cf.vel[i].y = amp * (k * x).sin();
+        }
+    }
+    let rho = {
+        let w = &mut sim.world;
+        let mut q = w.query::<&CellFields>();
+        q.single(w).unwrap().rho_micro[1]
+    };
+    while !sim.finished() {
+        sim.step().unwrap();
+    }
+    let t = sim.clock().time;
+    let w = &mut sim.world;
+    let mut q = w.query::<&CellFields>();
+    let a = project(q.single(w).unwrap());
+    let dx = grid.dx.x;
+    // decay rate of the discrete Laplacian's sine mode
+    let k2 = 2.0 * (1.0 - (k * dx).cos()) / (dx * dx);
+    let exact = amp * (-(1.0 / rho) * k2 * t).exp();
+    println!("shear wave: amplitude {a:.6} vs {exact:.6} after {t} s");
+    assert!(exact < 0.8, "decay too weak to test");
+    assert!((a / exact - 1.0).abs() < 0.01, "amplitude {a} vs {exact}");
+}
