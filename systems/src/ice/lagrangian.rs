@@ -12,7 +12,7 @@
 
 use super::eos::{MAX_MATERIALS, MaterialEos};
 use super::exchange::{exchange_scalar, exchange_vec3};
-use super::fields::{IceConfig, IceWork, LagrangianCells, Layout, ViscousSource};
+use super::fields::{HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource};
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -198,6 +198,8 @@ pub fn lagrangian_specific_volume(
     let dt = clock.dt;
     let n = cfg.n_mat;
     let eos = &cfg.eos;
+    let bad = HealthFlag::default();
+    let bad = &bad;
     let del_press = &shared.del_press;
     let sum_kappa = &work.sum_kappa;
     let mut items = by_index(q.iter_mut());
@@ -246,20 +248,21 @@ pub fn lagrangian_specific_volume(
                     if n > 1 {
                         mv += dt * vol * (th_al_td[m] - th_k / sum_kappa[c] * sum);
                     }
-                    // a non-positive value is caught below (NaN-safe comparison)
-                    o.get(m)[r] = mv / cf.mass[c];
+                    let v = mv / cf.mass[c];
+                    if !(v > 0.0) {
+                        bad.raise();
+                    }
+                    o.get(m)[r] = v;
                 }
             }
         });
     });
+    if !bad.take() {
+        return;
+    }
     for (m, slot) in items.iter().enumerate() {
         let Some((_, lag)) = slot else { continue };
-        if let Some(c) = lag
-            .sp_vol
-            .par_iter()
-            .with_min_len(MIN_LEN)
-            .position_first(|v| v.is_nan() || *v < 0.0)
-        {
+        if let Some(c) = grid.0.interior_cells().find(|&c| !(lag.sp_vol[c] > 0.0)) {
             status.fail(
                 &clock,
                 Step::SpecificVolume.label(),
