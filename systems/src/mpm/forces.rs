@@ -6,7 +6,7 @@
 //! Nodes lighter than `MpmScratch::tiny_mass` get no internal-force acceleration: their
 //! f/m is meaningless and makes the linear scheme blow up.
 
-use super::{MpmScratch, apply_constraints, slabs::summed};
+use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{NodeFields, Particles};
@@ -78,16 +78,16 @@ fn integrate_grid(
         .zip(vel_new.par_chunks_mut(ps))
         .zip(acc.par_chunks_mut(ps))
         .zip(f_int.par_chunks_mut(ps))
-        .zip(scratch.plane_active.par_iter())
+        .zip(scratch.plane_range.par_iter())
         .enumerate()
         .with_min_len(min_len)
-        .for_each(|(k, (((((m, v), vn), a), f), active))| {
-            if !*active {
+        .for_each(|(k, (((((m, v), vn), a), f), range))| {
+            let Some([lo, hi]) = *range else {
                 return;
-            }
+            };
             let src = slabs.sources(k);
-            for i in 0..ps {
-                let s = summed(&src, i);
+            for i in lo..hi {
+                let s = src.at(i);
                 let fi = DVec3::new(s[0], s[1], s[2]);
                 f[i] = fi;
                 let mi = m[i];

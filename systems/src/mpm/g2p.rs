@@ -156,7 +156,7 @@ struct ChunkMut<'a> {
     f: &'a mut [DMat3],
     vol: &'a mut [f64],
     vol0: &'a [f64],
-    keys: &'a mut [u32],
+    keys: &'a mut [u64],
     l: Option<&'a mut [DMat3]>,
 }
 
@@ -214,7 +214,7 @@ fn gather_chunk<const D: usize, const N: usize>(
             l[k] = lv;
         }
         let xk = x[k];
-        keys[k] = keyer.key_of::<N>(xk, ctx.geom);
+        keys[k] = keyer.key_of::<D, N>(xk, ctx.geom);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
         let healthy = xk.is_finite() & v[k].is_finite() & (j > 0.0) & j.is_finite() & inside;
         if !healthy && first.is_none() {

@@ -70,8 +70,9 @@ pub struct MpmScratch {
     pub geom: ShapeGeom,
     /// Particle binning and slab scatter buffers.
     pub slabs: Slabs,
-    /// Whether node plane k held mass in the last P2G (planes without mass are skipped).
-    pub plane_active: Vec<bool>,
+    /// In-plane node range of plane k written by the last P2G (`None`: no mass; such planes
+    /// and the nodes outside the range are zero and skipped).
+    pub plane_range: Vec<Option<[usize; 2]>>,
     /// Nodes lighter than this get no internal-force acceleration (kg).
     pub tiny_mass: f64,
     /// Velocity BCs of the domain faces.
@@ -178,7 +179,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
         let scratch = MpmScratch {
             geom: ShapeGeom::new(&grid, half_width),
             slabs: Slabs::new(&grid, width, n),
-            plane_active: vec![false; grid.node_dims()[grid.dim - 1]],
+            plane_range: vec![None; grid.node_dims()[grid.dim - 1]],
             tiny_mass: light_fraction * density * grid.cell_volume(),
             constraints: constraints.clone(),
             bounds: [lo, hi],

@@ -2,7 +2,7 @@
 //! Σ_p S_ip m_p v_p and nodal velocity v_i = (Σ_p S_ip m_p v_p)/m_i, then the velocity BCs.
 //! Mass and momentum go in one fused scatter.
 
-use super::{MpmScratch, apply_constraints, slabs::summed};
+use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{NodeFields, Particles};
@@ -18,7 +18,7 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
         let scratch = &mut *scratch;
         let geom = scratch.geom;
         if !scratch.slabs.keys_valid || scratch.slabs.keys.len() != p.len() {
-            scratch.slabs.compute_keys::<N>(&p.x, &geom);
+            scratch.slabs.compute_keys::<D, N>(&p.x, &geom);
         }
         scratch.slabs.sort();
         scratch.slabs.keys_valid = false;
@@ -34,8 +34,8 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
     }
 }
 
-/// Sum the slab buffers into m_i and v_i, plane by plane; planes without mass are zeroed once
-/// when they empty and skipped afterwards.
+/// Sum the slab buffers into m_i and v_i, plane by plane, over the in-plane range the
+/// particles reach; nodes that leave that range are zeroed once and skipped afterwards.
 fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
     let slabs = &scratch.slabs;
     let ps = slabs.plane_size;
@@ -53,25 +53,28 @@ fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
         .zip(vel_new.par_chunks_mut(ps))
         .zip(acc.par_chunks_mut(ps))
         .zip(f_int.par_chunks_mut(ps))
-        .zip(scratch.plane_active.par_iter_mut())
+        .zip(scratch.plane_range.par_iter_mut())
         .enumerate()
         .with_min_len(min_len)
-        .for_each(|(k, (((((m, v), vn), a), f), active))| {
+        .for_each(|(k, (((((m, v), vn), a), f), range))| {
             let src = slabs.sources(k);
-            if src[0].is_none() {
-                if *active {
-                    m.fill(0.0);
-                    v.fill(DVec3::ZERO);
-                    vn.fill(DVec3::ZERO);
-                    a.fill(DVec3::ZERO);
-                    f.fill(DVec3::ZERO);
-                    *active = false;
+            let [lo, hi] = src.range.unwrap_or([0, 0]);
+            if let Some([old_lo, old_hi]) = *range {
+                // Zero what the old range covered outside the new one.
+                for part in [old_lo..old_hi.min(lo).max(old_lo), hi.max(old_lo)..old_hi] {
+                    if part.is_empty() {
+                        continue;
+                    }
+                    m[part.clone()].fill(0.0);
+                    v[part.clone()].fill(DVec3::ZERO);
+                    vn[part.clone()].fill(DVec3::ZERO);
+                    a[part.clone()].fill(DVec3::ZERO);
+                    f[part].fill(DVec3::ZERO);
                 }
-                return;
             }
-            *active = true;
-            for i in 0..ps {
-                let s = summed(&src, i);
+            *range = src.range;
+            for i in lo..hi {
+                let s = src.at(i);
                 m[i] = s[0];
                 v[i] = if s[0] > 0.0 {
                     DVec3::new(s[1], s[2], s[3]) / s[0]

@@ -29,8 +29,11 @@ pub struct Slabs {
     pub last_axis: usize,
     /// Stencil width N (2 linear, 3 GIMP).
     pub width: usize,
-    /// Slab of every particle (its first stencil plane / h).
-    pub keys: Vec<u32>,
+    /// In-plane offset of the last stencil node relative to the first.
+    pub span: usize,
+    /// Bin of every particle: its slab (first stencil plane / h) in the high 32 bits, the
+    /// in-plane offset of its first stencil node in the low 32 bits.
+    pub keys: Vec<u64>,
     /// Whether `keys` matches the current positions (set by the grid → particle update).
     pub keys_valid: bool,
     /// Particle indices sorted by slab (stable: ascending index within a slab).
@@ -41,6 +44,9 @@ pub struct Slabs {
     pub local: Vec<[f64; 4]>,
     /// Does slab s hold particles this step?
     pub used: Vec<bool>,
+    /// In-plane node range `[lo, hi)` touched by slab s in the last scatter (only this range
+    /// of its buffer planes is zeroed and valid).
+    pub extent: Vec<[usize; 2]>,
 }
 
 impl Slabs {
@@ -54,7 +60,12 @@ impl Slabs {
         let bases = n_planes - width + 1;
         let n_slabs = bases.div_ceil(h);
         let local_len = n_slabs * (h + width - 1) * plane_size;
+        let span = (0..grid.dim)
+            .filter(|&d| d != last_axis)
+            .map(|d| (width - 1) * grid.node_stride(d))
+            .sum();
         Self {
+            span,
             h,
             n_slabs,
             plane_size,
@@ -67,6 +78,7 @@ impl Slabs {
             start: vec![0; n_slabs + 1],
             local: vec![[0.0; 4]; local_len],
             used: vec![false; n_slabs],
+            extent: vec![[0, 0]; n_slabs],
         }
     }
 
@@ -80,13 +92,12 @@ impl Slabs {
     pub fn keyer(&self) -> Keyer {
         Keyer {
             h: self.h,
-            n_planes: self.n_planes,
             last_axis: self.last_axis,
         }
     }
 
     /// Recompute every particle's slab (when the positions changed outside step 13).
-    pub fn compute_keys<const N: usize>(&mut self, x: &[DVec3], g: &ShapeGeom) {
+    pub fn compute_keys<const D: usize, const N: usize>(&mut self, x: &[DVec3], g: &ShapeGeom) {
         if self.keys.len() != x.len() {
             self.keys.resize(x.len(), 0);
         }
@@ -95,7 +106,7 @@ impl Slabs {
             .par_iter_mut()
             .zip(x.par_iter())
             .with_min_len(mpmice_engine::par::MIN_LEN)
-            .for_each(|(k, x)| *k = keyer.key_of::<N>(*x, g));
+            .for_each(|(k, x)| *k = keyer.key_of::<D, N>(*x, g));
         self.keys_valid = true;
     }
 
@@ -106,16 +117,27 @@ impl Slabs {
             self.order.resize(n, 0);
         }
         self.start.iter_mut().for_each(|c| *c = 0);
+        self.extent.iter_mut().for_each(|e| *e = [usize::MAX, 0]);
         for &k in &self.keys {
-            self.start[k as usize + 1] += 1;
+            let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+            self.start[s + 1] += 1;
+            let e = &mut self.extent[s];
+            e[0] = e[0].min(o);
+            e[1] = e[1].max(o);
         }
         for s in 0..self.n_slabs {
             self.start[s + 1] += self.start[s];
             self.used[s] = self.start[s + 1] > self.start[s];
+            let e = &mut self.extent[s];
+            *e = if self.used[s] {
+                [e[0], e[1] + self.span + 1]
+            } else {
+                [0, 0]
+            };
         }
         // `start[s]` is used as the insertion cursor, then restored.
         for (p, &k) in self.keys.iter().enumerate() {
-            let c = &mut self.start[k as usize];
+            let c = &mut self.start[(k >> 32) as usize];
             self.order[*c as usize] = p as u32;
             *c += 1;
         }
@@ -135,19 +157,24 @@ impl Slabs {
         value: impl Fn(&P, f64, DVec3) -> [f64; 4] + Sync,
     ) {
         let slab_len = self.slab_len();
-        let (h, last) = (self.h, self.last_axis);
+        let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
         let (order, start, used) = (&self.order, &self.start, &self.used);
         let strides = g.strides;
         self.local
             .par_chunks_mut(slab_len)
+            .zip(self.extent.par_iter())
             .enumerate()
-            .for_each(|(s, buf)| {
+            .for_each(|(s, (buf, &[lo, hi]))| {
                 if !used[s] {
                     return;
                 }
-                buf.iter_mut().for_each(|e| *e = [0.0; 4]);
+                let mine = &order[start[s] as usize..start[s + 1] as usize];
+                // Only the in-plane range the slab's particles reach is zeroed and summed.
+                for plane in buf.chunks_mut(ps) {
+                    plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; 4]);
+                }
                 let first_plane = s * h;
-                for &p in &order[start[s] as usize..start[s + 1] as usize] {
+                for &p in mine {
                     let p = p as usize;
                     let st = Stencil::<N>::new::<D>(x[p], g);
                     let mut base = st.base;
@@ -168,8 +195,11 @@ impl Slabs {
 
     /// The slab-buffer planes that cover node plane `k`, lower slab first (at most two).
     #[inline]
-    pub fn sources(&self, k: usize) -> [Option<&[[f64; 4]]>; 2] {
-        let mut out = [None, None];
+    pub fn sources(&self, k: usize) -> PlaneSources<'_> {
+        let mut out = PlaneSources {
+            src: [None, None],
+            range: None,
+        };
         let lo = (k / self.h).saturating_sub(1);
         let hi = (k / self.h).min(self.n_slabs - 1);
         let slab_len = self.slab_len();
@@ -179,10 +209,44 @@ impl Slabs {
                 continue;
             }
             let off = s * slab_len + (k - s * self.h) * self.plane_size;
-            out[n] = Some(&self.local[off..off + self.plane_size]);
+            let e = self.extent[s];
+            out.src[n] = Some((&self.local[off..off + self.plane_size], e));
+            out.range = Some(match out.range {
+                None => e,
+                Some([a, b]) => [a.min(e[0]), b.max(e[1])],
+            });
             n += 1;
         }
         out
+    }
+}
+
+/// The (up to two) slab-buffer planes contributing to one node plane, with the in-plane range
+/// each of them is valid on.
+pub struct PlaneSources<'a> {
+    src: [Option<(&'a [[f64; 4]], [usize; 2])>; 2],
+    /// Union of the valid ranges (`None`: no particle reaches the plane).
+    pub range: Option<[usize; 2]>,
+}
+
+impl PlaneSources<'_> {
+    /// Sum at in-plane node `i` of the sources valid there, in slab order.
+    #[inline(always)]
+    pub fn at(&self, i: usize) -> [f64; 4] {
+        let mut s = [0.0; 4];
+        let mut first = true;
+        for (buf, [lo, hi]) in self.src.iter().flatten() {
+            if i >= *lo && i < *hi {
+                let v = buf[i];
+                if first {
+                    s = v;
+                    first = false;
+                } else {
+                    s = [s[0] + v[0], s[1] + v[1], s[2] + v[2], s[3] + v[3]];
+                }
+            }
+        }
+        s
     }
 }
 
@@ -190,29 +254,25 @@ impl Slabs {
 #[derive(Clone, Copy, Debug)]
 pub struct Keyer {
     h: usize,
-    n_planes: usize,
     last_axis: usize,
 }
 
 impl Keyer {
-    /// Slab of a particle at `x` (its first stencil plane along the last axis, divided by h).
+    /// Bin of a particle at `x`: slab in the high 32 bits, in-plane offset of its first
+    /// stencil node in the low 32 bits.
     #[inline(always)]
-    pub fn key_of<const N: usize>(&self, x: DVec3, g: &ShapeGeom) -> u32 {
-        let d = self.last_axis;
-        let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
-        (base_index::<N>(xi, self.n_planes) / self.h) as u32
-    }
-}
-
-/// Sum of the (up to two) source planes at node `i` of a plane, in slab order.
-#[inline(always)]
-pub fn summed(src: &[Option<&[[f64; 4]]>; 2], i: usize) -> [f64; 4] {
-    match src {
-        [Some(a), Some(b)] => {
-            let (a, b) = (a[i], b[i]);
-            [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+    pub fn key_of<const D: usize, const N: usize>(&self, x: DVec3, g: &ShapeGeom) -> u64 {
+        let mut slab = 0;
+        let mut offset = 0;
+        for d in 0..D {
+            let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
+            let b = base_index::<N>(xi, g.node_dims[d]);
+            if d == self.last_axis {
+                slab = b / self.h;
+            } else {
+                offset += b * g.strides[d];
+            }
         }
-        [Some(a), None] => a[i],
-        _ => [0.0; 4],
+        ((slab as u64) << 32) | offset as u64
     }
 }
