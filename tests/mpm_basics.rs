@@ -273,3 +273,38 @@ fn periodic_boundaries_are_rejected_for_solids() {
         "{err}"
     );
 }
+
+/// Every built-in MPM scene stays valid when the conventional knobs are overridden
+/// (`resolution`, `shape_function`, `end_time`) and runs a few healthy steps.
+#[test]
+fn builtin_mpm_scenes_accept_the_conventional_overrides() {
+    for b in mpmice_scenarios::builtin::all() {
+        if ![
+            "vibrating-bar",
+            "colliding-disks",
+            "elastic-drop",
+            "bench-block",
+        ]
+        .contains(&b.name)
+        {
+            continue;
+        }
+        for (res, shape) in [(12, "linear"), (24, "gimp")] {
+            let sets = [
+                format!("resolution={res}"),
+                format!("shape_function={shape}"),
+                "end_time=0.01".to_string(),
+            ];
+            let s = (b.make)().with_overrides(&sets).expect("overrides apply");
+            let mut sim = mpmice_systems::setup::build(&s, 2)
+                .unwrap_or_else(|e| panic!("{} with {sets:?}: {e}", b.name));
+            steps(&mut sim, 3);
+            let p = particles(&mut sim);
+            assert!(
+                !p.is_empty() && p.v.iter().all(|v| v.is_finite()),
+                "{}",
+                b.name
+            );
+        }
+    }
+}
