@@ -221,10 +221,13 @@ impl Slabs {
     }
 }
 
+/// One slab's buffer plane and the in-plane range `[lo, hi)` it is valid on.
+type SourcePlane<'a> = (&'a [[f64; 4]], [usize; 2]);
+
 /// The (up to two) slab-buffer planes contributing to one node plane, with the in-plane range
 /// each of them is valid on.
 pub struct PlaneSources<'a> {
-    src: [Option<(&'a [[f64; 4]], [usize; 2])>; 2],
+    src: [Option<SourcePlane<'a>>; 2],
     /// Union of the valid ranges (`None`: no particle reaches the plane).
     pub range: Option<[usize; 2]>,
 }
