@@ -3,8 +3,11 @@
 //! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
 //! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).
 //!
-//! Nodes lighter than `MpmScratch::tiny_mass` get no internal-force acceleration: their
-//! f/m is meaningless and makes the linear scheme blow up.
+//! Nodes lighter than `MpmScratch::tiny_mass` get no internal-force acceleration (only g and
+//! damping): 10⁻¹² of a full node's mass for uGIMP, where f/m of a nearly empty node is
+//! round-off; 0.1 for linear shape functions, whose light nodes are explicitly unstable (see
+//! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]). The forces dropped there make Σ_i f_int,i
+//! differ from zero by the dropped part, so linear runs do not conserve momentum exactly.
 
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
