@@ -308,3 +308,47 @@ fn builtin_mpm_scenes_accept_the_conventional_overrides() {
         }
     }
 }
+
+/// 1D and 3D runs: the same bitwise determinism, and a 3D block under gravity keeps its
+/// momentum change equal to the gravity impulse while no particle touches a wall.
+#[test]
+fn one_and_three_dimensional_runs_are_deterministic() {
+    let three_d = |shape: &str| {
+        bench_block_n(16)
+            .with_overrides(&[
+                "dimension=3".to_string(),
+                "domain.upper=[1.0, 1.0, 1.0]".to_string(),
+                "materials.0.regions.0.shape={ type = \"box\", lower = [0.25, 0.25, 0.25], upper = [0.75, 0.75, 0.75] }".to_string(),
+                format!("shape_function={shape}"),
+            ])
+            .unwrap()
+    };
+    let mut bar = mpmice_scenarios::scenes::mpm::vibrating_bar();
+    bar.resolution = 64;
+    for s in [three_d("linear"), three_d("gimp"), bar] {
+        let run = |threads| {
+            let mut sim = mpmice_systems::setup::build(&s, threads).unwrap();
+            steps(&mut sim, 20);
+            state_bits(&mut sim)
+        };
+        assert!(
+            run(1) == run(2),
+            "{} (dimension {}): 1 and 2 threads differ",
+            s.name,
+            s.dimension
+        );
+    }
+    let s = three_d("gimp");
+    let mut sim = mpmice_systems::setup::build(&s, 2).unwrap();
+    let p0 = particles(&mut sim);
+    steps(&mut sim, 20);
+    let p = particles(&mut sim);
+    let mass: f64 = p.mass.iter().sum();
+    let momentum: DVec3 = (0..p.len()).map(|i| p.mass[i] * p.v[i]).sum();
+    let expected = mass * DVec3::new(0.0, -9.8, 0.0) * (20.0 * s.effective_fixed_dt().unwrap());
+    assert_eq!(p0.len(), 8 * 8 * 8 * 8);
+    assert!(
+        (momentum - expected).length() < 1e-12 * expected.length(),
+        "{momentum} vs {expected}"
+    );
+}
