@@ -352,3 +352,39 @@ fn one_and_three_dimensional_runs_are_deterministic() {
         "{momentum} vs {expected}"
     );
 }
+
+/// Two solid materials have separate grid fields (no contact model): each disk of the
+/// colliding-disks scene, made its own material, keeps its rigid velocity exactly while they
+/// overlap on the grid, and the two share no systems beyond one set per step.
+#[test]
+fn two_solid_materials_do_not_interact_without_contact() {
+    let mut s = colliding_disks();
+    let mut second = s.materials[0].clone();
+    second.name = "disk-b".into();
+    second.regions = vec![s.materials[0].regions.remove(1)];
+    s.materials.push(second);
+    let mut sim = mpmice_systems::setup::build(&s, 2).unwrap();
+    assert_eq!(
+        sim.listing
+            .iter()
+            .filter(|e| e.step == Step::ParticlesToGrid)
+            .count(),
+        1
+    );
+    // Until t = 2 s the disks would have collided (first touch near t ≈ 1.1 s).
+    while sim.clock().time < 2.0 {
+        sim.step().unwrap();
+    }
+    let mut q = sim
+        .world
+        .query::<(&mpmice_engine::components::Material, &Particles)>();
+    for (m, p) in q.iter(&sim.world) {
+        let v0 = if m.index == 0 {
+            DVec3::new(0.1, 0.1, 0.0)
+        } else {
+            DVec3::new(-0.1, -0.1, 0.0)
+        };
+        let dv = p.v.iter().fold(0.0f64, |a, v| a.max((*v - v0).length()));
+        assert!(dv < 1e-12, "material {}: velocity changed by {dv}", m.name);
+    }
+}
