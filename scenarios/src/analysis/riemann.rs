@@ -5,9 +5,15 @@
 //!   `l1_density`, `l1_velocity`, `l1_pressure` = Σ_c |q_c − q_exact(x_c, t)| Δx over the
 //!   interior cells, with the mixture density Σ_m ρ̄_m, the mass-weighted velocity
 //!   Σ M_m u_m / Σ M_m and the cell pressure; the exact solution is sampled at the cell centres.
-//!   With `interface_cells = w`, also the pressure and velocity oscillation at the material
-//!   interface: max |p − p*|/p* and max |u − u*|/|u*| over the cells within w cells of the exact
-//!   contact position x0 + u* t.
+//!   With `interface_cells = w`, also the behaviour at the material interface, over the cells
+//!   within w cells of the exact contact position x0 + u* t, where the exact p and u are the
+//!   uniform p*, u*: `interface_pressure_oscillation` = (max p − min p)/p* and
+//!   `interface_velocity_oscillation` = (max u − min u)/|u*| (spurious variation across the
+//!   contact), and `interface_pressure_error` = max |p − p*|/p*, `interface_velocity_error` =
+//!   max |u − u*|/|u*| (which include any error of the star state itself).
+//!   `star_velocity_error` and `star_pressure_error` are the mean relative errors
+//!   (u − u*)/|u*| and (p − p*)/p* over the star region between the two nonlinear waves
+//!   (4 cells in from each): a star state that does not converge shows up here.
 //! * [`ExchangeRelaxation`] (`type = "exchange_relaxation"`): a uniform two-material box where
 //!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
 //!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
@@ -21,7 +27,7 @@
 //!   frictional heating term).
 
 use super::{Analysis, params};
-use crate::exact::riemann::{GasState, RiemannSolution, try_solve};
+use crate::exact::riemann::{GasState, RiemannSolution, Wave, try_solve};
 use bevy_ecs::world::World;
 use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
 use mpmice_engine::error::SceneError;
@@ -98,6 +104,19 @@ impl RiemannTube {
     }
 }
 
+impl RiemannTube {
+    /// |u*|, or the larger initial speed if that is larger (u* = 0 in symmetric problems).
+    fn velocity_scale(&self) -> f64 {
+        let (l, r) = self.exact.states();
+        self.exact
+            .u_star()
+            .abs()
+            .max(l.u.abs())
+            .max(r.u.abs())
+            .max(f64::MIN_POSITIVE)
+    }
+}
+
 impl Analysis for RiemannTube {
     fn observe(&mut self, _world: &World) {}
 
@@ -113,7 +132,21 @@ impl Analysis for RiemannTube {
         let (mut l1_rho, mut l1_u, mut l1_p) = (0.0, 0.0, 0.0);
         let (p_star, u_star) = (self.exact.p_star(), self.exact.u_star());
         let x_contact = self.x0 + u_star * t;
-        let (mut osc_p, mut osc_u) = (0.0_f64, 0.0_f64);
+        // The star region between the two nonlinear waves, 4 cells in from each edge.
+        let edge = |w: Wave, left: bool| match w {
+            Wave::Shock { speed } => speed,
+            Wave::Rarefaction { tail, .. } => tail,
+        } + if left { 1.0 } else { -1.0 } * 4.0 * grid.dx.x / t.max(f64::MIN_POSITIVE);
+        let (wl, wr) = self.exact.waves();
+        let (xi_lo, xi_hi) = (edge(wl, true), edge(wr, false));
+        let (mut star_n, mut star_du, mut star_dp) = (0usize, 0.0, 0.0);
+        // Within the interface window: extreme values of p and u (the exact ones are p*, u*).
+        let (mut p_lo, mut p_hi, mut u_lo, mut u_hi) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         let mut nonfinite = 0usize;
         for c in grid.interior_cells() {
             let x = grid.cell_center(grid.cell_ijk(c)).x;
@@ -134,14 +167,22 @@ impl Analysis for RiemannTube {
             if !(rho.is_finite() && u.is_finite() && p.is_finite()) {
                 nonfinite += 1;
             }
+            if t > 0.0 {
+                let xi = (x - self.x0) / t;
+                if xi > xi_lo && xi < xi_hi {
+                    star_n += 1;
+                    star_du += u - u_star;
+                    star_dp += p - p_star;
+                }
+            }
             l1_rho += (rho - re).abs() * dx;
             l1_u += (u - ue).abs() * dx;
             l1_p += (p - pe).abs() * dx;
             if let Some(w) = self.interface_cells
                 && (x - x_contact).abs() <= w as f64 * grid.dx.x
             {
-                osc_p = osc_p.max((p - p_star).abs() / p_star);
-                osc_u = osc_u.max((u - u_star).abs() / u_star.abs().max(f64::MIN_POSITIVE));
+                (p_lo, p_hi) = (p_lo.min(p), p_hi.max(p));
+                (u_lo, u_hi) = (u_lo.min(u), u_hi.max(u));
             }
         }
         let mut m = Map::new();
@@ -153,9 +194,28 @@ impl Analysis for RiemannTube {
         m.insert("time".into(), json!(t));
         m.insert("cells".into(), json!(grid.cells[0]));
         m.insert("nonfinite_cells".into(), json!(nonfinite));
+        if star_n > 0 {
+            let n = star_n as f64;
+            m.insert(
+                "star_velocity_error".into(),
+                json!(star_du / n / self.velocity_scale()),
+            );
+            m.insert("star_pressure_error".into(), json!(star_dp / n / p_star));
+        }
         if self.interface_cells.is_some() {
-            m.insert("interface_pressure_oscillation".into(), json!(osc_p));
-            m.insert("interface_velocity_oscillation".into(), json!(osc_u));
+            let u_scale = self.velocity_scale();
+            m.insert(
+                "interface_pressure_oscillation".into(),
+                json!((p_hi - p_lo) / p_star),
+            );
+            m.insert(
+                "interface_velocity_oscillation".into(),
+                json!((u_hi - u_lo) / u_scale),
+            );
+            let p_err = (p_hi - p_star).abs().max((p_lo - p_star).abs()) / p_star;
+            let u_err = (u_hi - u_star).abs().max((u_lo - u_star).abs()) / u_scale;
+            m.insert("interface_pressure_error".into(), json!(p_err));
+            m.insert("interface_velocity_error".into(), json!(u_err));
             m.insert("contact_position".into(), json!(x_contact));
         }
         m
