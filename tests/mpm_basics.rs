@@ -273,3 +273,118 @@ fn periodic_boundaries_are_rejected_for_solids() {
         "{err}"
     );
 }
+
+/// Every built-in MPM scene stays valid when the conventional knobs are overridden
+/// (`resolution`, `shape_function`, `end_time`) and runs a few healthy steps.
+#[test]
+fn builtin_mpm_scenes_accept_the_conventional_overrides() {
+    for b in mpmice_scenarios::builtin::all() {
+        if ![
+            "vibrating-bar",
+            "colliding-disks",
+            "elastic-drop",
+            "bench-block",
+        ]
+        .contains(&b.name)
+        {
+            continue;
+        }
+        for (res, shape) in [(12, "linear"), (24, "gimp")] {
+            let sets = [
+                format!("resolution={res}"),
+                format!("shape_function={shape}"),
+                "end_time=0.01".to_string(),
+            ];
+            let s = (b.make)().with_overrides(&sets).expect("overrides apply");
+            let mut sim = mpmice_systems::setup::build(&s, 2)
+                .unwrap_or_else(|e| panic!("{} with {sets:?}: {e}", b.name));
+            steps(&mut sim, 3);
+            let p = particles(&mut sim);
+            assert!(
+                !p.is_empty() && p.v.iter().all(|v| v.is_finite()),
+                "{}",
+                b.name
+            );
+        }
+    }
+}
+
+/// 1D and 3D runs: the same bitwise determinism, and a 3D block under gravity keeps its
+/// momentum change equal to the gravity impulse while no particle touches a wall.
+#[test]
+fn one_and_three_dimensional_runs_are_deterministic() {
+    let three_d = |shape: &str| {
+        bench_block_n(16)
+            .with_overrides(&[
+                "dimension=3".to_string(),
+                "domain.upper=[1.0, 1.0, 1.0]".to_string(),
+                "materials.0.regions.0.shape={ type = \"box\", lower = [0.25, 0.25, 0.25], upper = [0.75, 0.75, 0.75] }".to_string(),
+                format!("shape_function={shape}"),
+            ])
+            .unwrap()
+    };
+    let mut bar = mpmice_scenarios::scenes::mpm::vibrating_bar();
+    bar.resolution = 64;
+    for s in [three_d("linear"), three_d("gimp"), bar] {
+        let run = |threads| {
+            let mut sim = mpmice_systems::setup::build(&s, threads).unwrap();
+            steps(&mut sim, 20);
+            state_bits(&mut sim)
+        };
+        assert!(
+            run(1) == run(2),
+            "{} (dimension {}): 1 and 2 threads differ",
+            s.name,
+            s.dimension
+        );
+    }
+    let s = three_d("gimp");
+    let mut sim = mpmice_systems::setup::build(&s, 2).unwrap();
+    let p0 = particles(&mut sim);
+    steps(&mut sim, 20);
+    let p = particles(&mut sim);
+    let mass: f64 = p.mass.iter().sum();
+    let momentum: DVec3 = (0..p.len()).map(|i| p.mass[i] * p.v[i]).sum();
+    let expected = mass * DVec3::new(0.0, -9.8, 0.0) * (20.0 * s.effective_fixed_dt().unwrap());
+    assert_eq!(p0.len(), 8 * 8 * 8 * 8);
+    assert!(
+        (momentum - expected).length() < 1e-12 * expected.length(),
+        "{momentum} vs {expected}"
+    );
+}
+
+/// Two solid materials have separate grid fields (no contact model): each disk of the
+/// colliding-disks scene, made its own material, keeps its rigid velocity exactly while they
+/// overlap on the grid, and the two share no systems beyond one set per step.
+#[test]
+fn two_solid_materials_do_not_interact_without_contact() {
+    let mut s = colliding_disks();
+    let mut second = s.materials[0].clone();
+    second.name = "disk-b".into();
+    second.regions = vec![s.materials[0].regions.remove(1)];
+    s.materials.push(second);
+    let mut sim = mpmice_systems::setup::build(&s, 2).unwrap();
+    assert_eq!(
+        sim.listing
+            .iter()
+            .filter(|e| e.step == Step::ParticlesToGrid)
+            .count(),
+        1
+    );
+    // Until t = 2 s the disks would have collided (first touch near t ≈ 1.1 s).
+    while sim.clock().time < 2.0 {
+        sim.step().unwrap();
+    }
+    let mut q = sim
+        .world
+        .query::<(&mpmice_engine::components::Material, &Particles)>();
+    for (m, p) in q.iter(&sim.world) {
+        let v0 = if m.index == 0 {
+            DVec3::new(0.1, 0.1, 0.0)
+        } else {
+            DVec3::new(-0.1, -0.1, 0.0)
+        };
+        let dv = p.v.iter().fold(0.0f64, |a, v| a.max((*v - v0).length()));
+        assert!(dv < 1e-12, "material {}: velocity changed by {dv}", m.name);
+    }
+}
