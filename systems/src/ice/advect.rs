@@ -28,11 +28,19 @@ use mpmice_engine::components::CellFields;
 use mpmice_engine::par::MIN_LEN;
 use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
 
-/// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v].
+/// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v, k = ½|u|²].
 #[inline(always)]
 fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
     let u = lag.vel[c];
-    [lag.mass[c], u.x, u.y, u.z, lag.temp[c], lag.sp_vol[c]]
+    [
+        lag.mass[c],
+        u.x,
+        u.y,
+        u.z,
+        lag.temp[c],
+        lag.sp_vol[c],
+        0.5 * u.length_squared(),
+    ]
 }
 
 /// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
@@ -142,6 +150,7 @@ pub fn advect_fluids(
     let dt = clock.dt;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
     for (eos, fv, mut lag, mut cf, mut scratch) in q.iter_mut() {
+        let inv_cv = 1.0 / eos.cv();
         {
             let LagrangianCells {
                 mass,
@@ -226,7 +235,10 @@ pub fn advect_fluids(
                             let inv = 1.0 / m;
                             mo[r] = m;
                             uo[r] = DVec3::new(acc[1], acc[2], acc[3]) * inv;
-                            to[r] = acc[4] * inv;
+                            // Kinetic energy the momentum remap dissipates, returned as heat:
+                            // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
+                            let dissipated = acc[6] - 0.5 * m * uo[r].length_squared();
+                            to[r] = (acc[4] + dissipated * inv_cv) * inv;
                             vo[r] = acc[5] * inv;
                             // the health check scans only if something looks wrong
                             let mut out_c = 0.0;

@@ -34,8 +34,8 @@ pub struct LagrangianCells {
     pub sp_vol: Vec<f64>,
 }
 
-/// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v.
-pub const NQ: usize = 6;
+/// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v, k = ½|u|².
+pub const NQ: usize = 7;
 
 /// Limited gradients of the second-order advection (step 12), per active axis and
 /// quantity, as increments per cell width. Only present with `advection_order = 2`.
