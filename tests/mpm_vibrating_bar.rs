@@ -54,3 +54,44 @@ fn vibrating_bar_converges_with_gimp() {
 fn vibrating_bar_converges_with_linear() {
     convergence(ShapeFunction::Linear, [8, 16, 32]);
 }
+
+/// The `artificial_damping` effect: a_i gets −c·v_i, so the bar's mode obeys
+/// ü + c u̇ + ω²u = 0 and its kinetic energy after one period (all energy kinetic) is the
+/// undamped run's times exp(−cT). Without the effect the `damping` value must be ignored.
+#[test]
+fn artificial_damping_decays_the_bar_at_the_modal_rate() {
+    use mpmice_engine::components::Particles;
+    use mpmice_engine::effects::Effect;
+    let kinetic = |s: &Scene| {
+        let (mut sim, _) = mpm_common::run(s, 2);
+        let mut q = sim.world.query::<&Particles>();
+        q.iter(&sim.world)
+            .map(|p| {
+                (0..p.len())
+                    .map(|i| 0.5 * p.mass[i] * p.v[i].length_squared())
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+    };
+    let plain = vibrating_bar();
+    let mut ignored = plain.clone();
+    ignored.damping = 0.5;
+    let mut damped = ignored.clone();
+    damped.effects.push(Effect::ArtificialDamping);
+    let (k0, k_ignored, k_damped) = (kinetic(&plain), kinetic(&ignored), kinetic(&damped));
+    let expected = (-0.5 * plain.end_time).exp();
+    eprintln!(
+        "artificial damping c = 0.5/s: KE(T) ratio {:.4}, modal theory {expected:.4}",
+        k_damped / k0
+    );
+    assert_eq!(
+        k0.to_bits(),
+        k_ignored.to_bits(),
+        "damping applied without the effect"
+    );
+    assert!(
+        (k_damped / k0 - expected).abs() < 0.01,
+        "ratio {} vs {expected}",
+        k_damped / k0
+    );
+}
