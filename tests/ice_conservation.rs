@@ -146,3 +146,27 @@ fn heat_exchange_conserves_thermal_energy() {
     );
     assert!(((e1 - e0) / e0).abs() < 1e-12);
 }
+
+#[test]
+fn periodic_3d_box_conserves_mass_and_total_momentum() {
+    let s = bench_gas()
+        .with_overrides(&[
+            "dimension=3".into(),
+            "domain.upper=[1.0, 1.0, 1.0]".into(),
+            "resolution=10".into(),
+            "end_time=1".into(),
+        ])
+        .unwrap();
+    let (t0, t1) = run_steps(&s, 100);
+    for (a, b) in t0.iter().zip(&t1) {
+        assert!((b.mass - a.mass).abs() < 1e-12 * a.mass, "{}", a.name);
+    }
+    let scale: f64 = t0.iter().map(|m| (2.0 * m.mass * m.kinetic).sqrt()).sum();
+    for d in 0..3 {
+        let (p0, p1): (f64, f64) = (
+            t0.iter().map(|m| m.momentum[d]).sum(),
+            t1.iter().map(|m| m.momentum[d]).sum(),
+        );
+        assert!((p1 - p0).abs() < 1e-12 * scale, "momentum[{d}] {p0} → {p1}");
+    }
+}

@@ -73,6 +73,8 @@ pub struct IceConfig {
     pub gravity: DVec3,
     /// Reference pressure (Pa).
     pub p_ref: f64,
+    /// R_m = (γ_m − 1) c_v,m when every material is an ideal gas (closed-form equilibration).
+    pub ideal_gas_constants: Option<Vec<f64>>,
 }
 
 /// Cell-wide ICE work arrays (all storage cells).

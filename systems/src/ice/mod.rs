@@ -117,6 +117,17 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             DVec3::ZERO
         },
         p_ref: scene.reference_pressure,
+        // solids (no `eos`) make this None
+        ideal_gas_constants: scene
+            .materials
+            .iter()
+            .map(|m| match &m.eos {
+                Some(mpmice_engine::scene::EosSpec::IdealGas { gamma }) => {
+                    Some((gamma - 1.0) * m.specific_heat)
+                }
+                _ => None,
+            })
+            .collect(),
     };
     let n = grid.num_cells();
     let face_arrays = || {

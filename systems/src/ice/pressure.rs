@@ -71,6 +71,7 @@ pub fn equilibrium_pressure(
     } = &mut *work;
     let eos = &cfg.eos;
     let p_ref = cfg.p_ref;
+    let ideal = cfg.ideal_gas_constants.as_deref();
     let bundle = (
         outs,
         &mut press_eq[..],
@@ -106,6 +107,24 @@ pub fn equilibrium_pressure(
                 r[0] = rho;
                 th[0] = 1.0;
                 (p, r, th, 0)
+            } else if let Some(r_gas) = ideal {
+                // all ideal gases: Σθ(p) = Σ ρ̂_m R_m T_m / p, so Σθ = 1 in closed form
+                let mut tmv = 0.0;
+                for m in 0..n {
+                    tmv += m_c[m] * v_c[m];
+                }
+                let mut p = 0.0;
+                for m in 0..n {
+                    p += m_c[m] * r_gas[m] * t_c[m];
+                }
+                p /= tmv;
+                let mut r = [0.0; MAX_MATERIALS];
+                let mut th = [0.0; MAX_MATERIALS];
+                for m in 0..n {
+                    r[m] = p / (r_gas[m] * t_c[m]);
+                    th[m] = m_c[m] / (tmv * r[m]);
+                }
+                (p, r, th, 1)
             } else {
                 let cell = EquilibriumCell {
                     eos: &eos[..n],
