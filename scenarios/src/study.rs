@@ -224,25 +224,21 @@ pub fn svg(points: &[StudyPoint], title: &str, metric: &str) -> String {
             s,
             "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
         );
-        for e in (xlo.floor() as i32)..=(xhi.ceil() as i32) {
-            let v = 10f64.powi(e);
-            if v.log10() >= xlo && v.log10() <= xhi {
-                let (x, yb, yt) = (px(v), y0 + ph, y0 + ph + 15.0);
-                let _ = writeln!(
-                    s,
-                    "<line x1=\"{x}\" x2=\"{x}\" y1=\"{y0}\" y2=\"{yb}\" stroke=\"#ddd\"/><text x=\"{x}\" y=\"{yt}\" text-anchor=\"middle\">1e{e}</text>"
-                );
-            }
+        for v in log_ticks(xlo, xhi) {
+            let (x, yb, yt) = (px(v), y0 + ph, y0 + ph + 15.0);
+            let label = tick_label(v);
+            let _ = writeln!(
+                s,
+                "<line x1=\"{x}\" x2=\"{x}\" y1=\"{y0}\" y2=\"{yb}\" stroke=\"#ddd\"/><text x=\"{x}\" y=\"{yt}\" text-anchor=\"middle\">{label}</text>"
+            );
         }
-        for e in (ylo.floor() as i32)..=(yhi.ceil() as i32) {
-            let v = 10f64.powi(e);
-            if v.log10() >= ylo && v.log10() <= yhi {
-                let (xr, y, xt, yt) = (x0 + pw, py(v), x0 - 4.0, py(v) + 4.0);
-                let _ = writeln!(
-                    s,
-                    "<line x1=\"{x0}\" x2=\"{xr}\" y1=\"{y}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{xt}\" y=\"{yt}\" text-anchor=\"end\">1e{e}</text>"
-                );
-            }
+        for v in log_ticks(ylo, yhi) {
+            let (xr, y, xt, yt) = (x0 + pw, py(v), x0 - 4.0, py(v) + 4.0);
+            let label = tick_label(v);
+            let _ = writeln!(
+                s,
+                "<line x1=\"{x0}\" x2=\"{xr}\" y1=\"{y}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{xt}\" y=\"{yt}\" text-anchor=\"end\">{label}</text>"
+            );
         }
         let _ = writeln!(
             s,
@@ -293,6 +289,30 @@ pub fn svg(points: &[StudyPoint], title: &str, metric: &str) -> String {
     }
     s.push_str("</svg>\n");
     s
+}
+
+/// Ticks at 1, 2 and 5 × 10^k inside [10^lo, 10^hi] (log10 bounds).
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let mut t = Vec::new();
+    for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
+        for m in [1.0, 2.0, 5.0] {
+            let v = m * 10f64.powi(e);
+            if v.log10() >= lo && v.log10() <= hi {
+                t.push(v);
+            }
+        }
+    }
+    t
+}
+
+fn tick_label(v: f64) -> String {
+    let e = v.log10().floor() as i32;
+    let m = (v / 10f64.powi(e)).round();
+    if (-2..=3).contains(&e) {
+        format!("{}", m * 10f64.powi(e))
+    } else {
+        format!("{m}e{e}")
+    }
 }
 
 fn log_range(v: &[f64]) -> (f64, f64) {
