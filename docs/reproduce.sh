@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Reproduce the published validation studies (docs/studies/*) and throughput numbers
+# (docs/throughput.json). Run from the repository root on an otherwise idle machine:
+#   bash docs/reproduce.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release
+bin=./target/release/mpmice
+out=docs/studies
+mkdir -p "$out"
+# MPM: vibrating bar, velocity error vs resolution and wall time, both shape functions.
+$bin study vibrating-bar --metric velocity_error --resolutions 16,32,64,128 --set shape_function=gimp --threads 1 --out "$out/vibrating-bar-gimp"
+$bin study vibrating-bar --metric velocity_error --resolutions 8,16,32 --set shape_function=linear --threads 1 --out "$out/vibrating-bar-linear"
+# ICE: Sod (non-dimensional), first vs second order advection.
+$bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
+# ICE: the reference implementation's own tube, grid for grid with its published L1 numbers.
+$bin study sod-si --metric l1_density --resolutions 100,200,400,800 --threads 1 --out "$out/sod-si"
+# ICE: smooth advection, first vs second order.
+$bin study advect --metric l1_error_vol_frac --resolutions 32,64,128,256 --vary advection_order=1,2 --threads 1 --out "$out/advect"
+# Throughput (2 threads).
+{
+  echo "["
+  $bin bench bench-block --set resolution=128 --steps 200 --threads 2; echo ","
+  $bin bench bench-block --set resolution=1024 --steps 20 --threads 2; echo ","
+  $bin bench bench-block --set resolution=1024 --set shape_function=gimp --steps 20 --threads 2; echo ","
+  $bin bench bench-gas --set resolution=256 --steps 50 --threads 2; echo ","
+  $bin bench bench-gas --set resolution=1024 --steps 10 --threads 2
+  echo "]"
+} > docs/throughput.json
