@@ -180,3 +180,36 @@ fn show_prints_a_scene_file_that_runs_the_same() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("7 material stresses"), "{out}");
 }
+
+#[test]
+fn an_unstable_run_exits_1_with_a_diagnosis_and_keeps_the_frames_before() {
+    let dir = tmp("unstable");
+    let scene = scene_file(&dir);
+    let out = dir.join("out");
+    // Δt 50× the stable step: the block inverts within a few steps.
+    let (code, _, err) = mpmice(&[
+        "run",
+        &scene,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "fixed_dt=5e-2",
+        "--set",
+        "end_time=2.0",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let status = summary["status"].as_str().unwrap();
+    assert!(status.starts_with("failed: timestep"), "{status}");
+    assert!(status.contains("material `block` particle"), "{status}");
+    assert!(
+        out.join("particles_block_00000.vtp").exists(),
+        "the initial frame is kept"
+    );
+    assert!(
+        out.join("particles_block_failure.vtp").exists(),
+        "the failing state is written for inspection"
+    );
+}

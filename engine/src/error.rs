@@ -30,7 +30,7 @@ pub struct SceneErrors(pub Vec<SceneError>);
 
 /// A failure during a run: which step, which material, which cell or particle, which invariant.
 #[derive(Debug, Clone, Error, PartialEq)]
-#[error("step {step_index} ({set}) at t = {time:.6e} s: {message}")]
+#[error("timestep {step_index} (t = {time:.6e} s), in step set `{set}`: {message}")]
 pub struct RunFailure {
     /// Timestep number (0-based) at which the failure was detected.
     pub step_index: u64,
