@@ -265,3 +265,29 @@ fn viscous_shear_wave_decays_at_the_viscous_rate() {
     assert!(exact < 0.8, "decay too weak to test");
     assert!((a / exact - 1.0).abs() < 0.01, "amplitude {a} vs {exact}");
 }
+
+#[test]
+fn dirichlet_inflow_adds_exactly_rho_u_t() {
+    let mut s = sod(100, 2);
+    s.domain.boundaries.x_lower = FaceBc::Dirichlet {
+        pressure: None,
+        velocity: Some([50.0, 0.0, 0.0]),
+        temperature: None,
+        density: Some(1.0),
+    };
+    let mut sim = mpmice_systems::setup::build(&s, 1).unwrap();
+    let m0: f64 = mpmice_scenarios::invariants::totals(&mut sim.world)[0].mass;
+    while !sim.finished() {
+        sim.step().unwrap();
+    }
+    let t = sim.clock().time;
+    let m1: f64 = mpmice_scenarios::invariants::totals(&mut sim.world)[0].mass;
+    // the face velocity is the prescribed 50 m/s and the ghost donor carries ρ = 1 kg/m³
+    // over the 1 m² face; the waves have not reached either end
+    let expected = 1.0 * 50.0 * t;
+    assert!(
+        ((m1 - m0) / expected - 1.0).abs() < 1e-10,
+        "inflow {} vs {expected}",
+        m1 - m0
+    );
+}

@@ -159,6 +159,7 @@ pub fn advect_fluids(
                     vel,
                     temp,
                     sp_vol,
+                    vol_frac: &cf.vol_frac,
                 },
             );
         }
@@ -253,6 +254,7 @@ pub fn advect_fluids(
             vel,
             temp,
             sp_vol,
+            vol_frac,
             ..
         } = &mut *cf;
         fill_state_ghosts(
@@ -265,6 +267,7 @@ pub fn advect_fluids(
                 vel,
                 temp,
                 sp_vol,
+                vol_frac,
             },
         );
     }

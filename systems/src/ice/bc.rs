@@ -11,7 +11,7 @@
 //! * periodic: copy of the interior cell on the opposite side;
 //! * Dirichlet: the given velocity / temperature / density (or the density ρ(p, T) from a
 //!   given pressure) at the ghost-cell centre, the rest zero-gradient; the ghost mass is
-//!   ρ·θV with the interior volume fraction θ ≈ M v / V.
+//!   ρ·θV with the adjacent interior cell's volume fraction θ.
 //!
 //! With gravity along an axis, the ghost mass across a symmetry, wall or zero-gradient face
 //! of that axis is extrapolated geometrically from the two adjacent interior cells
@@ -33,6 +33,8 @@ pub struct StateMut<'a> {
     pub temp: &'a mut [f64],
     /// Specific volume (m³/kg).
     pub sp_vol: &'a mut [f64],
+    /// Volume fractions of the last equilibration (read only; sets Dirichlet ghost masses).
+    pub vol_frac: &'a [f64],
 }
 
 /// Calls `f(ghost, adjacent_interior, second_interior, periodic_partner)` for every ghost
@@ -76,6 +78,7 @@ pub fn fill_state_ghosts(
         vel,
         temp,
         sp_vol,
+        vol_frac,
     } = s;
     for d in 0..l.dim {
         for upper in [false, true] {
@@ -116,8 +119,8 @@ pub fn fill_state_ghosts(
                     let rho = density.or_else(|| pressure.map(|p| eos.density(p, t)));
                     match rho {
                         Some(rho) => {
-                            // θ V ρ with θ V ≈ M v of the adjacent cell
-                            mass[gc] = mass[ic] * sp_vol[ic] * rho;
+                            // ρ θ V with the adjacent cell's volume fraction
+                            mass[gc] = rho * vol_frac[ic].max(super::TINY_VOL_FRAC) * l.vol;
                             sp_vol[gc] = 1.0 / rho;
                         }
                         None => {

@@ -308,6 +308,7 @@ pub fn spawn_fluid(
             vel,
             temp,
             sp_vol,
+            vol_frac,
             ..
         } = &mut cf;
         fill_state_ghosts(
@@ -320,6 +321,7 @@ pub fn spawn_fluid(
                 vel,
                 temp,
                 sp_vol,
+                vol_frac,
             },
         );
     }
