@@ -17,7 +17,15 @@
 //! non-conservative internal-energy form (the p dV work θκPΔP V of step 8). Mass and
 //! momentum are moved by exact flux differences; exchange conserves Σ M u and Σ M c_v T to
 //! round-off. The total energy Σ (M c_v T + ½ M |u|²) is not conserved exactly; see the
-//! conservation test for the measured drift.
+//! conservation test for the measured drift. A consequence at shocks: the star state of a
+//! Sod tube is off by ≈ −0.6 % in p* and +0.4 % in u* and this bias does not shrink with
+//! resolution (measured at 100–800 cells), which caps the L1 order of ρ near 0.55.
+//!
+//! Performance notes: cross-material passes hand each rayon task the same row range of all
+//! materials' arrays ([`split`], no allocation); one-material scenes skip the iteration of
+//! step 2 (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
+//! (p = Σ ρ̂_m R_m T_m); the health check only scans the state when a fused pass raised the
+//! [`fields::HealthFlag`].
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
