@@ -291,3 +291,45 @@ fn dirichlet_inflow_adds_exactly_rho_u_t() {
         m1 - m0
     );
 }
+
+#[test]
+fn ice_checkpoint_restart_continues_bit_for_bit() {
+    use mpmice_engine::io::checkpoint;
+    let scene = mpmice_scenarios::scenes::ice::bench_gas()
+        .with_overrides(&["resolution=16".into()])
+        .unwrap();
+    let fields_after = |steps: usize, restart: Option<&std::path::Path>| {
+        let mut sim = mpmice_systems::setup::build(&scene, 2).unwrap();
+        if let Some(p) = restart {
+            checkpoint::restore(&mut sim.world, &scene.to_toml(), p).unwrap();
+        }
+        for _ in 0..steps {
+            sim.step().unwrap();
+        }
+        let w = &mut sim.world;
+        let mut q = w.query::<(&mpmice_engine::components::Material, &CellFields)>();
+        let mut v: Vec<(usize, CellFields)> =
+            q.iter(w).map(|(m, c)| (m.index, c.clone())).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    let dir = std::env::temp_dir().join(format!("mpmice-ice-restart-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ck = dir.join("state.ck");
+    {
+        let mut sim = mpmice_systems::setup::build(&scene, 2).unwrap();
+        for _ in 0..10 {
+            sim.step().unwrap();
+        }
+        checkpoint::save(&mut sim.world, &scene.to_toml(), &ck).unwrap();
+    }
+    let straight = fields_after(20, None);
+    let resumed = fields_after(10, Some(&ck));
+    for ((_, a), (_, b)) in straight.iter().zip(&resumed) {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.mass), bits(&b.mass));
+        assert_eq!(bits(&a.temp), bits(&b.temp));
+        assert_eq!(bits(&a.sp_vol), bits(&b.sp_vol));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
