@@ -30,9 +30,10 @@ fn advect_second_order_beats_first_order_and_keeps_pressure_uniform() {
                 ],
             );
             err[o][k] = s.metric("l1_error_vol_frac");
-            // same p and T in both gases: p and u stay uniform to round-off
+            // same p and T in both gases: p and u stay uniform to round-off (the level of the
+            // equilibration tolerance |Σθ − 1| < 1e-12)
             assert!(
-                s.metric("max_pressure_deviation_rel") < 1e-13,
+                s.metric("max_pressure_deviation_rel") < 1e-12,
                 "{}",
                 s.metric("max_pressure_deviation_rel")
             );
