@@ -265,3 +265,71 @@ fn viscous_shear_wave_decays_at_the_viscous_rate() {
     assert!(exact < 0.8, "decay too weak to test");
     assert!((a / exact - 1.0).abs() < 0.01, "amplitude {a} vs {exact}");
 }
+
+#[test]
+fn dirichlet_inflow_adds_exactly_rho_u_t() {
+    let mut s = sod(100, 2);
+    s.domain.boundaries.x_lower = FaceBc::Dirichlet {
+        pressure: None,
+        velocity: Some([50.0, 0.0, 0.0]),
+        temperature: None,
+        density: Some(1.0),
+    };
+    let mut sim = mpmice_systems::setup::build(&s, 1).unwrap();
+    let m0: f64 = mpmice_scenarios::invariants::totals(&mut sim.world)[0].mass;
+    while !sim.finished() {
+        sim.step().unwrap();
+    }
+    let t = sim.clock().time;
+    let m1: f64 = mpmice_scenarios::invariants::totals(&mut sim.world)[0].mass;
+    // the face velocity is the prescribed 50 m/s and the ghost donor carries ρ = 1 kg/m³
+    // over the 1 m² face; the waves have not reached either end
+    let expected = 1.0 * 50.0 * t;
+    assert!(
+        ((m1 - m0) / expected - 1.0).abs() < 1e-10,
+        "inflow {} vs {expected}",
+        m1 - m0
+    );
+}
+
+#[test]
+fn ice_checkpoint_restart_continues_bit_for_bit() {
+    use mpmice_engine::io::checkpoint;
+    let scene = mpmice_scenarios::scenes::ice::bench_gas()
+        .with_overrides(&["resolution=16".into()])
+        .unwrap();
+    let fields_after = |steps: usize, restart: Option<&std::path::Path>| {
+        let mut sim = mpmice_systems::setup::build(&scene, 2).unwrap();
+        if let Some(p) = restart {
+            checkpoint::restore(&mut sim.world, &scene.to_toml(), p).unwrap();
+        }
+        for _ in 0..steps {
+            sim.step().unwrap();
+        }
+        let w = &mut sim.world;
+        let mut q = w.query::<(&mpmice_engine::components::Material, &CellFields)>();
+        let mut v: Vec<(usize, CellFields)> =
+            q.iter(w).map(|(m, c)| (m.index, c.clone())).collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    let dir = std::env::temp_dir().join(format!("mpmice-ice-restart-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ck = dir.join("state.ck");
+    {
+        let mut sim = mpmice_systems::setup::build(&scene, 2).unwrap();
+        for _ in 0..10 {
+            sim.step().unwrap();
+        }
+        checkpoint::save(&mut sim.world, &scene.to_toml(), &ck).unwrap();
+    }
+    let straight = fields_after(20, None);
+    let resumed = fields_after(10, Some(&ck));
+    for ((_, a), (_, b)) in straight.iter().zip(&resumed) {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.mass), bits(&b.mass));
+        assert_eq!(bits(&a.temp), bits(&b.temp));
+        assert_eq!(bits(&a.sp_vol), bits(&b.sp_vol));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

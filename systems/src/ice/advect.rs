@@ -168,6 +168,7 @@ pub fn advect_fluids(
                     vel,
                     temp,
                     sp_vol,
+                    vol_frac: &cf.vol_frac,
                 },
             );
         }
@@ -265,6 +266,7 @@ pub fn advect_fluids(
             vel,
             temp,
             sp_vol,
+            vol_frac,
             ..
         } = &mut *cf;
         fill_state_ghosts(
@@ -277,6 +279,7 @@ pub fn advect_fluids(
                 vel,
                 temp,
                 sp_vol,
+                vol_frac,
             },
         );
     }
