@@ -116,7 +116,11 @@ fn run_writes_vtk_series_and_summary_with_contract_keys() {
 fn invalid_input_exits_2_and_names_the_field() {
     let dir = tmp("invalid");
     let scene = scene_file(&dir);
-    let cases: [(&[&str], &[&str]); 6] = [
+    let cases: [(&[&str], &[&str]); 7] = [
+        (
+            &["--set", "effects=[\"solid_mechanics\", \"heat_source\"]"],
+            &["effects", "heat_source", "not implemented"],
+        ),
         (
             &["--set", "materials.0.density=-1"],
             &["materials[0].density", "> 0"],

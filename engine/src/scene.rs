@@ -827,6 +827,12 @@ impl Scene {
                 }
             }
         }
+        if has(Effect::HeatSource) {
+            bad(
+                "effects".into(),
+                "\"heat_source\" is not implemented yet (it comes with the pressurized cylinder); remove it".into(),
+            );
+        }
         if has(Effect::MomentumExchange) && n > 1 && self.exchange.momentum.len() != pairs {
             bad(
                 "exchange.momentum".into(),
