@@ -53,33 +53,53 @@ fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
     let g = 0.5 * (qp - qm);
     let up = (qp - qc).max(qm - qc).max(0.0);
     let down = (qc - qp).max(qc - qm).max(0.0);
-    if g > 0.0 {
-        g.min(2.0 * a * up).min(2.0 * b * down)
-    } else {
-        g.max(-2.0 * a * down).max(-2.0 * b * up)
-    }
+    // branch-free: lo ≤ 0 ≤ hi, so clamping g to [lo, hi] picks the bound of its sign
+    let hi = (2.0 * a * up).min(2.0 * b * down);
+    let lo = -(2.0 * a * down).min(2.0 * b * up);
+    g.max(lo).min(hi)
 }
 
-/// Limited gradients of all quantities on interior cells (second order only).
-fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) {
-    for d in 0..l.dim {
-        let s = l.stride[d];
-        par_rows(
-            &mut scratch.grad[d][..],
-            l.len(),
-            l.row(),
-            MIN_LEN,
-            &|off, out: &mut [[f64; NQ]]| {
-                l.rows(off, out.len(), |start, j, k| {
-                    if !l.interior_row(j, k) {
-                        return;
-                    }
-                    for i in l.interior_i() {
-                        let c = start + i;
-                        let (qm, qc, qp) = (load(lag, c - s), load(lag, c), load(lag, c + s));
+/// Pack the primitive quantities of every storage cell (ghosts included).
+fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) {
+    par_rows(
+        prim,
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, out: &mut [[f64; NQ]]| {
+            for (r, p) in out.iter_mut().enumerate() {
+                *p = load(lag, off + r);
+            }
+        },
+    );
+}
+
+/// Limited gradients of all quantities on interior cells, all axes in one pass (second
+/// order only).
+fn gradients(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
+    let [g0, g1, g2] = grad;
+    par_rows(
+        (&mut g0[..], &mut g1[..], &mut g2[..]),
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, (o0, o1, o2)| {
+            let mut out: [&mut [[f64; NQ]]; 3] = [o0, o1, o2];
+            let len = out[0].len();
+            l.rows(off, len, |start, j, k| {
+                if !l.interior_row(j, k) {
+                    return;
+                }
+                for i in l.interior_i() {
+                    let c = start + i;
+                    let qc = prim[c];
+                    // M_face/M_c weights use 1/M_c
+                    let inv_mc = 1.0 / qc[0];
+                    for d in 0..l.dim {
+                        let s = l.stride[d];
+                        let (qm, qp) = (prim[c - s], prim[c + s]);
                         let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
                         // M_face/M_c on the upper and lower faces
-                        let inv_mc = 1.0 / qc[0];
                         let a = 1.0 + 0.5 * gm * inv_mc;
                         let b = 1.0 - 0.5 * gm * inv_mc;
                         let mut g = [0.0; NQ];
@@ -87,12 +107,12 @@ fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) 
                         for q in 1..NQ {
                             g[q] = limited(qm[q], qc[q], qp[q], a, b);
                         }
-                        out[c - off] = g;
+                        out[d][c - off] = g;
                     }
-                });
-            },
-        );
-    }
+                }
+            });
+        },
+    );
 }
 
 /// Limited gradients of the donor cell, or none (first order).
@@ -107,7 +127,7 @@ fn donor_grad(grad: Option<&[[f64; NQ]]>, c: usize) -> [f64; NQ] {
 /// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
 #[inline(always)]
 fn face_flux(
-    lag: &LagrangianCells,
+    prim: &[[f64; NQ]],
     grad: Option<&[[f64; NQ]]>,
     f: f64,
     lo: usize,
@@ -118,7 +138,7 @@ fn face_flux(
     } else {
         (hi, -0.5 * (1.0 + f))
     };
-    let q = load(lag, donor);
+    let q = prim[donor];
     let g = donor_grad(grad, donor);
     let md = q[0];
     let ms = md + g[0] * s;
@@ -142,7 +162,7 @@ pub fn advect_fluids(
         &FaceVelocity,
         &mut LagrangianCells,
         &mut CellFields,
-        Option<&mut AdvectionScratch>,
+        &mut AdvectionScratch,
     )>,
 ) {
     let flag = &*flag;
@@ -172,17 +192,24 @@ pub fn advect_fluids(
                 },
             );
         }
-        if let Some(sc) = scratch.as_deref_mut() {
-            gradients(&l, &lag, sc);
+        let AdvectionScratch {
+            grad,
+            flux_up,
+            prim,
+        } = &mut *scratch;
+        pack_primitives(&l, &lag, prim);
+        let prim = &prim[..];
+        let second_order = cfg.order == 2 && !grad[0].is_empty();
+        if second_order {
+            gradients(&l, prim, grad);
             for d in 0..l.dim {
-                fill_gradient_ghosts(&l, &bcs.0, &mut sc.grad[d]);
+                fill_gradient_ghosts(&l, &bcs.0, &mut grad[d]);
             }
         }
-        let grad: [Option<&[[f64; NQ]]>; 3] = match scratch.as_deref() {
-            Some(sc) => [0, 1, 2].map(|d| Some(&sc.grad[d][..])),
-            None => [None; 3],
-        };
-        let lag = &*lag;
+        let grad: [Option<&[[f64; NQ]]>; 3] =
+            [0, 1, 2].map(|d| (second_order && !grad[d].is_empty()).then_some(&grad[d][..]));
+        let [_, flux_1, flux_2] = flux_up;
+        let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
         let fvel = &fv.vel;
         {
             let CellFields {
@@ -193,41 +220,65 @@ pub fn advect_fluids(
                 ..
             } = &mut *cf;
             par_rows(
-                (&mut mass[..], &mut vel[..], &mut temp[..], &mut sp_vol[..]),
+                (
+                    &mut mass[..],
+                    &mut vel[..],
+                    &mut temp[..],
+                    &mut sp_vol[..],
+                    flux_1,
+                    flux_2,
+                ),
                 l.len(),
                 l.row(),
                 MIN_LEN / 2,
-                &|off, (mo, uo, to, vo)| {
+                &|off, (mo, uo, to, vo, f1, f2)| {
+                    let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
                     l.rows(off, mo.len(), |start, j, k| {
                         if !l.interior_row(j, k) {
                             return;
                         }
+                        // the lower-face fluxes along y (z) of this row were stored by the
+                        // previous row (plane) if that one is interior and in this piece
+                        let jk = [j, k];
+                        let reuse = [1, 2].map(|d| {
+                            d < l.dim
+                                && !flux_up[d - 1].is_empty()
+                                && start >= off + l.stride[d]
+                                && l.inside(d, jk[d - 1] - 1)
+                        });
                         let range = l.interior_i();
                         // x fluxes: the upper face of one cell is the lower face of the next
                         let first = start + range.start;
                         let mut f_x_lo =
-                            face_flux(lag, grad[0], fvel[0][first] * courant[0], first - 1, first);
+                            face_flux(prim, grad[0], fvel[0][first] * courant[0], first - 1, first);
                         for i in range {
                             let c = start + i;
                             let r = c - off;
-                            let qc = load(lag, c);
+                            let qc = prim[c];
                             let mut acc = [0.0; NQ];
                             acc[0] = qc[0];
                             for q in 1..NQ {
                                 acc[q] = qc[0] * qc[q];
                             }
                             let f_x_hi =
-                                face_flux(lag, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                                face_flux(prim, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
                             for q in 0..NQ {
                                 acc[q] += f_x_lo[q] - f_x_hi[q];
                             }
                             f_x_lo = f_x_hi;
                             for d in 1..l.dim {
                                 let s = l.stride[d];
-                                let f_lo =
-                                    face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
+                                let buf = &mut *flux_up[d - 1];
+                                let f_lo = if reuse[d - 1] {
+                                    buf[r - s]
+                                } else {
+                                    face_flux(prim, grad[d], fvel[d][c] * courant[d], c - s, c)
+                                };
                                 let f_hi =
-                                    face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                    face_flux(prim, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                if !buf.is_empty() {
+                                    buf[r] = f_hi;
+                                }
                                 for q in 0..NQ {
                                     acc[q] += f_lo[q] - f_hi[q];
                                 }

@@ -37,12 +37,20 @@ pub struct LagrangianCells {
 /// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v, k = ½|u|².
 pub const NQ: usize = 7;
 
-/// Limited gradients of the second-order advection (step 12), per active axis and
-/// quantity, as increments per cell width. Only present with `advection_order = 2`.
+/// Work arrays of the advection (step 12) of one fluid material.
 #[derive(Component, Clone, Debug, Default)]
 pub struct AdvectionScratch {
-    /// `grad[d][c][q]` (one array of packed quantities per axis: one memory stream).
+    /// Limited gradients per active axis and quantity, as increments per cell width:
+    /// `grad[d][c][q]` (one array of packed quantities per axis: one memory stream). Empty
+    /// with `advection_order = 1`.
     pub grad: [Vec<[f64; NQ]>; 3],
+    /// `flux_up[d][c]`: the fluxes through the upper face of interior cell `c` along axis
+    /// `d ≥ 1`, kept so the next row (plane) along `d` reuses them as its lower-face fluxes
+    /// (each face flux is computed once). Empty for `d = 0` and inactive axes.
+    pub flux_up: [Vec<[f64; NQ]>; 3],
+    /// The advected primitive quantities of every storage cell, packed once per step
+    /// ([M, u_x, u_y, u_z, T, v, ½|u|²]) so the stencils read one stream.
+    pub prim: Vec<[f64; NQ]>,
 }
 
 /// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.

@@ -363,16 +363,20 @@ pub fn spawn_fluid(
     };
     let mut e = b.world.entity_mut(entity);
     e.insert((cf, eos, face, lag));
-    if scene.advection_order == 2 {
-        let grad = [0, 1, 2].map(|d| {
-            if grid.active(d) {
+    let per_axis = |on: &dyn Fn(usize) -> bool| {
+        [0, 1, 2].map(|d| {
+            if grid.active(d) && on(d) {
                 vec![[0.0; fields::NQ]; n]
             } else {
                 Vec::new()
             }
-        });
-        e.insert(AdvectionScratch { grad });
-    }
+        })
+    };
+    e.insert(AdvectionScratch {
+        grad: per_axis(&|_| scene.advection_order == 2),
+        flux_up: per_axis(&|d| d > 0),
+        prim: vec![[0.0; fields::NQ]; n],
+    });
     if scene.effects.contains(&Effect::Viscosity) && spec.viscosity > 0.0 {
         e.insert(ViscousSource {
             force: vec![DVec3::ZERO; n],
