@@ -51,12 +51,25 @@ fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
 #[inline(always)]
 fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
     let g = 0.5 * (qp - qm);
-    let up = (qp - qc).max(qm - qc).max(0.0);
-    let down = (qc - qp).max(qc - qm).max(0.0);
+    let up = max(max(qp - qc, qm - qc), 0.0);
+    let down = max(max(qc - qp, qc - qm), 0.0);
     // branch-free: lo ≤ 0 ≤ hi, so clamping g to [lo, hi] picks the bound of its sign
-    let hi = (2.0 * a * up).min(2.0 * b * down);
-    let lo = -(2.0 * a * down).min(2.0 * b * up);
-    g.max(lo).min(hi)
+    let hi = min(2.0 * a * up, 2.0 * b * down);
+    let lo = -min(2.0 * a * down, 2.0 * b * up);
+    min(max(g, lo), hi)
+}
+
+/// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
+/// not need: a NaN state is caught by the health check after the step either way).
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// min by one comparison (see [`max`]).
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
 }
 
 /// Pack the primitive quantities of every storage cell (ghosts included).
