@@ -180,6 +180,7 @@ fn coupling_two(
 }
 
 /// Exchange among exactly N materials (N ≥ 3; two use [`solve_two`]).
+#[inline(never)]
 fn exchange_n<const N: usize, T>(
     k: &[f64],
     sp_vol: &[f64],
@@ -195,7 +196,9 @@ fn exchange_n<const N: usize, T>(
     }
 }
 
-/// Fixed-size dispatch on the number of materials.
+/// Fixed-size dispatch on the number of materials (the two-material case inlines into the
+/// cell and face loops).
+#[inline(always)]
 fn exchange_any<T>(
     n: usize,
     k: &[f64],
@@ -230,6 +233,7 @@ fn exchange_any<T>(
 /// A_rr = 1 + Σ_s β_rs, A_rs = −β_rs, b_r = Σ_s β_rs (q_s − q_r); then q_r += Δq_r.
 /// `k` is n×n row-major symmetric with zero diagonal; `scale` is 1 for momentum and 1/c_v,r for
 /// heat. Stable and bounded (no overshoot past the common value) for K up to 1e18 and beyond.
+#[inline]
 pub fn exchange_scalar(
     n: usize,
     k: &[f64],
@@ -247,6 +251,7 @@ pub fn exchange_scalar(
 }
 
 /// Same matrix for the three components of a velocity (factorise once).
+#[inline]
 pub fn exchange_vec3(
     n: usize,
     k: &[f64],

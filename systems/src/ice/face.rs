@@ -102,6 +102,17 @@ pub fn face_momentum_exchange(
                 let Some(range) = l.face_i(d, j, k) else {
                     continue;
                 };
+                // the axis-d face velocities of every material, picked once per row
+                let mut arr: [&mut [f64]; MAX_MATERIALS] = Default::default();
+                for (m, slot) in o.0.iter_mut().enumerate() {
+                    if let Some(t) = slot {
+                        arr[m] = match d {
+                            0 => &mut *t.0,
+                            1 => &mut *t.1,
+                            _ => &mut *t.2,
+                        };
+                    }
+                }
                 let s = l.stride[d];
                 for i in range {
                     let hi = start + i;
@@ -110,25 +121,13 @@ pub fn face_momentum_exchange(
                     let mut vh = [0.0; MAX_MATERIALS];
                     let mut tf = [0.0; MAX_MATERIALS];
                     for m in 0..n {
-                        let f = o.get(m);
-                        let arr: &[f64] = match d {
-                            0 => &f.0[..],
-                            1 => &f.1[..],
-                            _ => &f.2[..],
-                        };
-                        u[m] = arr[hi - off];
+                        u[m] = arr[m][hi - off];
                         vh[m] = harmonic(sv[m][lo], sv[m][hi]);
                         tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
                     }
                     exchange_scalar(n, k_mom, &vh[..n], &tf[..n], &ones[..n], dt, &mut u[..n]);
-                    for (m, um) in u.iter().enumerate().take(n) {
-                        let f = o.get(m);
-                        let arr: &mut [f64] = match d {
-                            0 => &mut f.0[..],
-                            1 => &mut f.1[..],
-                            _ => &mut f.2[..],
-                        };
-                        arr[hi - off] = *um;
+                    for m in 0..n {
+                        arr[m][hi - off] = u[m];
                     }
                 }
             }
