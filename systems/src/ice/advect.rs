@@ -3,9 +3,11 @@
 //!
 //! Flux form on face-normal slabs: a face with Courant number f = u_f Δt/Δx moves the slab
 //! of depth |f|Δx out of its donor cell (the upwind one). Per interior cell
-//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face evaluate the same flux
-//! with the same arithmetic, so the update telescopes exactly (mass, momentum and thermal
-//! energy M c_v T are moved, never created, by this step).
+//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face use the same flux value
+//! (computed once: x fluxes roll along the row, y/z fluxes are kept in a buffer for the next
+//! row/plane, and recomputed with the same arithmetic where a parallel piece starts), so the
+//! update telescopes exactly (mass, momentum and thermal energy M c_v T are moved, never
+//! created, by this step).
 //!
 //! * First order: donor-cell values, F_M = f M_D, F_q = f M_D q_D.
 //! * Second order (VanderHeyden–Kashiwa type, "compatible fluxes"): mass first, with the

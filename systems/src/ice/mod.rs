@@ -25,7 +25,9 @@
 //! materials' arrays ([`split`], no allocation); one-material scenes skip the iteration of
 //! step 2 (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
 //! (p = Σ ρ̂_m R_m T_m); the health check only scans the state when a fused pass raised the
-//! [`fields::HealthFlag`].
+//! [`fields::HealthFlag`]. Advection packs the primitives once per step, limits the slopes
+//! of all axes in one pass with a branch-free limiter and evaluates every face flux once;
+//! the two-material exchange solve is inlined into the cell and face loops.
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
