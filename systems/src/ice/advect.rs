@@ -3,9 +3,11 @@
 //!
 //! Flux form on face-normal slabs: a face with Courant number f = u_f Δt/Δx moves the slab
 //! of depth |f|Δx out of its donor cell (the upwind one). Per interior cell
-//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face evaluate the same flux
-//! with the same arithmetic, so the update telescopes exactly (mass, momentum and thermal
-//! energy M c_v T are moved, never created, by this step).
+//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face use the same flux value
+//! (computed once: x fluxes roll along the row, y/z fluxes are kept in a buffer for the next
+//! row/plane, and recomputed with the same arithmetic where a parallel piece starts), so the
+//! update telescopes exactly (mass, momentum and thermal energy M c_v T are moved, never
+//! created, by this step).
 //!
 //! * First order: donor-cell values, F_M = f M_D, F_q = f M_D q_D.
 //! * Second order (VanderHeyden–Kashiwa type, "compatible fluxes"): mass first, with the
@@ -51,35 +53,68 @@ fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
 #[inline(always)]
 fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
     let g = 0.5 * (qp - qm);
-    let up = (qp - qc).max(qm - qc).max(0.0);
-    let down = (qc - qp).max(qc - qm).max(0.0);
-    if g > 0.0 {
-        g.min(2.0 * a * up).min(2.0 * b * down)
-    } else {
-        g.max(-2.0 * a * down).max(-2.0 * b * up)
-    }
+    let up = max(max(qp - qc, qm - qc), 0.0);
+    let down = max(max(qc - qp, qc - qm), 0.0);
+    // branch-free: lo ≤ 0 ≤ hi, so clamping g to [lo, hi] picks the bound of its sign
+    let hi = min(2.0 * a * up, 2.0 * b * down);
+    let lo = -min(2.0 * a * down, 2.0 * b * up);
+    min(max(g, lo), hi)
 }
 
-/// Limited gradients of all quantities on interior cells (second order only).
-fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) {
-    for d in 0..l.dim {
-        let s = l.stride[d];
-        par_rows(
-            &mut scratch.grad[d][..],
-            l.len(),
-            l.row(),
-            MIN_LEN,
-            &|off, out: &mut [[f64; NQ]]| {
-                l.rows(off, out.len(), |start, j, k| {
-                    if !l.interior_row(j, k) {
-                        return;
-                    }
-                    for i in l.interior_i() {
-                        let c = start + i;
-                        let (qm, qc, qp) = (load(lag, c - s), load(lag, c), load(lag, c + s));
+/// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
+/// not need: a NaN state is caught by the health check after the step either way).
+#[inline(always)]
+fn max(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+/// min by one comparison (see [`max`]).
+#[inline(always)]
+fn min(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// Pack the primitive quantities of every storage cell (ghosts included).
+fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) {
+    par_rows(
+        prim,
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, out: &mut [[f64; NQ]]| {
+            for (r, p) in out.iter_mut().enumerate() {
+                *p = load(lag, off + r);
+            }
+        },
+    );
+}
+
+/// Limited gradients of all quantities on interior cells, all axes in one pass (second
+/// order only).
+fn gradients(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
+    let [g0, g1, g2] = grad;
+    par_rows(
+        (&mut g0[..], &mut g1[..], &mut g2[..]),
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, (o0, o1, o2)| {
+            let mut out: [&mut [[f64; NQ]]; 3] = [o0, o1, o2];
+            let len = out[0].len();
+            l.rows(off, len, |start, j, k| {
+                if !l.interior_row(j, k) {
+                    return;
+                }
+                for i in l.interior_i() {
+                    let c = start + i;
+                    let qc = prim[c];
+                    // M_face/M_c weights use 1/M_c
+                    let inv_mc = 1.0 / qc[0];
+                    for d in 0..l.dim {
+                        let s = l.stride[d];
+                        let (qm, qp) = (prim[c - s], prim[c + s]);
                         let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
                         // M_face/M_c on the upper and lower faces
-                        let inv_mc = 1.0 / qc[0];
                         let a = 1.0 + 0.5 * gm * inv_mc;
                         let b = 1.0 - 0.5 * gm * inv_mc;
                         let mut g = [0.0; NQ];
@@ -87,12 +122,12 @@ fn gradients(l: &Layout, lag: &LagrangianCells, scratch: &mut AdvectionScratch) 
                         for q in 1..NQ {
                             g[q] = limited(qm[q], qc[q], qp[q], a, b);
                         }
-                        out[c - off] = g;
+                        out[d][c - off] = g;
                     }
-                });
-            },
-        );
-    }
+                }
+            });
+        },
+    );
 }
 
 /// Limited gradients of the donor cell, or none (first order).
@@ -107,7 +142,7 @@ fn donor_grad(grad: Option<&[[f64; NQ]]>, c: usize) -> [f64; NQ] {
 /// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
 #[inline(always)]
 fn face_flux(
-    lag: &LagrangianCells,
+    prim: &[[f64; NQ]],
     grad: Option<&[[f64; NQ]]>,
     f: f64,
     lo: usize,
@@ -118,7 +153,7 @@ fn face_flux(
     } else {
         (hi, -0.5 * (1.0 + f))
     };
-    let q = load(lag, donor);
+    let q = prim[donor];
     let g = donor_grad(grad, donor);
     let md = q[0];
     let ms = md + g[0] * s;
@@ -142,7 +177,7 @@ pub fn advect_fluids(
         &FaceVelocity,
         &mut LagrangianCells,
         &mut CellFields,
-        Option<&mut AdvectionScratch>,
+        &mut AdvectionScratch,
     )>,
 ) {
     let flag = &*flag;
@@ -172,17 +207,24 @@ pub fn advect_fluids(
                 },
             );
         }
-        if let Some(sc) = scratch.as_deref_mut() {
-            gradients(&l, &lag, sc);
+        let AdvectionScratch {
+            grad,
+            flux_up,
+            prim,
+        } = &mut *scratch;
+        pack_primitives(&l, &lag, prim);
+        let prim = &prim[..];
+        let second_order = cfg.order == 2 && !grad[0].is_empty();
+        if second_order {
+            gradients(&l, prim, grad);
             for d in 0..l.dim {
-                fill_gradient_ghosts(&l, &bcs.0, &mut sc.grad[d]);
+                fill_gradient_ghosts(&l, &bcs.0, &mut grad[d]);
             }
         }
-        let grad: [Option<&[[f64; NQ]]>; 3] = match scratch.as_deref() {
-            Some(sc) => [0, 1, 2].map(|d| Some(&sc.grad[d][..])),
-            None => [None; 3],
-        };
-        let lag = &*lag;
+        let grad: [Option<&[[f64; NQ]]>; 3] =
+            [0, 1, 2].map(|d| (second_order && !grad[d].is_empty()).then_some(&grad[d][..]));
+        let [_, flux_1, flux_2] = flux_up;
+        let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
         let fvel = &fv.vel;
         {
             let CellFields {
@@ -193,41 +235,65 @@ pub fn advect_fluids(
                 ..
             } = &mut *cf;
             par_rows(
-                (&mut mass[..], &mut vel[..], &mut temp[..], &mut sp_vol[..]),
+                (
+                    &mut mass[..],
+                    &mut vel[..],
+                    &mut temp[..],
+                    &mut sp_vol[..],
+                    flux_1,
+                    flux_2,
+                ),
                 l.len(),
                 l.row(),
                 MIN_LEN / 2,
-                &|off, (mo, uo, to, vo)| {
+                &|off, (mo, uo, to, vo, f1, f2)| {
+                    let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
                     l.rows(off, mo.len(), |start, j, k| {
                         if !l.interior_row(j, k) {
                             return;
                         }
+                        // the lower-face fluxes along y (z) of this row were stored by the
+                        // previous row (plane) if that one is interior and in this piece
+                        let jk = [j, k];
+                        let reuse = [1, 2].map(|d| {
+                            d < l.dim
+                                && !flux_up[d - 1].is_empty()
+                                && start >= off + l.stride[d]
+                                && l.inside(d, jk[d - 1] - 1)
+                        });
                         let range = l.interior_i();
                         // x fluxes: the upper face of one cell is the lower face of the next
                         let first = start + range.start;
                         let mut f_x_lo =
-                            face_flux(lag, grad[0], fvel[0][first] * courant[0], first - 1, first);
+                            face_flux(prim, grad[0], fvel[0][first] * courant[0], first - 1, first);
                         for i in range {
                             let c = start + i;
                             let r = c - off;
-                            let qc = load(lag, c);
+                            let qc = prim[c];
                             let mut acc = [0.0; NQ];
                             acc[0] = qc[0];
                             for q in 1..NQ {
                                 acc[q] = qc[0] * qc[q];
                             }
                             let f_x_hi =
-                                face_flux(lag, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                                face_flux(prim, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
                             for q in 0..NQ {
                                 acc[q] += f_x_lo[q] - f_x_hi[q];
                             }
                             f_x_lo = f_x_hi;
                             for d in 1..l.dim {
                                 let s = l.stride[d];
-                                let f_lo =
-                                    face_flux(lag, grad[d], fvel[d][c] * courant[d], c - s, c);
+                                let buf = &mut *flux_up[d - 1];
+                                let f_lo = if reuse[d - 1] {
+                                    buf[r - s]
+                                } else {
+                                    face_flux(prim, grad[d], fvel[d][c] * courant[d], c - s, c)
+                                };
                                 let f_hi =
-                                    face_flux(lag, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                    face_flux(prim, grad[d], fvel[d][c + s] * courant[d], c, c + s);
+                                if !buf.is_empty() {
+                                    buf[r] = f_hi;
+                                }
                                 for q in 0..NQ {
                                     acc[q] += f_lo[q] - f_hi[q];
                                 }

@@ -25,7 +25,9 @@
 //! materials' arrays ([`split`], no allocation); one-material scenes skip the iteration of
 //! step 2 (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
 //! (p = Σ ρ̂_m R_m T_m); the health check only scans the state when a fused pass raised the
-//! [`fields::HealthFlag`].
+//! [`fields::HealthFlag`]. Advection packs the primitives once per step, limits the slopes
+//! of all axes in one pass with a branch-free limiter and evaluates every face flux once;
+//! the two-material exchange solve is inlined into the cell and face loops.
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
@@ -363,16 +365,20 @@ pub fn spawn_fluid(
     };
     let mut e = b.world.entity_mut(entity);
     e.insert((cf, eos, face, lag));
-    if scene.advection_order == 2 {
-        let grad = [0, 1, 2].map(|d| {
-            if grid.active(d) {
+    let per_axis = |on: &dyn Fn(usize) -> bool| {
+        [0, 1, 2].map(|d| {
+            if grid.active(d) && on(d) {
                 vec![[0.0; fields::NQ]; n]
             } else {
                 Vec::new()
             }
-        });
-        e.insert(AdvectionScratch { grad });
-    }
+        })
+    };
+    e.insert(AdvectionScratch {
+        grad: per_axis(&|_| scene.advection_order == 2),
+        flux_up: per_axis(&|d| d > 0),
+        prim: vec![[0.0; fields::NQ]; n],
+    });
     if scene.effects.contains(&Effect::Viscosity) && spec.viscosity > 0.0 {
         e.insert(ViscousSource {
             force: vec![DVec3::ZERO; n],
