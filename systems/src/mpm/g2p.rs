@@ -184,15 +184,28 @@ fn gather_chunk<const D: usize, const N: usize>(
         let origin = st.base[0] * s[0] + st.base[1] * s[1] + st.base[2] * s[2];
         let (mut a_p, mut v_p) = (DVec3::ZERO, DVec3::ZERO);
         let mut cols = [DVec3::ZERO; 3];
-        st.for_each::<D>(s, |off, w, grad| {
-            let n = origin + off;
-            let vn = vel_new[n];
-            a_p += w * acc[n];
-            v_p += w * vn;
-            for (d, col) in cols.iter_mut().enumerate().take(D) {
-                *col += vn * grad[d];
+        let (wx, dwx) = (&st.w[0], &st.dw[0]);
+        let (ny, nz) = Stencil::<N>::rows::<D>();
+        for c in 0..nz {
+            for b in 0..ny {
+                let (row, wyz, gy, gz) = st.row::<D>(s, b, c);
+                let start = origin + row;
+                let accs: &[DVec3; N] = acc[start..start + N].try_into().expect("row of N nodes");
+                let vels: &[DVec3; N] = vel_new[start..start + N]
+                    .try_into()
+                    .expect("row of N nodes");
+                for a in 0..N {
+                    let w = wx[a] * wyz;
+                    let vn = vels[a];
+                    a_p += w * accs[a];
+                    v_p += w * vn;
+                    let grad = [dwx[a] * wyz, wx[a] * gy, wx[a] * gz];
+                    for (d, col) in cols.iter_mut().enumerate().take(D) {
+                        *col += vn * grad[d];
+                    }
+                }
             }
-        });
+        }
         let lv = DMat3::from_cols(cols[0], cols[1], cols[2]);
         let dt = ctx.dt;
         v[k] += dt * a_p;

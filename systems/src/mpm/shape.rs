@@ -94,8 +94,9 @@ pub fn base_index<const N: usize>(xi: f64, nodes: usize) -> usize {
     // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. For t ≥ 0 the truncating cast is the floor
     // (no libm call on baseline x86-64); a particle outside the grid (t < 0, NaN, or too large,
     // reported by the health check) is clamped, never indexed out of bounds.
+    // The signed saturating cast (NaN → 0) is cheaper than the unsigned one.
     let t = if N == 2 { xi } else { xi - 0.5 };
-    (t as usize).min(nodes - N)
+    (t as i64).clamp(0, (nodes - N) as i64) as usize
 }
 
 impl<const N: usize> Stencil<N> {
@@ -128,6 +129,40 @@ impl<const N: usize> Stencil<N> {
             }
         }
         s
+    }
+
+    /// Number of stencil rows (runs of `N` nodes contiguous along x) per y and z.
+    pub const fn rows<const D: usize>() -> (usize, usize) {
+        (if D >= 2 { N } else { 1 }, if D >= 3 { N } else { 1 })
+    }
+
+    /// Stencil row (b, c): flat offset of its first node from the base node, w_y·w_z, and the
+    /// ∂_y and ∂_z factors dw_y·w_z, w_y·dw_z. Node a of the row has S = w_x[a]·w_yz and
+    /// ∇S = (dw_x[a]·w_yz, w_x[a]·g_y, w_x[a]·g_z). Callers slice a row once (one bounds
+    /// check per row instead of one per node).
+    #[inline(always)]
+    pub fn row<const D: usize>(
+        &self,
+        strides: [usize; 3],
+        b: usize,
+        c: usize,
+    ) -> (usize, f64, f64, f64) {
+        let (wz, dwz) = if D >= 3 {
+            (self.w[2][c], self.dw[2][c])
+        } else {
+            (1.0, 0.0)
+        };
+        let (wy, dwy) = if D >= 2 {
+            (self.w[1][b], self.dw[1][b])
+        } else {
+            (1.0, 0.0)
+        };
+        (
+            b * strides[1] + c * strides[2],
+            wy * wz,
+            if D >= 2 { dwy * wz } else { 0.0 },
+            if D >= 3 { wy * dwz } else { 0.0 },
+        )
     }
 
     /// Visit the stencil nodes: `f(flat offset from the base node, S_ip, ∇S_ip)`. Offsets use

@@ -2,7 +2,9 @@
 //! the internal force of step 8), without atomics and without `unsafe`.
 //!
 //! Particles are binned every step into slabs of `h` node planes along the last active axis
-//! (a stable counting sort of particle indices by the first stencil plane). Every slab
+//! (a stable counting sort of particle indices by the first stencil plane, done in parallel
+//! over fixed chunks of [`SORT_CHUNK`] particles: each chunk sorts its own indices by slab, and
+//! slab s visits the chunks' slab-s runs in chunk order, i.e. its particles in ascending index). Every slab
 //! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
 //! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
 //! slab buffers covering it, added in slab order. Neither the binning nor the sums depend on
@@ -13,6 +15,10 @@ use super::shape::{ShapeGeom, Stencil, base_index};
 use glam::DVec3;
 use mpmice_engine::grid::Grid;
 use rayon::prelude::*;
+
+/// Particles per chunk of the parallel binning (fixed, so the binning never depends on the
+/// thread count).
+pub const SORT_CHUNK: usize = 16384;
 
 /// Binning of one material's particles and the slab-local scatter buffers.
 #[derive(Clone, Debug)]
@@ -36,10 +42,14 @@ pub struct Slabs {
     pub keys: Vec<u64>,
     /// Whether `keys` matches the current positions (set by the grid → particle update).
     pub keys_valid: bool,
-    /// Particle indices sorted by slab (stable: ascending index within a slab).
+    /// Particle indices sorted by slab within each chunk of [`SORT_CHUNK`] particles (stable:
+    /// ascending index within a slab).
     pub order: Vec<u32>,
-    /// `order[start[s]..start[s+1]]` are the particles of slab s.
+    /// Chunk c's particles of slab s are `order[c·SORT_CHUNK + start[c·(n_slabs+1) + s]
+    /// .. c·SORT_CHUNK + start[c·(n_slabs+1) + s + 1]]`.
     pub start: Vec<u32>,
+    /// Per chunk and slab, the in-plane range of first stencil nodes `[min, max]`.
+    pub chunk_extent: Vec<[usize; 2]>,
     /// Slab-local node buffers, `n_slabs × (h + N − 1) × plane_size` entries of 4 values.
     pub local: Vec<[f64; 4]>,
     /// Does slab s hold particles this step?
@@ -75,7 +85,8 @@ impl Slabs {
             keys: vec![0; n_particles],
             keys_valid: false,
             order: vec![0; n_particles],
-            start: vec![0; n_slabs + 1],
+            start: vec![0; n_particles.div_ceil(SORT_CHUNK) * (n_slabs + 1)],
+            chunk_extent: vec![[0, 0]; n_particles.div_ceil(SORT_CHUNK) * n_slabs],
             local: vec![[0.0; 4]; local_len],
             used: vec![false; n_slabs],
             extent: vec![[0, 0]; n_slabs],
@@ -110,41 +121,45 @@ impl Slabs {
         self.keys_valid = true;
     }
 
-    /// Stable counting sort of the particle indices by slab.
+    /// Stable counting sort of the particle indices by slab, per chunk in parallel; then the
+    /// per-slab occupancy and in-plane extent.
     pub fn sort(&mut self) {
         let n = self.keys.len();
+        let ns = self.n_slabs;
+        let n_chunks = n.div_ceil(SORT_CHUNK);
         if self.order.len() != n {
             self.order.resize(n, 0);
         }
-        self.start.iter_mut().for_each(|c| *c = 0);
-        self.extent.iter_mut().for_each(|e| *e = [usize::MAX, 0]);
-        for &k in &self.keys {
-            let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-            self.start[s + 1] += 1;
-            let e = &mut self.extent[s];
-            e[0] = e[0].min(o);
-            e[1] = e[1].max(o);
-        }
-        for s in 0..self.n_slabs {
-            self.start[s + 1] += self.start[s];
-            self.used[s] = self.start[s + 1] > self.start[s];
-            let e = &mut self.extent[s];
-            *e = if self.used[s] {
-                [e[0], e[1] + self.span + 1]
+        self.start.resize(n_chunks * (ns + 1), 0);
+        self.chunk_extent.resize(n_chunks * ns, [0, 0]);
+        self.keys
+            .par_chunks(SORT_CHUNK)
+            .zip(self.order.par_chunks_mut(SORT_CHUNK))
+            .zip(self.start.par_chunks_mut(ns + 1))
+            .zip(self.chunk_extent.par_chunks_mut(ns))
+            .enumerate()
+            .for_each(|(c, (((keys, order), start), extent))| {
+                sort_chunk(c * SORT_CHUNK, keys, order, start, extent);
+            });
+        for s in 0..ns {
+            let (mut lo, mut hi, mut count) = (usize::MAX, 0, 0);
+            for c in 0..n_chunks {
+                let st = &self.start[c * (ns + 1)..(c + 1) * (ns + 1)];
+                let k = st[s + 1] - st[s];
+                if k > 0 {
+                    let e = self.chunk_extent[c * ns + s];
+                    lo = lo.min(e[0]);
+                    hi = hi.max(e[1]);
+                    count += k;
+                }
+            }
+            self.used[s] = count > 0;
+            self.extent[s] = if count > 0 {
+                [lo, hi + self.span + 1]
             } else {
                 [0, 0]
             };
         }
-        // `start[s]` is used as the insertion cursor, then restored.
-        for (p, &k) in self.keys.iter().enumerate() {
-            let c = &mut self.start[(k >> 32) as usize];
-            self.order[*c as usize] = p as u32;
-            *c += 1;
-        }
-        for s in (1..=self.n_slabs).rev() {
-            self.start[s] = self.start[s - 1];
-        }
-        self.start[0] = 0;
     }
 
     /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers, all
@@ -159,6 +174,8 @@ impl Slabs {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
         let (order, start, used) = (&self.order, &self.start, &self.used);
+        let ns = self.n_slabs;
+        let n_chunks = order.len().div_ceil(SORT_CHUNK);
         let strides = g.strides;
         self.local
             .par_chunks_mut(slab_len)
@@ -168,27 +185,41 @@ impl Slabs {
                 if !used[s] {
                     return;
                 }
-                let mine = &order[start[s] as usize..start[s + 1] as usize];
                 // Only the in-plane range the slab's particles reach is zeroed and summed.
                 for plane in buf.chunks_mut(ps) {
                     plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; 4]);
                 }
                 let first_plane = s * h;
-                for &p in mine {
+                let runs = (0..n_chunks).map(|c| {
+                    let st = &start[c * (ns + 1) + s..c * (ns + 1) + s + 2];
+                    &order[c * SORT_CHUNK + st[0] as usize..c * SORT_CHUNK + st[1] as usize]
+                });
+                for &p in runs.flatten() {
                     let p = p as usize;
                     let st = Stencil::<N>::new::<D>(x[p], g);
                     let mut base = st.base;
                     base[last] -= first_plane;
                     let origin = base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
                     let pre = prep(p);
-                    st.for_each::<D>(strides, |off, w, grad| {
-                        let v = value(&pre, w, grad);
-                        let e = &mut buf[origin + off];
-                        e[0] += v[0];
-                        e[1] += v[1];
-                        e[2] += v[2];
-                        e[3] += v[3];
-                    });
+                    let (wx, dwx) = (&st.w[0], &st.dw[0]);
+                    let (ny, nz) = Stencil::<N>::rows::<D>();
+                    for c in 0..nz {
+                        for b in 0..ny {
+                            let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
+                            let start = origin + row;
+                            let cells: &mut [[f64; 4]; N] = (&mut buf[start..start + N])
+                                .try_into()
+                                .expect("stencil row of N nodes");
+                            for (a, e) in cells.iter_mut().enumerate() {
+                                let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
+                                let v = value(&pre, wx[a] * wyz, grad);
+                                e[0] += v[0];
+                                e[1] += v[1];
+                                e[2] += v[2];
+                                e[3] += v[3];
+                            }
+                        }
+                    }
                 }
             });
     }
@@ -219,6 +250,39 @@ impl Slabs {
         }
         out
     }
+}
+
+/// Counting sort of one chunk's particle indices (global index `first + k`) by slab into
+/// `order`; `start[s]..start[s+1]` is slab s's run, `extent[s]` its in-plane range.
+fn sort_chunk(
+    first: usize,
+    keys: &[u64],
+    order: &mut [u32],
+    start: &mut [u32],
+    extent: &mut [[usize; 2]],
+) {
+    start.fill(0);
+    extent.fill([usize::MAX, 0]);
+    for &k in keys {
+        let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+        start[s + 1] += 1;
+        let e = &mut extent[s];
+        e[0] = e[0].min(o);
+        e[1] = e[1].max(o);
+    }
+    for s in 1..start.len() {
+        start[s] += start[s - 1];
+    }
+    // `start[s]` is used as the insertion cursor, then restored.
+    for (k, &key) in keys.iter().enumerate() {
+        let c = &mut start[(key >> 32) as usize];
+        order[*c as usize] = (first + k) as u32;
+        *c += 1;
+    }
+    for s in (1..start.len()).rev() {
+        start[s] = start[s - 1];
+    }
+    start[0] = 0;
 }
 
 /// One slab's buffer plane and the in-plane range `[lo, hi)` it is valid on.
