@@ -29,7 +29,7 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
         let geom = scratch.geom;
         let (vol, stress, press) = (&p.vol, &p.stress, &p.pressure);
         let coupled = press.len() == p.len();
-        scratch.slabs.scatter::<D, N, DMat3>(
+        scratch.slabs.scatter::<D, N, 3, DMat3>(
             &geom,
             &p.x,
             |i| {

@@ -23,7 +23,7 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
         scratch.slabs.sort();
         scratch.slabs.keys_valid = false;
         let (mass, vel) = (&p.mass, &p.v);
-        scratch.slabs.scatter::<D, N, (f64, DVec3)>(
+        scratch.slabs.scatter::<D, N, 4, (f64, DVec3)>(
             &geom,
             &p.x,
             |i| (mass[i], mass[i] * vel[i]),

@@ -23,7 +23,7 @@ pub const SORT_CHUNK: usize = 16384;
 /// Binning of one material's particles and the slab-local scatter buffers.
 #[derive(Clone, Debug)]
 pub struct Slabs {
-    /// Node planes owned by one slab (≥ 4).
+    /// Node planes owned by one slab (4, 8 or 16: a power of two, so binning is a shift).
     pub h: usize,
     /// Number of slabs.
     pub n_slabs: usize,
@@ -66,7 +66,7 @@ impl Slabs {
         let n_planes = grid.node_dims()[last_axis];
         let plane_size = grid.node_stride(last_axis);
         // Slab height depends on the grid only (never on the thread count).
-        let h = (n_planes / 32).clamp(4, 16);
+        let h = (n_planes / 32).clamp(4, 16).next_power_of_two().min(16);
         let bases = n_planes - width + 1;
         let n_slabs = bases.div_ceil(h);
         let local_len = n_slabs * (h + width - 1) * plane_size;
@@ -102,7 +102,7 @@ impl Slabs {
     /// What computes a particle's slab (copyable, so it can be used while `keys` is borrowed).
     pub fn keyer(&self) -> Keyer {
         Keyer {
-            h: self.h,
+            h_shift: self.h.trailing_zeros(),
             last_axis: self.last_axis,
         }
     }
@@ -163,8 +163,9 @@ impl Slabs {
     }
 
     /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers, all
-    /// slabs in parallel. `prep` computes a particle's per-particle factor once.
-    pub fn scatter<const D: usize, const N: usize, P>(
+    /// slabs in parallel. `prep` computes a particle's per-particle factor once. Only the
+    /// first `L` of the 4 values are accumulated (the others stay zero).
+    pub fn scatter<const D: usize, const N: usize, const L: usize, P>(
         &mut self,
         g: &ShapeGeom,
         x: &[DVec3],
@@ -213,10 +214,9 @@ impl Slabs {
                             for (a, e) in cells.iter_mut().enumerate() {
                                 let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
                                 let v = value(&pre, wx[a] * wyz, grad);
-                                e[0] += v[0];
-                                e[1] += v[1];
-                                e[2] += v[2];
-                                e[3] += v[3];
+                                for (e, v) in e.iter_mut().zip(v).take(L) {
+                                    *e += v;
+                                }
                             }
                         }
                     }
@@ -320,7 +320,8 @@ impl PlaneSources<'_> {
 /// Computes the slab of a particle position.
 #[derive(Clone, Copy, Debug)]
 pub struct Keyer {
-    h: usize,
+    /// log2 of the slab height.
+    h_shift: u32,
     last_axis: usize,
 }
 
@@ -335,7 +336,7 @@ impl Keyer {
             let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
             let b = base_index::<N>(xi, g.node_dims[d]);
             if d == self.last_axis {
-                slab = b / self.h;
+                slab = b >> self.h_shift;
             } else {
                 offset += b * g.strides[d];
             }
