@@ -174,9 +174,12 @@ impl Slabs {
     ) {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
-        let (order, start, used) = (&self.order, &self.start, &self.used);
-        let ns = self.n_slabs;
-        let n_chunks = order.len().div_ceil(SORT_CHUNK);
+        let used = &self.used;
+        let bins = Bins {
+            order: &self.order,
+            start: &self.start,
+            n_slabs: self.n_slabs,
+        };
         let strides = g.strides;
         self.local
             .par_chunks_mut(slab_len)
@@ -191,37 +194,48 @@ impl Slabs {
                     plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; 4]);
                 }
                 let first_plane = s * h;
-                let runs = (0..n_chunks).map(|c| {
-                    let st = &start[c * (ns + 1) + s..c * (ns + 1) + s + 2];
-                    &order[c * SORT_CHUNK + st[0] as usize..c * SORT_CHUNK + st[1] as usize]
-                });
-                for &p in runs.flatten() {
-                    let p = p as usize;
-                    let st = Stencil::<N>::new::<D>(x[p], g);
-                    let mut base = st.base;
-                    base[last] -= first_plane;
-                    let origin = base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
-                    let pre = prep(p);
-                    let (wx, dwx) = (&st.w[0], &st.dw[0]);
-                    let (ny, nz) = Stencil::<N>::rows::<D>();
-                    for c in 0..nz {
-                        for b in 0..ny {
-                            let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
-                            let start = origin + row;
-                            let cells: &mut [[f64; 4]; N] = (&mut buf[start..start + N])
-                                .try_into()
-                                .expect("stencil row of N nodes");
-                            for (a, e) in cells.iter_mut().enumerate() {
-                                let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
-                                let v = value(&pre, wx[a] * wyz, grad);
-                                for (e, v) in e.iter_mut().zip(v).take(L) {
-                                    *e += v;
+                for run in bins.runs(s) {
+                    for &p in run {
+                        let p = p as usize;
+                        let st = Stencil::<N>::new::<D>(x[p], g);
+                        let mut base = st.base;
+                        base[last] -= first_plane;
+                        let origin =
+                            base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
+                        let pre = prep(p);
+                        let (wx, dwx) = (&st.w[0], &st.dw[0]);
+                        let (ny, nz) = Stencil::<N>::rows::<D>();
+                        for c in 0..nz {
+                            for b in 0..ny {
+                                let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
+                                let start = origin + row;
+                                let cells: &mut [[f64; 4]; N] = (&mut buf[start..start + N])
+                                    .try_into()
+                                    .expect("stencil row of N nodes");
+                                for (a, e) in cells.iter_mut().enumerate() {
+                                    let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
+                                    let v = value(&pre, wx[a] * wyz, grad);
+                                    for (e, v) in e.iter_mut().zip(v).take(L) {
+                                        *e += v;
+                                    }
                                 }
                             }
                         }
                     }
                 }
             });
+    }
+
+    /// The particles of slab `s` in ascending index (valid after [`Slabs::sort`]).
+    pub fn slab_particles(&self, s: usize) -> impl Iterator<Item = usize> + '_ {
+        Bins {
+            order: &self.order,
+            start: &self.start,
+            n_slabs: self.n_slabs,
+        }
+        .runs(s)
+        .flatten()
+        .map(|&p| p as usize)
     }
 
     /// The slab-buffer planes that cover node plane `k`, lower slab first (at most two).
@@ -249,6 +263,28 @@ impl Slabs {
             n += 1;
         }
         out
+    }
+}
+
+/// Read access to the binning: chunk c's particles of slab s are one run of `order`.
+#[derive(Clone, Copy)]
+struct Bins<'a> {
+    order: &'a [u32],
+    start: &'a [u32],
+    n_slabs: usize,
+}
+
+impl<'a> Bins<'a> {
+    /// Slab `s`'s particles as runs: the chunks' slab-s runs in chunk order (so the
+    /// particles come in ascending index).
+    #[inline]
+    fn runs(self, s: usize) -> impl Iterator<Item = &'a [u32]> {
+        let ns = self.n_slabs;
+        let (order, start) = (self.order, self.start);
+        (0..order.len().div_ceil(SORT_CHUNK)).map(move |c| {
+            let st = &start[c * (ns + 1) + s..c * (ns + 1) + s + 2];
+            &order[c * SORT_CHUNK + st[0] as usize..c * SORT_CHUNK + st[1] as usize]
+        })
     }
 }
 
@@ -342,5 +378,55 @@ impl Keyer {
             }
         }
         ((slab as u64) << 32) | offset as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parallel chunked binning equals a stable sort by slab, across several chunks.
+    #[test]
+    fn chunked_binning_is_a_stable_sort_by_slab() {
+        let grid = Grid::new(2, DVec3::ZERO, DVec3::new(1.0, 1.0, 0.0), [64, 64, 1]);
+        let n = 2 * SORT_CHUNK + 1234;
+        let mut slabs = Slabs::new(&grid, 2, n);
+        let mut r: u64 = 0x9e37_79b9_7f4a_7c15;
+        for k in slabs.keys.iter_mut() {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            // Leave the last slab empty.
+            let s = (r >> 40) % (slabs.n_slabs as u64 - 1);
+            let o = (r & 0xffff) % (slabs.plane_size as u64 - 1);
+            *k = (s << 32) | o;
+        }
+        slabs.sort();
+        let mut seen = 0;
+        for s in 0..slabs.n_slabs {
+            let got: Vec<usize> = slabs.slab_particles(s).collect();
+            let want: Vec<usize> = (0..n)
+                .filter(|&p| (slabs.keys[p] >> 32) as usize == s)
+                .collect();
+            assert_eq!(got, want, "slab {s}");
+            assert_eq!(slabs.used[s], !want.is_empty(), "slab {s} used");
+            if let (Some(lo), Some(hi)) = (
+                want.iter()
+                    .map(|&p| (slabs.keys[p] & 0xffff_ffff) as usize)
+                    .min(),
+                want.iter()
+                    .map(|&p| (slabs.keys[p] & 0xffff_ffff) as usize)
+                    .max(),
+            ) {
+                assert_eq!(
+                    slabs.extent[s],
+                    [lo, hi + slabs.span + 1],
+                    "slab {s} extent"
+                );
+            }
+            seen += got.len();
+        }
+        assert!(!slabs.used[slabs.n_slabs - 1]);
+        assert_eq!(seen, n);
     }
 }
