@@ -85,12 +85,12 @@ fn integrate_grid(
         .enumerate()
         .with_min_len(min_len)
         .for_each(|(k, (((((m, v), vn), a), f), range))| {
-            let Some([lo, hi]) = *range else {
+            if range.is_none() {
                 return;
-            };
+            }
+            // The same binning as the P2G: the sources cover exactly `range`.
             let src = slabs.sources(k);
-            for i in lo..hi {
-                let s = src.at(i);
+            src.for_each_node(|i, s| {
                 let fi = DVec3::new(s[0], s[1], s[2]);
                 f[i] = fi;
                 let mi = m[i];
@@ -103,7 +103,7 @@ fn integrate_grid(
                 };
                 a[i] = ai;
                 vn[i] = v[i] + dt * ai;
-            }
+            });
         });
 }
 

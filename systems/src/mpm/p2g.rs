@@ -73,14 +73,14 @@ fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
                 }
             }
             *range = src.range;
-            for i in lo..hi {
-                let s = src.at(i);
-                m[i] = s[0];
-                v[i] = if s[0] > 0.0 {
+            let (m, v) = (&mut m[lo..hi], &mut v[lo..hi]);
+            src.for_each_node(|i, s| {
+                m[i - lo] = s[0];
+                v[i - lo] = if s[0] > 0.0 {
                     DVec3::new(s[1], s[2], s[3]) / s[0]
                 } else {
                     DVec3::ZERO
                 };
-            }
+            });
         });
 }

@@ -333,23 +333,52 @@ pub struct PlaneSources<'a> {
 }
 
 impl PlaneSources<'_> {
-    /// Sum at in-plane node `i` of the sources valid there, in slab order.
+    /// `f(i, at(i))` for every in-plane node i of `range`, ascending. The range is cut at the
+    /// sources' range ends, so each piece is one tight loop over slices (no per-node range
+    /// tests or bounds checks).
     #[inline(always)]
-    pub fn at(&self, i: usize) -> [f64; 4] {
-        let mut s = [0.0; 4];
-        let mut first = true;
-        for (buf, [lo, hi]) in self.src.iter().flatten() {
-            if i >= *lo && i < *hi {
-                let v = buf[i];
-                if first {
-                    s = v;
-                    first = false;
-                } else {
-                    s = [s[0] + v[0], s[1] + v[1], s[2] + v[2], s[3] + v[3]];
+    pub fn for_each_node(&self, mut f: impl FnMut(usize, [f64; 4])) {
+        let add = |x: &[f64; 4], y: &[f64; 4]| [x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3]];
+        match self.src {
+            [Some((a, [a0, a1])), Some((b, [b0, b1]))] => {
+                let mut cuts = [a0, a1, b0, b1];
+                cuts.sort_unstable();
+                for w in cuts.windows(2) {
+                    let (p, q) = (w[0], w[1]);
+                    if p >= q {
+                        continue;
+                    }
+                    match (a0 <= p && p < a1, b0 <= p && p < b1) {
+                        (true, true) => {
+                            for (k, (x, y)) in a[p..q].iter().zip(&b[p..q]).enumerate() {
+                                f(p + k, add(x, y));
+                            }
+                        }
+                        (true, false) => {
+                            for (k, x) in a[p..q].iter().enumerate() {
+                                f(p + k, *x);
+                            }
+                        }
+                        (false, true) => {
+                            for (k, y) in b[p..q].iter().enumerate() {
+                                f(p + k, *y);
+                            }
+                        }
+                        (false, false) => {
+                            for i in p..q {
+                                f(i, [0.0; 4]);
+                            }
+                        }
+                    }
                 }
             }
+            [Some((a, [a0, a1])), None] | [None, Some((a, [a0, a1]))] => {
+                for (k, x) in a[a0..a1].iter().enumerate() {
+                    f(a0 + k, *x);
+                }
+            }
+            [None, None] => {}
         }
-        s
     }
 }
 
