@@ -179,8 +179,14 @@ fn gather_chunk<const D: usize, const N: usize>(
     let s = ctx.geom.strides;
     let (acc, vel_new) = (&ctx.nodes.acc, &ctx.nodes.vel_new);
     let mut first = None;
-    for k in 0..x.len() {
-        let st = Stencil::<N>::new::<D>(x[k], ctx.geom);
+    let rows = x
+        .iter_mut()
+        .zip(v.iter_mut())
+        .zip(f.iter_mut())
+        .zip(vol.iter_mut())
+        .zip(vol0.iter().zip(keys.iter_mut()));
+    for (k, ((((xp, vp), fp), volp), (vol0p, keyp))) in rows.enumerate() {
+        let st = Stencil::<N>::new::<D>(*xp, ctx.geom);
         let origin = st.base[0] * s[0] + st.base[1] * s[1] + st.base[2] * s[2];
         let (mut a_p, mut v_p) = (DVec3::ZERO, DVec3::ZERO);
         let mut cols = [DVec3::ZERO; 3];
@@ -208,11 +214,11 @@ fn gather_chunk<const D: usize, const N: usize>(
         }
         let lv = DMat3::from_cols(cols[0], cols[1], cols[2]);
         let dt = ctx.dt;
-        v[k] += dt * a_p;
-        x[k] += dt * v_p;
+        *vp += dt * a_p;
+        *xp += dt * v_p;
         // F ← (I + Δt L) F, using that only the first D columns of L are non-zero:
         // column j of L F is Σ_{d<D} L_col_d · F_dj.
-        let fo = f[k];
+        let fo = *fp;
         let step = |c: DVec3| {
             let mut r = c;
             for (d, col) in cols.iter().enumerate().take(D) {
@@ -220,18 +226,18 @@ fn gather_chunk<const D: usize, const N: usize>(
             }
             r
         };
-        f[k] = DMat3::from_cols(step(fo.x_axis), step(fo.y_axis), step(fo.z_axis));
-        let j = f[k].determinant();
-        vol[k] = vol0[k] * j;
+        *fp = DMat3::from_cols(step(fo.x_axis), step(fo.y_axis), step(fo.z_axis));
+        let j = fp.determinant();
+        *volp = *vol0p * j;
         if let Some(l) = l.as_deref_mut() {
             l[k] = lv;
         }
-        let xk = x[k];
-        keys[k] = keyer.key_of::<D, N>(xk, ctx.geom);
+        let xk = *xp;
+        *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
-        let healthy = xk.is_finite() & v[k].is_finite() & (j > 0.0) & j.is_finite() & inside;
+        let healthy = xk.is_finite() & vp.is_finite() & (j > 0.0) & j.is_finite() & inside;
         if !healthy && first.is_none() {
-            let why = if !(xk.is_finite() && v[k].is_finite()) {
+            let why = if !(xk.is_finite() && vp.is_finite()) {
                 Sick::NonFinite
             } else if !(j > 0.0 && j.is_finite()) {
                 Sick::Inverted
