@@ -94,10 +94,9 @@ pub fn base_index<const N: usize>(xi: f64, nodes: usize) -> usize {
     // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. For t ≥ 0 the truncating cast is the floor
     // (no libm call on baseline x86-64); a particle outside the grid (t < 0, NaN, or too large,
     // reported by the health check) is clamped, never indexed out of bounds.
-    // The signed saturating cast (NaN → 0) is cheaper than the unsigned one; max/min avoid
-    // `clamp`'s bounds assertion.
+    // The signed saturating cast (NaN → 0) is cheaper than the unsigned one.
     let t = if N == 2 { xi } else { xi - 0.5 };
-    ((t as i64).max(0) as usize).min(nodes - N)
+    (t as i64).clamp(0, (nodes - N) as i64) as usize
 }
 
 impl<const N: usize> Stencil<N> {
