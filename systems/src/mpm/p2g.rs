@@ -23,7 +23,7 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
         scratch.slabs.sort();
         scratch.slabs.keys_valid = false;
         let (mass, vel) = (&p.mass, &p.v);
-        scratch.slabs.scatter::<D, N, (f64, DVec3)>(
+        scratch.slabs.scatter::<D, N, 4, (f64, DVec3)>(
             &geom,
             &p.x,
             |i| (mass[i], mass[i] * vel[i]),
@@ -73,14 +73,14 @@ fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
                 }
             }
             *range = src.range;
-            for i in lo..hi {
-                let s = src.at(i);
-                m[i] = s[0];
-                v[i] = if s[0] > 0.0 {
+            let (m, v) = (&mut m[lo..hi], &mut v[lo..hi]);
+            src.for_each_node(|i, s| {
+                m[i - lo] = s[0];
+                v[i - lo] = if s[0] > 0.0 {
                     DVec3::new(s[1], s[2], s[3]) / s[0]
                 } else {
                     DVec3::ZERO
                 };
-            }
+            });
         });
 }

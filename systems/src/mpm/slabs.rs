@@ -2,7 +2,9 @@
 //! the internal force of step 8), without atomics and without `unsafe`.
 //!
 //! Particles are binned every step into slabs of `h` node planes along the last active axis
-//! (a stable counting sort of particle indices by the first stencil plane). Every slab
+//! (a stable counting sort of particle indices by the first stencil plane, done in parallel
+//! over fixed chunks of [`SORT_CHUNK`] particles: each chunk sorts its own indices by slab, and
+//! slab s visits the chunks' slab-s runs in chunk order, i.e. its particles in ascending index). Every slab
 //! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
 //! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
 //! slab buffers covering it, added in slab order. Neither the binning nor the sums depend on
@@ -14,10 +16,14 @@ use glam::DVec3;
 use mpmice_engine::grid::Grid;
 use rayon::prelude::*;
 
+/// Particles per chunk of the parallel binning (fixed, so the binning never depends on the
+/// thread count).
+pub const SORT_CHUNK: usize = 16384;
+
 /// Binning of one material's particles and the slab-local scatter buffers.
 #[derive(Clone, Debug)]
 pub struct Slabs {
-    /// Node planes owned by one slab (≥ 4).
+    /// Node planes owned by one slab (4, 8 or 16: a power of two, so binning is a shift).
     pub h: usize,
     /// Number of slabs.
     pub n_slabs: usize,
@@ -36,10 +42,14 @@ pub struct Slabs {
     pub keys: Vec<u64>,
     /// Whether `keys` matches the current positions (set by the grid → particle update).
     pub keys_valid: bool,
-    /// Particle indices sorted by slab (stable: ascending index within a slab).
+    /// Particle indices sorted by slab within each chunk of [`SORT_CHUNK`] particles (stable:
+    /// ascending index within a slab).
     pub order: Vec<u32>,
-    /// `order[start[s]..start[s+1]]` are the particles of slab s.
+    /// Chunk c's particles of slab s are `order[c·SORT_CHUNK + start[c·(n_slabs+1) + s]
+    /// .. c·SORT_CHUNK + start[c·(n_slabs+1) + s + 1]]`.
     pub start: Vec<u32>,
+    /// Per chunk and slab, the in-plane range of first stencil nodes `[min, max]`.
+    pub chunk_extent: Vec<[usize; 2]>,
     /// Slab-local node buffers, `n_slabs × (h + N − 1) × plane_size` entries of 4 values.
     pub local: Vec<[f64; 4]>,
     /// Does slab s hold particles this step?
@@ -56,7 +66,7 @@ impl Slabs {
         let n_planes = grid.node_dims()[last_axis];
         let plane_size = grid.node_stride(last_axis);
         // Slab height depends on the grid only (never on the thread count).
-        let h = (n_planes / 32).clamp(4, 16);
+        let h = (n_planes / 32).clamp(4, 16).next_power_of_two().min(16);
         let bases = n_planes - width + 1;
         let n_slabs = bases.div_ceil(h);
         let local_len = n_slabs * (h + width - 1) * plane_size;
@@ -75,7 +85,8 @@ impl Slabs {
             keys: vec![0; n_particles],
             keys_valid: false,
             order: vec![0; n_particles],
-            start: vec![0; n_slabs + 1],
+            start: vec![0; n_particles.div_ceil(SORT_CHUNK) * (n_slabs + 1)],
+            chunk_extent: vec![[0, 0]; n_particles.div_ceil(SORT_CHUNK) * n_slabs],
             local: vec![[0.0; 4]; local_len],
             used: vec![false; n_slabs],
             extent: vec![[0, 0]; n_slabs],
@@ -91,7 +102,7 @@ impl Slabs {
     /// What computes a particle's slab (copyable, so it can be used while `keys` is borrowed).
     pub fn keyer(&self) -> Keyer {
         Keyer {
-            h: self.h,
+            h_shift: self.h.trailing_zeros(),
             last_axis: self.last_axis,
         }
     }
@@ -110,46 +121,51 @@ impl Slabs {
         self.keys_valid = true;
     }
 
-    /// Stable counting sort of the particle indices by slab.
+    /// Stable counting sort of the particle indices by slab, per chunk in parallel; then the
+    /// per-slab occupancy and in-plane extent.
     pub fn sort(&mut self) {
         let n = self.keys.len();
+        let ns = self.n_slabs;
+        let n_chunks = n.div_ceil(SORT_CHUNK);
         if self.order.len() != n {
             self.order.resize(n, 0);
         }
-        self.start.iter_mut().for_each(|c| *c = 0);
-        self.extent.iter_mut().for_each(|e| *e = [usize::MAX, 0]);
-        for &k in &self.keys {
-            let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-            self.start[s + 1] += 1;
-            let e = &mut self.extent[s];
-            e[0] = e[0].min(o);
-            e[1] = e[1].max(o);
-        }
-        for s in 0..self.n_slabs {
-            self.start[s + 1] += self.start[s];
-            self.used[s] = self.start[s + 1] > self.start[s];
-            let e = &mut self.extent[s];
-            *e = if self.used[s] {
-                [e[0], e[1] + self.span + 1]
+        self.start.resize(n_chunks * (ns + 1), 0);
+        self.chunk_extent.resize(n_chunks * ns, [0, 0]);
+        self.keys
+            .par_chunks(SORT_CHUNK)
+            .zip(self.order.par_chunks_mut(SORT_CHUNK))
+            .zip(self.start.par_chunks_mut(ns + 1))
+            .zip(self.chunk_extent.par_chunks_mut(ns))
+            .enumerate()
+            .for_each(|(c, (((keys, order), start), extent))| {
+                sort_chunk(c * SORT_CHUNK, keys, order, start, extent);
+            });
+        for s in 0..ns {
+            let (mut lo, mut hi, mut count) = (usize::MAX, 0, 0);
+            for c in 0..n_chunks {
+                let st = &self.start[c * (ns + 1)..(c + 1) * (ns + 1)];
+                let k = st[s + 1] - st[s];
+                if k > 0 {
+                    let e = self.chunk_extent[c * ns + s];
+                    lo = lo.min(e[0]);
+                    hi = hi.max(e[1]);
+                    count += k;
+                }
+            }
+            self.used[s] = count > 0;
+            self.extent[s] = if count > 0 {
+                [lo, hi + self.span + 1]
             } else {
                 [0, 0]
             };
         }
-        // `start[s]` is used as the insertion cursor, then restored.
-        for (p, &k) in self.keys.iter().enumerate() {
-            let c = &mut self.start[(k >> 32) as usize];
-            self.order[*c as usize] = p as u32;
-            *c += 1;
-        }
-        for s in (1..=self.n_slabs).rev() {
-            self.start[s] = self.start[s - 1];
-        }
-        self.start[0] = 0;
     }
 
     /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers, all
-    /// slabs in parallel. `prep` computes a particle's per-particle factor once.
-    pub fn scatter<const D: usize, const N: usize, P>(
+    /// slabs in parallel. `prep` computes a particle's per-particle factor once. Only the
+    /// first `L` of the 4 values are accumulated (the others stay zero).
+    pub fn scatter<const D: usize, const N: usize, const L: usize, P>(
         &mut self,
         g: &ShapeGeom,
         x: &[DVec3],
@@ -158,7 +174,12 @@ impl Slabs {
     ) {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
-        let (order, start, used) = (&self.order, &self.start, &self.used);
+        let used = &self.used;
+        let bins = Bins {
+            order: &self.order,
+            start: &self.start,
+            n_slabs: self.n_slabs,
+        };
         let strides = g.strides;
         self.local
             .par_chunks_mut(slab_len)
@@ -168,29 +189,53 @@ impl Slabs {
                 if !used[s] {
                     return;
                 }
-                let mine = &order[start[s] as usize..start[s + 1] as usize];
                 // Only the in-plane range the slab's particles reach is zeroed and summed.
                 for plane in buf.chunks_mut(ps) {
                     plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; 4]);
                 }
                 let first_plane = s * h;
-                for &p in mine {
-                    let p = p as usize;
-                    let st = Stencil::<N>::new::<D>(x[p], g);
-                    let mut base = st.base;
-                    base[last] -= first_plane;
-                    let origin = base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
-                    let pre = prep(p);
-                    st.for_each::<D>(strides, |off, w, grad| {
-                        let v = value(&pre, w, grad);
-                        let e = &mut buf[origin + off];
-                        e[0] += v[0];
-                        e[1] += v[1];
-                        e[2] += v[2];
-                        e[3] += v[3];
-                    });
+                for run in bins.runs(s) {
+                    for &p in run {
+                        let p = p as usize;
+                        let st = Stencil::<N>::new::<D>(x[p], g);
+                        let mut base = st.base;
+                        base[last] -= first_plane;
+                        let origin =
+                            base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
+                        let pre = prep(p);
+                        let (wx, dwx) = (&st.w[0], &st.dw[0]);
+                        let (ny, nz) = Stencil::<N>::rows::<D>();
+                        for c in 0..nz {
+                            for b in 0..ny {
+                                let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
+                                let start = origin + row;
+                                let cells: &mut [[f64; 4]; N] = (&mut buf[start..start + N])
+                                    .try_into()
+                                    .expect("stencil row of N nodes");
+                                for (a, e) in cells.iter_mut().enumerate() {
+                                    let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
+                                    let v = value(&pre, wx[a] * wyz, grad);
+                                    for (e, v) in e.iter_mut().zip(v).take(L) {
+                                        *e += v;
+                                    }
+                                }
+                            }
+                        }
+                    }
                 }
             });
+    }
+
+    /// The particles of slab `s` in ascending index (valid after [`Slabs::sort`]).
+    pub fn slab_particles(&self, s: usize) -> impl Iterator<Item = usize> + '_ {
+        Bins {
+            order: &self.order,
+            start: &self.start,
+            n_slabs: self.n_slabs,
+        }
+        .runs(s)
+        .flatten()
+        .map(|&p| p as usize)
     }
 
     /// The slab-buffer planes that cover node plane `k`, lower slab first (at most two).
@@ -221,6 +266,61 @@ impl Slabs {
     }
 }
 
+/// Read access to the binning: chunk c's particles of slab s are one run of `order`.
+#[derive(Clone, Copy)]
+struct Bins<'a> {
+    order: &'a [u32],
+    start: &'a [u32],
+    n_slabs: usize,
+}
+
+impl<'a> Bins<'a> {
+    /// Slab `s`'s particles as runs: the chunks' slab-s runs in chunk order (so the
+    /// particles come in ascending index).
+    #[inline]
+    fn runs(self, s: usize) -> impl Iterator<Item = &'a [u32]> {
+        let ns = self.n_slabs;
+        let (order, start) = (self.order, self.start);
+        (0..order.len().div_ceil(SORT_CHUNK)).map(move |c| {
+            let st = &start[c * (ns + 1) + s..c * (ns + 1) + s + 2];
+            &order[c * SORT_CHUNK + st[0] as usize..c * SORT_CHUNK + st[1] as usize]
+        })
+    }
+}
+
+/// Counting sort of one chunk's particle indices (global index `first + k`) by slab into
+/// `order`; `start[s]..start[s+1]` is slab s's run, `extent[s]` its in-plane range.
+fn sort_chunk(
+    first: usize,
+    keys: &[u64],
+    order: &mut [u32],
+    start: &mut [u32],
+    extent: &mut [[usize; 2]],
+) {
+    start.fill(0);
+    extent.fill([usize::MAX, 0]);
+    for &k in keys {
+        let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+        start[s + 1] += 1;
+        let e = &mut extent[s];
+        e[0] = e[0].min(o);
+        e[1] = e[1].max(o);
+    }
+    for s in 1..start.len() {
+        start[s] += start[s - 1];
+    }
+    // `start[s]` is used as the insertion cursor, then restored.
+    for (k, &key) in keys.iter().enumerate() {
+        let c = &mut start[(key >> 32) as usize];
+        order[*c as usize] = (first + k) as u32;
+        *c += 1;
+    }
+    for s in (1..start.len()).rev() {
+        start[s] = start[s - 1];
+    }
+    start[0] = 0;
+}
+
 /// One slab's buffer plane and the in-plane range `[lo, hi)` it is valid on.
 type SourcePlane<'a> = (&'a [[f64; 4]], [usize; 2]);
 
@@ -233,30 +333,60 @@ pub struct PlaneSources<'a> {
 }
 
 impl PlaneSources<'_> {
-    /// Sum at in-plane node `i` of the sources valid there, in slab order.
+    /// `f(i, at(i))` for every in-plane node i of `range`, ascending. The range is cut at the
+    /// sources' range ends, so each piece is one tight loop over slices (no per-node range
+    /// tests or bounds checks).
     #[inline(always)]
-    pub fn at(&self, i: usize) -> [f64; 4] {
-        let mut s = [0.0; 4];
-        let mut first = true;
-        for (buf, [lo, hi]) in self.src.iter().flatten() {
-            if i >= *lo && i < *hi {
-                let v = buf[i];
-                if first {
-                    s = v;
-                    first = false;
-                } else {
-                    s = [s[0] + v[0], s[1] + v[1], s[2] + v[2], s[3] + v[3]];
+    pub fn for_each_node(&self, mut f: impl FnMut(usize, [f64; 4])) {
+        let add = |x: &[f64; 4], y: &[f64; 4]| [x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3]];
+        match self.src {
+            [Some((a, [a0, a1])), Some((b, [b0, b1]))] => {
+                let mut cuts = [a0, a1, b0, b1];
+                cuts.sort_unstable();
+                for w in cuts.windows(2) {
+                    let (p, q) = (w[0], w[1]);
+                    if p >= q {
+                        continue;
+                    }
+                    match (a0 <= p && p < a1, b0 <= p && p < b1) {
+                        (true, true) => {
+                            for (k, (x, y)) in a[p..q].iter().zip(&b[p..q]).enumerate() {
+                                f(p + k, add(x, y));
+                            }
+                        }
+                        (true, false) => {
+                            for (k, x) in a[p..q].iter().enumerate() {
+                                f(p + k, *x);
+                            }
+                        }
+                        (false, true) => {
+                            for (k, y) in b[p..q].iter().enumerate() {
+                                f(p + k, *y);
+                            }
+                        }
+                        (false, false) => {
+                            for i in p..q {
+                                f(i, [0.0; 4]);
+                            }
+                        }
+                    }
                 }
             }
+            [Some((a, [a0, a1])), None] | [None, Some((a, [a0, a1]))] => {
+                for (k, x) in a[a0..a1].iter().enumerate() {
+                    f(a0 + k, *x);
+                }
+            }
+            [None, None] => {}
         }
-        s
     }
 }
 
 /// Computes the slab of a particle position.
 #[derive(Clone, Copy, Debug)]
 pub struct Keyer {
-    h: usize,
+    /// log2 of the slab height.
+    h_shift: u32,
     last_axis: usize,
 }
 
@@ -271,11 +401,61 @@ impl Keyer {
             let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
             let b = base_index::<N>(xi, g.node_dims[d]);
             if d == self.last_axis {
-                slab = b / self.h;
+                slab = b >> self.h_shift;
             } else {
                 offset += b * g.strides[d];
             }
         }
         ((slab as u64) << 32) | offset as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parallel chunked binning equals a stable sort by slab, across several chunks.
+    #[test]
+    fn chunked_binning_is_a_stable_sort_by_slab() {
+        let grid = Grid::new(2, DVec3::ZERO, DVec3::new(1.0, 1.0, 0.0), [64, 64, 1]);
+        let n = 2 * SORT_CHUNK + 1234;
+        let mut slabs = Slabs::new(&grid, 2, n);
+        let mut r: u64 = 0x9e37_79b9_7f4a_7c15;
+        for k in slabs.keys.iter_mut() {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            // Leave the last slab empty.
+            let s = (r >> 40) % (slabs.n_slabs as u64 - 1);
+            let o = (r & 0xffff) % (slabs.plane_size as u64 - 1);
+            *k = (s << 32) | o;
+        }
+        slabs.sort();
+        let mut seen = 0;
+        for s in 0..slabs.n_slabs {
+            let got: Vec<usize> = slabs.slab_particles(s).collect();
+            let want: Vec<usize> = (0..n)
+                .filter(|&p| (slabs.keys[p] >> 32) as usize == s)
+                .collect();
+            assert_eq!(got, want, "slab {s}");
+            assert_eq!(slabs.used[s], !want.is_empty(), "slab {s} used");
+            if let (Some(lo), Some(hi)) = (
+                want.iter()
+                    .map(|&p| (slabs.keys[p] & 0xffff_ffff) as usize)
+                    .min(),
+                want.iter()
+                    .map(|&p| (slabs.keys[p] & 0xffff_ffff) as usize)
+                    .max(),
+            ) {
+                assert_eq!(
+                    slabs.extent[s],
+                    [lo, hi + slabs.span + 1],
+                    "slab {s} extent"
+                );
+            }
+            seen += got.len();
+        }
+        assert!(!slabs.used[slabs.n_slabs - 1]);
+        assert_eq!(seen, n);
     }
 }
