@@ -333,6 +333,9 @@ pub fn bench(scene: &Scene, steps: u64, warmup: u64, threads: usize) -> Result<S
     let per_sec = steps as f64 / wall;
     let json = serde_json::json!({
         "scenario": scene.name,
+        "resolution": scene.resolution,
+        "shape_function": scene.shape_function,
+        "advection_order": scene.advection_order,
         "steps": steps,
         "threads": sim.threads(),
         "particles": particles,
