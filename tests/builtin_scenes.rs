@@ -63,3 +63,21 @@ fn list_prints_name_tab_description() {
         assert_eq!(*line, format!("{}\t{}", b.name, b.description));
     }
 }
+
+#[test]
+fn mixing_solids_and_fluids_is_refused_until_the_coupling_exists() {
+    let mut scene = (builtin::find("colliding-disks").unwrap().make)();
+    let sod = (builtin::find("sod").unwrap().make)();
+    scene.materials.push(sod.materials[0].clone());
+    scene
+        .effects
+        .push(mpmice_engine::effects::Effect::FluidFlow);
+    let err = mpmice_systems::setup::build(&scene, 1)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("materials") && err.contains("coupling"),
+        "{err}"
+    );
+}

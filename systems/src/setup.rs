@@ -23,6 +23,14 @@ pub fn build(scene: &Scene, threads: usize) -> Result<Simulation, SceneErrors> {
 /// Build the world and schedule only (for `mpmice schedule` and tests).
 pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder, SceneErrors> {
     scene.validate()?;
+    let has_solid = scene.materials.iter().any(|m| m.model.is_some());
+    let has_fluid = scene.materials.iter().any(|m| m.eos.is_some());
+    if has_solid && has_fluid {
+        return Err(SceneErrors(vec![SceneError::new(
+            "materials",
+            "a scene mixing solids (model) and fluids (eos) needs the MPM–ICE coupling, which is not implemented yet",
+        )]));
+    }
     let grid = scene.grid();
     let effects = scene.effect_set();
     let mut b = SimBuilder::new(effects.clone());
