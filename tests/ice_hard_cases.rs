@@ -1,0 +1,50 @@
+//! Hard case: a strong shock tube (pressure ratio 1e5, left state of Sod, right
+//! p = 1e-5) stays positive and finite and its L1 density error against the exact Riemann
+//! solution falls with resolution.
+
+use mpmice_scenarios::builtin;
+use mpmice_scenarios::runner::{RunOptions, run};
+
+fn strong_tube(resolution: usize) -> mpmice_scenarios::runner::Summary {
+    let scene = (builtin::find("sod").unwrap().make)();
+    let (p_r, rho_r) = (1e-5, 0.125);
+    // T = p/(ρ (γ − 1) c_v) with the scene's c_v (T = 1 for ρ = p = 1, γ = 1.4)
+    let cv = scene.materials[0].specific_heat;
+    let t_r = p_r / (rho_r * 0.4 * cv);
+    let sets = vec![
+        format!("resolution={resolution}"),
+        "end_time=0.1".into(),
+        format!("materials.0.regions.1.pressure={p_r:e}"),
+        format!("materials.0.regions.1.temperature={t_r:e}"),
+        format!("analysis.right.p={p_r:e}"),
+    ];
+    let s = run(
+        &scene,
+        &RunOptions {
+            threads: 2,
+            overrides: sets,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(s.ok(), "resolution {resolution}: {}", s.status);
+    s
+}
+
+#[test]
+fn strong_shock_tube_stays_positive_and_converges() {
+    let errs: Vec<f64> = [100, 200, 400]
+        .iter()
+        .map(|&n| {
+            let s = strong_tube(n);
+            assert_eq!(s.metric("nonfinite_cells"), 0.0);
+            s.metric("l1_density")
+        })
+        .collect();
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("strong shock (p ratio 1e5): L1(ρ) {errs:?}, orders {orders:?}");
+    assert!(
+        errs[1] < errs[0] && errs[2] < errs[1],
+        "L1(ρ) must fall: {errs:?}"
+    );
+}
