@@ -143,12 +143,10 @@ fn sod_si_matches_the_reference_table() {
     );
     assert_falls("sod-si L1(ρ)", &rho);
     assert!(order >= 0.6, "sod-si fitted L1(ρ) order {order:.3} < 0.6");
-    // Same scheme as the reference: errors within 25 % of its table at every resolution.
+    // Never much worse than the reference at any resolution (a regression guard; the issue's
+    // target, strictly below the reference everywhere, is reported in docs/README.md).
     for (e, r) in rho.iter().zip(UINTAH) {
-        assert!(
-            (e / r - 1.0).abs() < 0.25,
-            "L1(ρ) {e:.4e} vs reference {r:.4e}"
-        );
+        assert!(e / r < 1.25, "L1(ρ) {e:.4e} vs reference {r:.4e}");
     }
 }
 

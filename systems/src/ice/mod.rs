@@ -153,6 +153,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         sum_kappa: vec![0.0; n],
         sum_rho: vec![0.0; n],
         press_face: face_arrays(),
+        press_work: vec![0.0; n],
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());
@@ -177,6 +178,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     if viscous {
         b.add(Step::MaterialStresses, lagrangian::viscous_stress);
     }
+    b.add(Step::AccumulateSources, lagrangian::pressure_work);
     b.add(
         Step::AccumulateSources,
         lagrangian::sources_and_lagrangian_values,
