@@ -48,3 +48,34 @@ fn strong_shock_tube_stays_positive_and_converges() {
         "L1(ρ) must fall: {errs:?}"
     );
 }
+
+/// The energy source is in flux form, so in a closed shock tube (symmetry ends, one gas) the
+/// total internal + kinetic energy is conserved to round-off while the shock converts kinetic
+/// into internal energy.
+#[test]
+fn shock_tube_conserves_total_energy_to_round_off() {
+    for order in [1, 2] {
+        let scene = (builtin::find("sod").unwrap().make)();
+        let sets = vec![
+            "resolution=200".to_string(),
+            format!("advection_order={order}"),
+        ];
+        let s = run(
+            &scene,
+            &RunOptions {
+                threads: 2,
+                overrides: sets,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(s.ok(), "{}", s.status);
+        let de = s.invariant("energy_relative_change");
+        let dm = s.invariant("mass_relative_change");
+        eprintln!("sod order {order}: energy change {de:e}, mass change {dm:e}");
+        assert!(
+            de.abs() < 1e-12 && dm.abs() < 1e-12,
+            "order {order}: ΔE/E = {de:e}, ΔM/M = {dm:e}"
+        );
+    }
+}
