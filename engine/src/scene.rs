@@ -493,6 +493,43 @@ impl Default for OutputSpec {
 }
 
 impl Scene {
+    /// A scene with the schema's defaults (what a scene file that omits those keys gets),
+    /// no materials and no analysis; constructors of built-in scenes start from it.
+    pub fn new(
+        name: &str,
+        description: &str,
+        dimension: usize,
+        resolution: usize,
+        end_time: f64,
+        domain: Domain,
+        effects: Vec<Effect>,
+    ) -> Scene {
+        Scene {
+            format_version: FORMAT_VERSION,
+            name: name.into(),
+            description: description.into(),
+            dimension,
+            resolution,
+            reference_length: one(),
+            end_time,
+            shape_function: ShapeFunction::default(),
+            advection_order: two_u8(),
+            cfl: default_cfl(),
+            fixed_dt: None,
+            fixed_dt_resolution: None,
+            max_dt: None,
+            effects,
+            gravity: [0.0; 3],
+            damping: 0.0,
+            reference_pressure: p_atm(),
+            domain,
+            materials: Vec::new(),
+            exchange: ExchangeSpec::default(),
+            output: OutputSpec::default(),
+            analysis: toml::Table::new(),
+        }
+    }
+
     /// Parse from TOML text.
     pub fn from_toml(text: &str) -> Result<Scene, SceneErrors> {
         let value: toml::Table = toml::from_str(text).map_err(|e| {

@@ -3,8 +3,8 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, OutputSpec, Region,
-    ScalarProfile, Scene, Shape, ShapeFunction,
+    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, Region, ScalarProfile,
+    Scene, Shape,
 };
 
 /// 1 atm (Pa).
@@ -63,34 +63,22 @@ pub fn fluid_scene(
     boundaries: BoundarySpec,
     materials: Vec<MaterialSpec>,
 ) -> Scene {
-    Scene {
-        format_version: mpmice_engine::scene::FORMAT_VERSION,
-        name: name.into(),
-        description: description.into(),
+    let mut s = Scene::new(
+        name,
+        description,
         dimension,
         resolution,
-        reference_length: 1.0,
         end_time,
-        shape_function: ShapeFunction::Gimp,
-        advection_order: 2,
-        cfl: 0.4,
-        fixed_dt: None,
-        fixed_dt_resolution: None,
-        max_dt: None,
-        effects,
-        gravity: [0.0; 3],
-        damping: 0.0,
-        reference_pressure: P_ATM,
-        domain: Domain {
+        Domain {
             lower: [0.0; 3],
             upper,
             boundaries,
         },
-        materials,
-        exchange: ExchangeSpec::default(),
-        output: OutputSpec::default(),
-        analysis: toml::Table::new(),
-    }
+        effects,
+    );
+    s.reference_pressure = P_ATM;
+    s.materials = materials;
+    s
 }
 
 /// Advection speed of the `advect` scene (m/s).

@@ -5,8 +5,8 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, ConstitutiveSpec, Domain, ExchangeSpec, FaceBc, MaterialSpec, OutputSpec, Region,
-    Scene, Shape, ShapeFunction, VelocityProfile,
+    BoundarySpec, ConstitutiveSpec, Domain, FaceBc, MaterialSpec, Region, Scene, Shape,
+    ShapeFunction, VelocityProfile,
 };
 use std::f64::consts::PI;
 
@@ -18,30 +18,15 @@ fn scene(
     end_time: f64,
     domain: Domain,
 ) -> Scene {
-    Scene {
-        format_version: mpmice_engine::scene::FORMAT_VERSION,
-        name: name.into(),
-        description: description.into(),
+    Scene::new(
+        name,
+        description,
         dimension,
         resolution,
-        reference_length: 1.0,
         end_time,
-        shape_function: ShapeFunction::Gimp,
-        advection_order: 2,
-        cfl: 0.4,
-        fixed_dt: None,
-        fixed_dt_resolution: None,
-        max_dt: None,
-        effects: vec![Effect::SolidMechanics],
-        gravity: [0.0; 3],
-        damping: 0.0,
-        reference_pressure: 101_325.0,
         domain,
-        materials: Vec::new(),
-        exchange: ExchangeSpec::default(),
-        output: OutputSpec::default(),
-        analysis: toml::Table::new(),
-    }
+        vec![Effect::SolidMechanics],
+    )
 }
 
 fn solid(name: &str, density: f64, model: ConstitutiveSpec, regions: Vec<Region>) -> MaterialSpec {

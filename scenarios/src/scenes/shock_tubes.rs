@@ -15,8 +15,7 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, OutputSpec, Region, Scene,
-    Shape, ShapeFunction,
+    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, Region, Scene, Shape,
 };
 
 /// c_v of air (J/(kg·K)) in the SI tubes (the reference's value).
@@ -27,37 +26,22 @@ pub const HELIUM_CV: f64 = 3115.6;
 pub const SI_TUBE: [(f64, f64); 2] = [(1.17683, 101_325.0), (0.117683, 10_132.5)];
 
 fn base(name: &str, description: &str, resolution: usize, end_time: f64) -> Scene {
-    Scene {
-        format_version: mpmice_engine::scene::FORMAT_VERSION,
-        name: name.into(),
-        description: description.into(),
-        dimension: 1,
+    let domain = Domain {
+        lower: [0.0; 3],
+        upper: [1.0, 0.0, 0.0],
+        boundaries: BoundarySpec::default(),
+    };
+    let mut s = Scene::new(
+        name,
+        description,
+        1,
         resolution,
-        reference_length: 1.0,
         end_time,
-        shape_function: ShapeFunction::Gimp,
-        advection_order: 2,
-        cfl: 0.4,
-        fixed_dt: None,
-        fixed_dt_resolution: None,
-        max_dt: None,
-        effects: vec![Effect::FluidFlow],
-        gravity: [0.0; 3],
-        damping: 0.0,
-        reference_pressure: 101_325.0,
-        domain: Domain {
-            lower: [0.0; 3],
-            upper: [1.0, 0.0, 0.0],
-            boundaries: BoundarySpec::default(),
-        },
-        materials: Vec::new(),
-        exchange: ExchangeSpec::default(),
-        output: OutputSpec {
-            frames: 10,
-            vtk: true,
-        },
-        analysis: toml::Table::new(),
-    }
+        domain,
+        vec![Effect::FluidFlow],
+    );
+    s.output.frames = 10;
+    s
 }
 
 fn gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> MaterialSpec {
