@@ -122,7 +122,6 @@ pub fn sources_and_lagrangian_values(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     clock: Res<SimClock>,
-    shared: Res<SharedCells>,
     work: Res<IceWork>,
     mut q: Query<(
         &Material,
@@ -133,7 +132,6 @@ pub fn sources_and_lagrangian_values(
 ) {
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
-    let _ = &shared;
     let (pf, press_work, sum_kappa) = (&work.press_face, &work.press_work, &work.sum_kappa);
     let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
     for (mat, cf, mut lag, visc) in q.iter_mut() {
