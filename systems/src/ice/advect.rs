@@ -327,26 +327,6 @@ pub fn advect_fluids(
                 },
             );
         }
-        let CellFields {
-            mass,
-            vel,
-            temp,
-            sp_vol,
-            vol_frac,
-            ..
-        } = &mut *cf;
-        fill_state_ghosts(
-            &l,
-            &bcs.0,
-            eos,
-            cfg.gravity,
-            StateMut {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-                vol_frac,
-            },
-        );
+        fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
     }
 }

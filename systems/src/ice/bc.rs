@@ -37,6 +37,27 @@ pub struct StateMut<'a> {
     pub vol_frac: &'a [f64],
 }
 
+impl<'a> StateMut<'a> {
+    /// The primitive state of a material's cell fields.
+    pub fn of(cf: &'a mut mpmice_engine::components::CellFields) -> Self {
+        let mpmice_engine::components::CellFields {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+            vol_frac,
+            ..
+        } = cf;
+        StateMut {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+            vol_frac,
+        }
+    }
+}
+
 /// Calls `f(ghost, adjacent_interior, second_interior, periodic_partner)` for every ghost
 /// cell of face (axis `d`, upper side if `upper`), over the full extent of the other axes.
 fn for_face(l: &Layout, d: usize, upper: bool, mut f: impl FnMut(usize, usize, usize, usize)) {

@@ -315,27 +315,7 @@ pub fn spawn_fluid(
     }
     {
         let bcs = scene.domain.boundaries.as_array();
-        let CellFields {
-            mass,
-            vel,
-            temp,
-            sp_vol,
-            vol_frac,
-            ..
-        } = &mut cf;
-        fill_state_ghosts(
-            &l,
-            &bcs,
-            &eos,
-            gravity,
-            StateMut {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-                vol_frac,
-            },
-        );
+        fill_state_ghosts(&l, &bcs, &eos, gravity, StateMut::of(&mut cf));
     }
     if !b.world.contains_resource::<SharedCells>() {
         b.world

@@ -116,20 +116,7 @@ fn recompute_constrained_acc(
     acc: &mut [DVec3],
     dt: f64,
 ) {
-    let dims = grid.node_dims();
-    for c in &scratch.constraints {
-        let (a, b) = ((c.axis + 1) % 3, (c.axis + 2) % 3);
-        for &k in &c.planes {
-            for j in 0..dims[b] {
-                for i in 0..dims[a] {
-                    let mut ijk = [0; 3];
-                    ijk[c.axis] = k;
-                    ijk[a] = i;
-                    ijk[b] = j;
-                    let n = grid.node_index(ijk[0], ijk[1], ijk[2]);
-                    acc[n] = (vel_new[n] - vel[n]) / dt;
-                }
-            }
-        }
-    }
+    super::for_each_constrained_node(grid, &scratch.constraints, |n, _| {
+        acc[n] = (vel_new[n] - vel[n]) / dt;
+    });
 }

@@ -119,8 +119,12 @@ pub fn node_constraints(
     Ok(out)
 }
 
-/// Apply the velocity constraints to `vel` (all nodes of the constrained planes).
-pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut [DVec3]) {
+/// Calls `f(node, constraint)` for every node of every constrained plane.
+pub fn for_each_constrained_node(
+    grid: &Grid,
+    constraints: &[NodeConstraint],
+    mut f: impl FnMut(usize, &NodeConstraint),
+) {
     let dims = grid.node_dims();
     for c in constraints {
         let (a, b) = ((c.axis + 1) % 3, (c.axis + 2) % 3);
@@ -131,16 +135,23 @@ pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut 
                     ijk[c.axis] = k;
                     ijk[a] = i;
                     ijk[b] = j;
-                    let v = &mut vel[grid.node_index(ijk[0], ijk[1], ijk[2])];
-                    match c.bc {
-                        NodeBc::ZeroNormal => v[c.axis] = 0.0,
-                        NodeBc::ZeroAll => *v = DVec3::ZERO,
-                        NodeBc::Value(u) => *v = u,
-                    }
+                    f(grid.node_index(ijk[0], ijk[1], ijk[2]), c);
                 }
             }
         }
     }
+}
+
+/// Apply the velocity constraints to `vel` (all nodes of the constrained planes).
+pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut [DVec3]) {
+    for_each_constrained_node(grid, constraints, |n, c| {
+        let v = &mut vel[n];
+        match c.bc {
+            NodeBc::ZeroNormal => v[c.axis] = 0.0,
+            NodeBc::ZeroAll => *v = DVec3::ZERO,
+            NodeBc::Value(u) => *v = u,
+        }
+    });
 }
 
 /// Add the MPM systems of the scene to the schedule and the MPM scratch components to the
