@@ -6,10 +6,9 @@ use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{RunOptions, run};
 
 fn strong_tube(resolution: usize) -> mpmice_scenarios::runner::Summary {
-    let scene = (builtin::find("sod").unwrap().make)();
+    let cv = (builtin::find("sod").unwrap().make)().materials[0].specific_heat;
     let (p_r, rho_r) = (1e-5, 0.125);
     // T = p/(ρ (γ − 1) c_v) with the scene's c_v (T = 1 for ρ = p = 1, γ = 1.4)
-    let cv = scene.materials[0].specific_heat;
     let t_r = p_r / (rho_r * 0.4 * cv);
     let sets = vec![
         format!("resolution={resolution}"),
@@ -18,7 +17,15 @@ fn strong_tube(resolution: usize) -> mpmice_scenarios::runner::Summary {
         format!("materials.0.regions.1.temperature={t_r:e}"),
         format!("analysis.right.p={p_r:e}"),
     ];
-    let s = run(
+    let s = run_sod(sets);
+    assert!(s.ok(), "resolution {resolution}: {}", s.status);
+    s
+}
+
+/// Run the built-in `sod` scene with overrides on 2 threads.
+fn run_sod(sets: Vec<String>) -> mpmice_scenarios::runner::Summary {
+    let scene = (builtin::find("sod").unwrap().make)();
+    run(
         &scene,
         &RunOptions {
             threads: 2,
@@ -26,9 +33,7 @@ fn strong_tube(resolution: usize) -> mpmice_scenarios::runner::Summary {
             ..Default::default()
         },
     )
-    .unwrap();
-    assert!(s.ok(), "resolution {resolution}: {}", s.status);
-    s
+    .unwrap()
 }
 
 #[test]
@@ -55,20 +60,11 @@ fn strong_shock_tube_stays_positive_and_converges() {
 #[test]
 fn shock_tube_conserves_total_energy_to_round_off() {
     for order in [1, 2] {
-        let scene = (builtin::find("sod").unwrap().make)();
         let sets = vec![
             "resolution=200".to_string(),
             format!("advection_order={order}"),
         ];
-        let s = run(
-            &scene,
-            &RunOptions {
-                threads: 2,
-                overrides: sets,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let s = run_sod(sets);
         assert!(s.ok(), "{}", s.status);
         let de = s.invariant("energy_relative_change");
         let dm = s.invariant("mass_relative_change");
