@@ -81,8 +81,20 @@ pub struct IceConfig {
     pub gravity: DVec3,
     /// Reference pressure (Pa).
     pub p_ref: f64,
-    /// R_m = (γ_m − 1) c_v,m when every material is an ideal gas (closed-form equilibration).
-    pub ideal_gas_constants: Option<Vec<f64>>,
+    /// Per material, when every material is an ideal gas: the constants of the closed-form
+    /// equilibration (step 2). `None` if any material has another EOS.
+    pub ideal_gas_constants: Option<Vec<IdealGasConstants>>,
+}
+
+/// Constants of one ideal gas for the closed-form equilibration of step 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IdealGasConstants {
+    /// Gas constant R = (γ − 1) c_v (J/(kg·K)): p = ρ R T.
+    pub r_gas: f64,
+    /// γ: c² = γ R T.
+    pub gamma: f64,
+    /// 1/γ: κ = 1/(ρc²) = 1/(γ p).
+    pub inv_gamma: f64,
 }
 
 /// Cell-wide ICE work arrays (all storage cells).

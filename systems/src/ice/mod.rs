@@ -133,7 +133,11 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             .iter()
             .map(|m| match &m.eos {
                 Some(mpmice_engine::scene::EosSpec::IdealGas { gamma }) => {
-                    Some((gamma - 1.0) * m.specific_heat)
+                    Some(fields::IdealGasConstants {
+                        r_gas: (gamma - 1.0) * m.specific_heat,
+                        gamma: *gamma,
+                        inv_gamma: 1.0 / gamma,
+                    })
                 }
                 _ => None,
             })

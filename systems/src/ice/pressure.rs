@@ -18,7 +18,10 @@ const FAILED: u32 = u32::MAX;
 
 /// Step 2 over every storage cell (ghosts included, their state set by the BCs):
 /// p_eq with Σθ = 1, then per material ρ, v = 1/ρ, θ, c, κ = v/c², and Σθκ, Σρ̄.
-/// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T).
+/// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T) (iteration count 0).
+/// Mixtures of ideal gases only take the closed-form root p = Σ_m M_m R_m T_m / Σ_m M_m v_m
+/// of the same equation (iteration count 1: one evaluation); any other EOS in the mix goes
+/// through the safeguarded Newton of [`equilibrate`] (its count of residual evaluations).
 #[allow(clippy::too_many_arguments)]
 pub fn equilibrium_pressure(
     cfg: Res<IceConfig>,
@@ -72,6 +75,8 @@ pub fn equilibrium_pressure(
     let eos = &cfg.eos;
     let p_ref = cfg.p_ref;
     let ideal = cfg.ideal_gas_constants.as_deref();
+    // raised by a cell that failed to equilibrate (the failure scan runs only then)
+    let failed = &HealthFlag::default();
     let bundle = (
         outs,
         &mut press_eq[..],
@@ -107,24 +112,42 @@ pub fn equilibrium_pressure(
                 r[0] = rho;
                 th[0] = 1.0;
                 (p, r, th, 0)
-            } else if let Some(r_gas) = ideal {
-                // all ideal gases: Σθ(p) = Σ ρ̂_m R_m T_m / p, so Σθ = 1 in closed form
+            } else if let Some(gas) = ideal {
+                // all ideal gases: Σθ(p) = Σ ρ̂_m R_m T_m / p, so Σθ = 1 in closed form, and
+                // every derived quantity follows from p without division per material:
+                // v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp).
                 let mut tmv = 0.0;
+                let mut mrt = 0.0;
+                let mut rt = [0.0; MAX_MATERIALS];
                 for m in 0..n {
                     tmv += m_c[m] * v_c[m];
+                    rt[m] = gas[m].r_gas * t_c[m];
+                    mrt += m_c[m] * rt[m];
                 }
-                let mut p = 0.0;
+                let inv_tmv = 1.0 / tmv;
+                let p = mrt * inv_tmv;
+                let inv_p = 1.0 / p;
+                let mut skap = 0.0;
                 for m in 0..n {
-                    p += m_c[m] * r_gas[m] * t_c[m];
+                    let (sv, rm, vf, ss, ka) = o.get(m);
+                    let v = rt[m] * inv_p;
+                    let theta = m_c[m] * v * inv_tmv;
+                    let kappa = inv_p * gas[m].inv_gamma;
+                    sv[k] = v;
+                    rm[k] = p / rt[m];
+                    vf[k] = theta;
+                    if !(-1e-10..=1.0 + 1e-10).contains(&theta) {
+                        flag.raise();
+                    }
+                    ss[k] = (gas[m].gamma * rt[m]).sqrt();
+                    ka[k] = kappa;
+                    skap += theta * kappa;
                 }
-                p /= tmv;
-                let mut r = [0.0; MAX_MATERIALS];
-                let mut th = [0.0; MAX_MATERIALS];
-                for m in 0..n {
-                    r[m] = p / (r_gas[m] * t_c[m]);
-                    th[m] = m_c[m] / (tmv * r[m]);
-                }
-                (p, r, th, 1)
+                pe[k] = p;
+                it[k] = 1;
+                sk[k] = skap;
+                sr[k] = rho_sum;
+                continue;
             } else {
                 let cell = EquilibriumCell {
                     eos: &eos[..n],
@@ -138,6 +161,7 @@ pub fn equilibrium_pressure(
                     Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
                     Err(_) => {
                         it[k] = FAILED;
+                        failed.raise();
                         continue;
                     }
                 }
@@ -162,6 +186,9 @@ pub fn equilibrium_pressure(
             sr[k] = rho_sum;
         }
     });
+    if !failed.take() {
+        return;
+    }
     if let Some(c) = press_eq_iters.par_iter().position_first(|&x| x == FAILED) {
         let ijk = grid.0.cell_ijk(c);
         let detail: Vec<String> = (0..n)
