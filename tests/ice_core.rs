@@ -123,7 +123,11 @@ fn single_material_schedules_no_exchange_or_viscosity() {
         b.listing().into_iter().map(|x| x.name).collect()
     };
     let one = names(&sod(20, 2));
-    for absent in ["face_momentum_exchange", "cell_exchange", "viscous_stress"] {
+    for absent in [
+        "face_velocities_and_exchange",
+        "cell_exchange",
+        "viscous_stress",
+    ] {
         assert!(
             !one.iter().any(|n| n == absent),
             "{absent} scheduled: {one:?}"
@@ -131,7 +135,7 @@ fn single_material_schedules_no_exchange_or_viscosity() {
     }
     let two = names(&mpmice_scenarios::scenes::ice::bench_gas());
     for present in [
-        "face_momentum_exchange",
+        "face_velocities_and_exchange",
         "cell_exchange",
         "advect_fluids",
         "equilibrium_pressure",

@@ -1,5 +1,5 @@
-//! Step 3: face-centred velocities of every material, the face momentum exchange and the
-//! face-velocity boundary conditions.
+//! Step 3: face-centred velocities of every material, the face momentum exchange (fused into
+//! the same pass over faces when the effect is on) and the face-velocity boundary conditions.
 //!
 //! u*_f = (ρ̄_L u_L + ρ̄_R u_R)/(ρ̄_L + ρ̄_R) − Δt v̂_f (p_eq,R − p_eq,L)/Δx + Δt g,
 //! v̂_f = 2 v_L v_R/(v_L + v_R), on every face bounding an interior cell (the domain-boundary
@@ -66,28 +66,43 @@ pub fn face_velocities(
     }
 }
 
-/// Face momentum exchange (step 3, only N > 1 with `momentum_exchange`): per face, the
-/// pointwise-implicit exchange of the normal velocities with β_rs = Δt v̂_f,r θ̄_f,s K_rs.
-pub fn face_momentum_exchange(
+/// Step 3 with the face momentum exchange (only N > 1 with `momentum_exchange`), in one pass
+/// over the faces: per face the predicted u*_f of every material (as [`face_velocities`]),
+/// then their pointwise-implicit exchange with β_rs = Δt v̂_f,r θ̄_f,s K_rs. Fused so each
+/// face's v̂_f is formed once and the face arrays are written once (no second pass that
+/// reads them back).
+pub fn face_velocities_and_exchange(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     clock: Res<SimClock>,
+    shared: Res<SharedCells>,
     mut q: Query<(&Material, (&CellFields, &mut FaceVelocity))>,
 ) {
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let n = cfg.n_mat;
     let k_mom = &cfg.k_mom;
+    let p = &shared.press_eq;
+    let grav = cfg.gravity;
     let mut items = by_index(q.iter_mut());
-    let mut sv: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
-    let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut cfs: [Option<&CellFields>; MAX_MATERIALS] = [None; MAX_MATERIALS];
     let mut out = PerMat::new();
     for (m, slot) in items.iter_mut().enumerate() {
         let Some((cf, fv)) = slot else { continue };
-        sv[m] = &cf.sp_vol;
-        th[m] = &cf.vol_frac;
+        cfs[m] = Some(*cf);
         let [a, b, c] = &mut fv.vel;
         out.0[m] = Some((&mut a[..], &mut b[..], &mut c[..]));
+    }
+    let mut mass: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut vel: [&[glam::DVec3]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut sv: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    for m in 0..n {
+        let cf = cfs[m].expect("every material has cell fields");
+        mass[m] = &cf.mass;
+        vel[m] = &cf.vel;
+        sv[m] = &cf.sp_vol;
+        th[m] = &cf.vol_frac;
     }
     let ones = [1.0; MAX_MATERIALS];
     par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
@@ -114,15 +129,19 @@ pub fn face_momentum_exchange(
                     }
                 }
                 let s = l.stride[d];
+                let (kdx, g) = (dt / l.dx[d], dt * grav[d]);
                 for i in range {
                     let hi = start + i;
                     let lo = hi - s;
+                    let dp = p[hi] - p[lo];
                     let mut u = [0.0; MAX_MATERIALS];
                     let mut vh = [0.0; MAX_MATERIALS];
                     let mut tf = [0.0; MAX_MATERIALS];
                     for m in 0..n {
-                        u[m] = arr[m][hi - off];
+                        let (ml, mr) = (mass[m][lo], mass[m][hi]);
+                        let adv = (ml * vel[m][lo][d] + mr * vel[m][hi][d]) / (ml + mr + 1e-100);
                         vh[m] = harmonic(sv[m][lo], sv[m][hi]);
+                        u[m] = adv - kdx * vh[m] * dp + g;
                         tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
                     }
                     exchange_scalar(n, k_mom, &vh[..n], &tf[..n], &ones[..n], dt, &mut u[..n]);

@@ -4,8 +4,8 @@
 //! Every system loops over all N materials. Per step:
 //! * time step: acoustic CFL ([`diagnostics::ice_time_step`]);
 //! * 2: equilibrium pressure, ρ, θ, c, κ per material ([`pressure::equilibrium_pressure`]);
-//! * 3: face velocities, face momentum exchange (N > 1 with `momentum_exchange`), face BCs
-//!   ([`face`]);
+//! * 3: face velocities, with the face momentum exchange in the same pass (N > 1 with
+//!   `momentum_exchange`), face BCs ([`face`]);
 //! * 5: pressure increment ΔP, 6: face pressure ([`pressure`]);
 //! * 7: viscous stress (only with `viscosity`); 8 + 9: momentum/energy sources and the
 //!   Lagrangian values in one pass; 10: cell exchange (N > 1 with an exchange effect);
@@ -172,9 +172,10 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
 
     b.add(Step::TimeStep, diagnostics::ice_time_step);
     b.add(Step::EquilibriumPressure, pressure::equilibrium_pressure);
-    b.add(Step::FaceVelocities, face::face_velocities);
     if momentum {
-        b.add(Step::FaceVelocities, face::face_momentum_exchange);
+        b.add(Step::FaceVelocities, face::face_velocities_and_exchange);
+    } else {
+        b.add(Step::FaceVelocities, face::face_velocities);
     }
     b.add(Step::FaceVelocities, face::face_velocity_boundaries);
     b.add(Step::PressureIncrement, pressure::pressure_increment);
