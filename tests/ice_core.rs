@@ -136,7 +136,7 @@ fn single_material_schedules_no_exchange_or_viscosity() {
     let two = names(&mpmice_scenarios::scenes::ice::bench_gas());
     for present in [
         "face_velocities_and_exchange",
-        "cell_exchange",
+        "sources_exchange_and_specific_volume",
         "advect_fluids",
         "equilibrium_pressure",
     ] {

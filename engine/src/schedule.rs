@@ -17,6 +17,13 @@
 //!   evaluated with v*). The arithmetic is exactly Uintah's USL: the internal force of step 8
 //!   uses σ(F^n), and F^{n+1} = (I + Δt L) F^n with L from v*; only the bookkeeping point
 //!   differs. The first step uses σ(F⁰) = the initial stress.
+//! * **Steps 8–11 of the fluids, one pass.** Once the face quantities of steps 3–6 exist
+//!   (face velocities, ΔP, face pressures), the fluid sources (8), Lagrangian values (9),
+//!   cell exchange (10) and Lagrangian specific volume (11) are pointwise in each cell: step
+//!   9 reads only step 8's values of the same cell, 10 only 9's, 11 only 10's. ICE therefore
+//!   runs them as one system in step 8 that does the four steps cell by cell (same values as
+//!   four sweeps, one read of each cell's state); steps 9–11 hold no fluid system. MPM work
+//!   of these steps, which is not pointwise per cell, keeps its own systems in its steps.
 //! * **Steps 12 and 13.** Uintah runs 13 (particles) before 12 (fluid advection); the two are
 //!   independent (different materials, different fields), so the paper's order is kept.
 //!

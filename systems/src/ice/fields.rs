@@ -106,8 +106,6 @@ pub struct IceWork {
     pub sum_rho: Vec<f64>,
     /// Face pressure P_f per axis (Pa), step 6; indexed like [`FaceVelocity`].
     pub press_face: [Vec<f64>; 3],
-    /// Work of the face pressures on the mixture's volume flux in each cell (J), step 8.
-    pub press_work: Vec<f64>,
 }
 
 /// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value

@@ -7,9 +7,9 @@
 //! * 3: face velocities, with the face momentum exchange in the same pass (N > 1 with
 //!   `momentum_exchange`), face BCs ([`face`]);
 //! * 5: pressure increment ΔP, 6: face pressure ([`pressure`]);
-//! * 7: viscous stress (only with `viscosity`); 8 + 9: momentum/energy sources and the
-//!   Lagrangian values in one pass; 10: cell exchange (N > 1 with an exchange effect);
-//!   11: Lagrangian specific volume ([`lagrangian`]);
+//! * 7: viscous stress (only with `viscosity`); 8–11 in one pass over the cells:
+//!   momentum/energy sources, Lagrangian values, cell exchange (N > 1 with an exchange
+//!   effect) and Lagrangian specific volume ([`lagrangian`]);
 //! * 12: advection, conserved → primitive, ghost BCs ([`advect`]);
 //! * diagnostics: health check.
 //!
@@ -157,7 +157,6 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         sum_kappa: vec![0.0; n],
         sum_rho: vec![0.0; n],
         press_face: face_arrays(),
-        press_work: vec![0.0; n],
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());
@@ -183,15 +182,18 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     if viscous {
         b.add(Step::MaterialStresses, lagrangian::viscous_stress);
     }
-    b.add(Step::AccumulateSources, lagrangian::pressure_work);
-    b.add(
-        Step::AccumulateSources,
-        lagrangian::sources_and_lagrangian_values,
-    );
+    // steps 8–11 are pointwise per cell: one fused pass (see the system's doc)
     if momentum || heat {
-        b.add(Step::Exchange, lagrangian::cell_exchange);
+        b.add(
+            Step::AccumulateSources,
+            lagrangian::sources_exchange_and_specific_volume,
+        );
+    } else {
+        b.add(
+            Step::AccumulateSources,
+            lagrangian::sources_and_specific_volume,
+        );
     }
-    b.add(Step::SpecificVolume, lagrangian::lagrangian_specific_volume);
     b.add(Step::AdvectFluids, advect::advect_fluids);
     b.add(Step::Diagnostics, diagnostics::ice_health_check);
 }
