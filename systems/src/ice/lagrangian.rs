@@ -141,6 +141,7 @@ fn lagrangian_pass(p: LagrangianPass) {
         inv_cv[m] = 1.0 / cfg.cv[m];
     }
     let bad = &HealthFlag::default();
+    let inv_dt = 1.0 / dt;
     let mut items = by_index(q.iter_mut());
     let mut cfs: [Option<&CellFields>; MAX_MATERIALS] = [None; MAX_MATERIALS];
     let mut uf: [&[Vec<f64>; 3]; MAX_MATERIALS] = [&EMPTY3; MAX_MATERIALS];
@@ -189,6 +190,8 @@ fn lagrangian_pass(p: LagrangianPass) {
                     acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
                 }
                 let press_work = dt * acc;
+                let inv_sum_kappa = 1.0 / sum_kappa[c];
+                let mut inv_mass = [0.0; MAX_MATERIALS];
                 // steps 8 + 9 per material
                 let mut u = [DVec3::ZERO; MAX_MATERIALS];
                 let mut t = [0.0; MAX_MATERIALS];
@@ -197,6 +200,7 @@ fn lagrangian_pass(p: LagrangianPass) {
                 for m in 0..n {
                     let cf = cfs[m];
                     let (mass, th) = (cf.mass[c], cf.vol_frac[c]);
+                    inv_mass[m] = 1.0 / mass;
                     let mut press_force = DVec3::ZERO;
                     for d in 0..l.dim {
                         press_force[d] -= th * (pf[d][c + l.stride[d]] - pf[d][c]) * area[d];
@@ -205,14 +209,14 @@ fn lagrangian_pass(p: LagrangianPass) {
                     if let Some(vs) = visc[m] {
                         force += vs[c];
                     }
-                    let (u0, u1) = (cf.vel[c], cf.vel[c] + force * (dt / mass));
+                    let (u0, u1) = (cf.vel[c], cf.vel[c] + force * (dt * inv_mass[m]));
                     // The material's share f_θ = θκ/Σθκ of the pressure work, less the
                     // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
                     // internal + kinetic energy then move only through faces.
-                    let f_theta = th * cf.kappa[c] / sum_kappa[c];
+                    let f_theta = th * cf.kappa[c] * inv_sum_kappa;
                     let q_work = f_theta * press_work - 0.5 * (u0 + u1).dot(press_force) * dt;
                     u[m] = u1;
-                    t[m] = cf.temp[c] + q_work / (mass * cfg.cv[m]);
+                    t[m] = cf.temp[c] + q_work * inv_mass[m] * inv_cv[m];
                     v[m] = cf.sp_vol[c];
                     f[m] = th;
                 }
@@ -230,7 +234,7 @@ fn lagrangian_pass(p: LagrangianPass) {
                     for m in 0..n {
                         let cf = cfs[m];
                         if let MaterialEos::Fluid(fl) = &eos[m] {
-                            let tdot = (t[m] - cf.temp[c]) / dt;
+                            let tdot = (t[m] - cf.temp[c]) * inv_dt;
                             th_al_td[m] = cf.vol_frac[c]
                                 * fl.thermal_expansivity(cf.rho_micro[c], cf.temp[c])
                                 * tdot;
@@ -243,9 +247,9 @@ fn lagrangian_pass(p: LagrangianPass) {
                     let th_k = cf.vol_frac[c] * cf.kappa[c];
                     let mut mv = cf.mass[c] * cf.sp_vol[c] - th_k * vol * del_press[c];
                     if n > 1 {
-                        mv += dt * vol * (th_al_td[m] - th_k / sum_kappa[c] * sum);
+                        mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
                     }
-                    let sv = mv / cf.mass[c];
+                    let sv = mv * inv_mass[m];
                     if !(sv > 0.0) {
                         bad.raise();
                     }
