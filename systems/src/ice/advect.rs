@@ -30,6 +30,10 @@ use mpmice_engine::components::CellFields;
 use mpmice_engine::par::MIN_LEN;
 use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
 
+/// Number of parallel pieces the flux pass is cut into (at least [`MIN_LEN`] cells each):
+/// a piece recomputes the lower y (z) face fluxes of its first row (plane) only.
+const ADVECTION_PIECES: usize = 32;
+
 /// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v, k = ½|u|²].
 #[inline(always)]
 fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
@@ -226,6 +230,9 @@ pub fn advect_fluids(
         let [_, flux_1, flux_2] = flux_up;
         let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
         let fvel = &fv.vel;
+        // pieces of many rows, so that most y (z) face fluxes are reused from the previous
+        // row (plane) of the same piece rather than computed again where a piece starts
+        let band = (l.len() / ADVECTION_PIECES).max(MIN_LEN);
         {
             let CellFields {
                 mass,
@@ -245,7 +252,7 @@ pub fn advect_fluids(
                 ),
                 l.len(),
                 l.row(),
-                MIN_LEN / 2,
+                band,
                 &|off, (mo, uo, to, vo, f1, f2)| {
                     let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
                     l.rows(off, mo.len(), |start, j, k| {
