@@ -337,3 +337,28 @@ fn ice_checkpoint_restart_continues_bit_for_bit() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn transverse_velocity_of_a_1d_tube_is_carried_not_dropped() {
+    // The advection skips velocity components along unresolved axes only when they are zero
+    // everywhere; a uniform transverse u_y must be carried through the shock tube unchanged.
+    let mut scene = sod(100, 2);
+    for r in &mut scene.materials[0].regions {
+        r.velocity = [0.0, 10.0, 0.0];
+    }
+    let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let grid = sim.world.resource::<GridRes>().0.clone();
+    let w = &mut sim.world;
+    let mut q = w.query::<&CellFields>();
+    let cf = q.single(w).unwrap();
+    for c in grid.interior_cells() {
+        let u = cf.vel[c];
+        assert!((u.y - 10.0).abs() < 1e-9, "cell {c}: u_y = {}", u.y);
+        assert_eq!(u.z, 0.0, "cell {c}");
+    }
+    // the tube did move: the normal velocity is non-zero somewhere
+    assert!(grid.interior_cells().any(|c| cf.vel[c].x.abs() > 1.0));
+}

@@ -29,25 +29,30 @@ use glam::DVec3;
 use mpmice_engine::components::CellFields;
 use mpmice_engine::par::MIN_LEN;
 use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
+use mpmice_engine::scene::FaceBc;
 
 /// Number of parallel pieces the flux pass is cut into (at least [`MIN_LEN`] cells each):
 /// a piece recomputes the lower y (z) face fluxes of its first row (plane) only.
 const ADVECTION_PIECES: usize = 32;
 
-/// All quantities of cell `c`: [M, u_x, u_y, u_z, T, v, k = ½|u|²].
+/// All quantities of cell `c`: [M, T, v, k = ½|u|², u_x, u_y, u_z] (the velocity last, so
+/// that the active quantities are a prefix when transverse components are skipped).
 #[inline(always)]
 fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
     let u = lag.vel[c];
     [
         lag.mass[c],
-        u.x,
-        u.y,
-        u.z,
         lag.temp[c],
         lag.sp_vol[c],
         0.5 * u.length_squared(),
+        u.x,
+        u.y,
+        u.z,
     ]
 }
+
+/// Index of u_x in the packed quantities.
+const VEL: usize = 4;
 
 /// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
 /// The face extrapolations q_c + g/(2a) (upper face) and q_c − g/(2b) (lower face) must stay
@@ -78,24 +83,35 @@ fn min(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 
-/// Pack the primitive quantities of every storage cell (ghosts included).
-fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) {
+/// Pack the primitive quantities of every storage cell (ghosts included); returns whether
+/// any cell has a velocity component along an axis the grid does not resolve.
+fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) -> bool {
+    let transverse = HealthFlag::default();
+    let first = VEL + l.dim;
     par_rows(
         prim,
         l.len(),
         l.row(),
         MIN_LEN,
         &|off, out: &mut [[f64; NQ]]| {
+            let mut any = false;
             for (r, p) in out.iter_mut().enumerate() {
                 *p = load(lag, off + r);
+                for q in first..NQ {
+                    any |= p[q] != 0.0;
+                }
+            }
+            if any {
+                transverse.raise();
             }
         },
     );
+    transverse.take()
 }
 
 /// Limited gradients of all quantities on interior cells, all axes in one pass (second
 /// order only).
-fn gradients(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
+fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
     let [g0, g1, g2] = grad;
     par_rows(
         (&mut g0[..], &mut g1[..], &mut g2[..]),
@@ -123,7 +139,7 @@ fn gradients(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
                         let b = 1.0 - 0.5 * gm * inv_mc;
                         let mut g = [0.0; NQ];
                         g[0] = gm;
-                        for q in 1..NQ {
+                        for q in 1..NA {
                             g[q] = limited(qm[q], qc[q], qp[q], a, b);
                         }
                         out[d][c - off] = g;
@@ -143,15 +159,16 @@ fn donor_grad(grad: Option<&[[f64; NQ]]>, c: usize) -> [f64; NQ] {
     }
 }
 
-/// Fluxes (mass, then mass-weighted q for q = 1..NQ) through the face from `lo` to `hi`.
+/// Fluxes (mass, then mass-weighted q for q = 1..NA; the rest 0) through the face from
+/// `lo` to `hi`.
 #[inline(always)]
-fn face_flux(
+fn face_flux<const NA: usize>(
     prim: &[[f64; NQ]],
     grad: Option<&[[f64; NQ]]>,
     f: f64,
     lo: usize,
     hi: usize,
-) -> [f64; NQ] {
+) -> [f64; NA] {
     let (donor, s) = if f >= 0.0 {
         (lo, 0.5 * (1.0 - f))
     } else {
@@ -161,9 +178,9 @@ fn face_flux(
     let g = donor_grad(grad, donor);
     let md = q[0];
     let ms = md + g[0] * s;
-    let mut out = [0.0; NQ];
+    let mut out = [0.0; NA];
     out[0] = f * ms;
-    for k in 1..NQ {
+    for k in 1..NA {
         out[k] = f * (ms * q[k] + md * g[k] * s);
     }
     out
@@ -216,124 +233,175 @@ pub fn advect_fluids(
             flux_up,
             prim,
         } = &mut *scratch;
-        pack_primitives(&l, &lag, prim);
+        let transverse = pack_primitives(&l, &lag, prim);
         let prim = &prim[..];
-        let second_order = cfg.order == 2 && !grad[0].is_empty();
-        if second_order {
-            gradients(&l, prim, grad);
-            for d in 0..l.dim {
-                fill_gradient_ghosts(&l, &bcs.0, &mut grad[d]);
-            }
-        }
-        let grad: [Option<&[[f64; NQ]]>; 3] =
-            [0, 1, 2].map(|d| (second_order && !grad[d].is_empty()).then_some(&grad[d][..]));
-        let [_, flux_1, flux_2] = flux_up;
-        let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
-        let fvel = &fv.vel;
-        // pieces of many rows, so that most y (z) face fluxes are reused from the previous
-        // row (plane) of the same piece rather than computed again where a piece starts
-        let band = (l.len() / ADVECTION_PIECES).max(MIN_LEN);
-        {
-            let CellFields {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-                ..
-            } = &mut *cf;
-            par_rows(
-                (
-                    &mut mass[..],
-                    &mut vel[..],
-                    &mut temp[..],
-                    &mut sp_vol[..],
-                    flux_1,
-                    flux_2,
-                ),
-                l.len(),
-                l.row(),
-                band,
-                &|off, (mo, uo, to, vo, f1, f2)| {
-                    let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
-                    l.rows(off, mo.len(), |start, j, k| {
-                        if !l.interior_row(j, k) {
-                            return;
-                        }
-                        // the lower-face fluxes along y (z) of this row were stored by the
-                        // previous row (plane) if that one is interior and in this piece
-                        let jk = [j, k];
-                        let reuse = [1, 2].map(|d| {
-                            d < l.dim
-                                && !flux_up[d - 1].is_empty()
-                                && start >= off + l.stride[d]
-                                && l.inside(d, jk[d - 1] - 1)
-                        });
-                        let range = l.interior_i();
-                        // x fluxes: the upper face of one cell is the lower face of the next
-                        let first = start + range.start;
-                        let mut f_x_lo =
-                            face_flux(prim, grad[0], fvel[0][first] * courant[0], first - 1, first);
-                        for i in range {
-                            let c = start + i;
-                            let r = c - off;
-                            let qc = prim[c];
-                            let mut acc = [0.0; NQ];
-                            acc[0] = qc[0];
-                            for q in 1..NQ {
-                                acc[q] = qc[0] * qc[q];
-                            }
-                            let f_x_hi =
-                                face_flux(prim, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
-                            for q in 0..NQ {
-                                acc[q] += f_x_lo[q] - f_x_hi[q];
-                            }
-                            f_x_lo = f_x_hi;
-                            for d in 1..l.dim {
-                                let s = l.stride[d];
-                                let buf = &mut *flux_up[d - 1];
-                                let f_lo = if reuse[d - 1] {
-                                    buf[r - s]
-                                } else {
-                                    face_flux(prim, grad[d], fvel[d][c] * courant[d], c - s, c)
-                                };
-                                let f_hi =
-                                    face_flux(prim, grad[d], fvel[d][c + s] * courant[d], c, c + s);
-                                if !buf.is_empty() {
-                                    buf[r] = f_hi;
-                                }
-                                for q in 0..NQ {
-                                    acc[q] += f_lo[q] - f_hi[q];
-                                }
-                            }
-                            let m = acc[0];
-                            let inv = 1.0 / m;
-                            mo[r] = m;
-                            uo[r] = DVec3::new(acc[1], acc[2], acc[3]) * inv;
-                            // Kinetic energy the momentum remap dissipates, returned as heat:
-                            // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                            let dissipated = acc[6] - 0.5 * m * uo[r].length_squared();
-                            to[r] = (acc[4] + dissipated * inv_cv) * inv;
-                            vo[r] = acc[5] * inv;
-                            // the health check scans only if something looks wrong
-                            let mut out_c = 0.0;
-                            for d in 0..l.dim {
-                                let s = l.stride[d];
-                                out_c +=
-                                    (fvel[d][c + s].max(0.0) - fvel[d][c].min(0.0)) * courant[d];
-                            }
-                            if !(m > 0.0
-                                && to[r] > 0.0
-                                && to[r].is_finite()
-                                && uo[r].is_finite()
-                                && out_c <= 1.0)
-                            {
-                                flag.raise();
-                            }
-                        }
-                    });
-                },
-            );
-        }
+        // velocity components along unresolved axes that are zero in every cell (the usual
+        // 1D/2D case) get no flux and stay exactly zero: they are not advected
+        let pass = match (transverse, l.dim) {
+            (false, 1) => advect_material::<{ VEL + 1 }>,
+            (false, 2) => advect_material::<{ VEL + 2 }>,
+            _ => advect_material::<NQ>,
+        };
+        pass(
+            &l,
+            &bcs.0,
+            cfg.order == 2,
+            courant,
+            inv_cv,
+            flag,
+            &fv.vel,
+            prim,
+            grad,
+            flux_up,
+            &mut cf,
+        );
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
+    }
+}
+
+/// Step 12 for one material with the first `NA` packed quantities advected (the others are
+/// velocity components along unresolved axes, zero in every cell: no flux moves them, so
+/// they stay zero).
+fn advect_material<const NA: usize>(
+    l: &Layout,
+    bcs: &[FaceBc; 6],
+    second_order: bool,
+    courant: [f64; 3],
+    inv_cv: f64,
+    flag: &HealthFlag,
+    fvel: &[Vec<f64>; 3],
+    prim: &[[f64; NQ]],
+    grad: &mut [Vec<[f64; NQ]>; 3],
+    flux_up: &mut [Vec<[f64; NQ]>; 3],
+    cf: &mut CellFields,
+) {
+    let second_order = second_order && !grad[0].is_empty();
+    if second_order {
+        gradients::<NA>(l, prim, grad);
+        for d in 0..l.dim {
+            fill_gradient_ghosts(l, bcs, &mut grad[d]);
+        }
+    }
+    let grad: [Option<&[[f64; NQ]]>; 3] =
+        [0, 1, 2].map(|d| (second_order && !grad[d].is_empty()).then_some(&grad[d][..]));
+    let [_, flux_1, flux_2] = flux_up;
+    let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
+    // pieces of many rows, so that most y (z) face fluxes are reused from the previous
+    // row (plane) of the same piece rather than computed again where a piece starts
+    let band = (l.len() / ADVECTION_PIECES).max(MIN_LEN);
+    {
+        let CellFields {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+            ..
+        } = cf;
+        par_rows(
+            (
+                &mut mass[..],
+                &mut vel[..],
+                &mut temp[..],
+                &mut sp_vol[..],
+                flux_1,
+                flux_2,
+            ),
+            l.len(),
+            l.row(),
+            band,
+            &|off, (mo, uo, to, vo, f1, f2)| {
+                let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
+                l.rows(off, mo.len(), |start, j, k| {
+                    if !l.interior_row(j, k) {
+                        return;
+                    }
+                    // the lower-face fluxes along y (z) of this row were stored by the
+                    // previous row (plane) if that one is interior and in this piece
+                    let jk = [j, k];
+                    let reuse = [1, 2].map(|d| {
+                        d < l.dim
+                            && !flux_up[d - 1].is_empty()
+                            && start >= off + l.stride[d]
+                            && l.inside(d, jk[d - 1] - 1)
+                    });
+                    let range = l.interior_i();
+                    // x fluxes: the upper face of one cell is the lower face of the next
+                    let first = start + range.start;
+                    let mut f_x_lo = face_flux::<NA>(
+                        prim,
+                        grad[0],
+                        fvel[0][first] * courant[0],
+                        first - 1,
+                        first,
+                    );
+                    for i in range {
+                        let c = start + i;
+                        let r = c - off;
+                        let qc = prim[c];
+                        let mut acc = [0.0; NA];
+                        acc[0] = qc[0];
+                        for q in 1..NA {
+                            acc[q] = qc[0] * qc[q];
+                        }
+                        let f_x_hi =
+                            face_flux::<NA>(prim, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                        for q in 0..NA {
+                            acc[q] += f_x_lo[q] - f_x_hi[q];
+                        }
+                        f_x_lo = f_x_hi;
+                        for d in 1..l.dim {
+                            let s = l.stride[d];
+                            let buf = &mut *flux_up[d - 1];
+                            let f_lo = if reuse[d - 1] {
+                                let mut f = [0.0; NA];
+                                f.copy_from_slice(&buf[r - s][..NA]);
+                                f
+                            } else {
+                                face_flux::<NA>(prim, grad[d], fvel[d][c] * courant[d], c - s, c)
+                            };
+                            let f_hi = face_flux::<NA>(
+                                prim,
+                                grad[d],
+                                fvel[d][c + s] * courant[d],
+                                c,
+                                c + s,
+                            );
+                            if !buf.is_empty() {
+                                buf[r][..NA].copy_from_slice(&f_hi);
+                            }
+                            for q in 0..NA {
+                                acc[q] += f_lo[q] - f_hi[q];
+                            }
+                        }
+                        let m = acc[0];
+                        let inv = 1.0 / m;
+                        mo[r] = m;
+                        // skipped transverse components stay exactly zero
+                        let mut mom = [0.0; 3];
+                        mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
+                        uo[r] = DVec3::from_array(mom) * inv;
+                        // Kinetic energy the momentum remap dissipates, returned as heat:
+                        // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
+                        let dissipated = acc[3] - 0.5 * m * uo[r].length_squared();
+                        to[r] = (acc[1] + dissipated * inv_cv) * inv;
+                        vo[r] = acc[2] * inv;
+                        // the health check scans only if something looks wrong
+                        let mut out_c = 0.0;
+                        for d in 0..l.dim {
+                            let s = l.stride[d];
+                            out_c += (fvel[d][c + s].max(0.0) - fvel[d][c].min(0.0)) * courant[d];
+                        }
+                        if !(m > 0.0
+                            && to[r] > 0.0
+                            && to[r].is_finite()
+                            && uo[r].is_finite()
+                            && out_c <= 1.0)
+                        {
+                            flag.raise();
+                        }
+                    }
+                });
+            },
+        );
     }
 }

@@ -34,7 +34,7 @@ pub struct LagrangianCells {
     pub sp_vol: Vec<f64>,
 }
 
-/// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v, k = ½|u|².
+/// Number of advected primitive quantities: M, T, v, k = ½|u|², u_x, u_y, u_z.
 pub const NQ: usize = 7;
 
 /// Work arrays of the advection (step 12) of one fluid material.
@@ -49,7 +49,7 @@ pub struct AdvectionScratch {
     /// (each face flux is computed once). Empty for `d = 0` and inactive axes.
     pub flux_up: [Vec<[f64; NQ]>; 3],
     /// The advected primitive quantities of every storage cell, packed once per step
-    /// ([M, u_x, u_y, u_z, T, v, ½|u|²]) so the stencils read one stream.
+    /// ([M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
     pub prim: Vec<[f64; NQ]>,
 }
 
