@@ -164,101 +164,54 @@ fn lagrangian_pass(p: LagrangianPass) {
     }
     let cfs: [&CellFields; MAX_MATERIALS] =
         std::array::from_fn(|m| cfs[m].unwrap_or(cfs[0].expect("a fluid material")));
+    // every array as a plain slice, copied into each task (no Vec headers re-read per cell)
+    let fields = CellSlices::of(&cfs, &uf);
+    let visc_any = visc[..n].iter().any(|v| v.is_some());
+    let (pf, sum_kappa, del_press) = (
+        [0, 1, 2].map(|d| &pf[d][..]),
+        &sum_kappa[..],
+        &del_press[..],
+    );
+    let ctx = PassCtx {
+        l,
+        n,
+        dt,
+        inv_dt,
+        vol,
+        area,
+        grav,
+        eos,
+        k_mom,
+        k_heat,
+        inv_cv,
+        fields,
+        visc,
+        visc_any,
+        pf,
+        sum_kappa,
+        del_press,
+        bad,
+    };
+    let ctx = &ctx;
+    // the material count and the dimension as constants for the common cases (fully
+    // unrolled loops over materials and axes); 0 = read at run time
+    let rows = match (n, l.dim) {
+        (1, 1) => pass_rows::<1, 1>,
+        (1, 2) => pass_rows::<1, 2>,
+        (1, 3) => pass_rows::<1, 3>,
+        (2, 1) => pass_rows::<2, 1>,
+        (2, 2) => pass_rows::<2, 2>,
+        (2, 3) => pass_rows::<2, 3>,
+        _ => pass_rows::<0, 0>,
+    };
     par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
                                                    mut o: PerMat<
         LagrangianRows,
     >| {
         let len = o.get(0).0.len();
         l.rows(off, len, |start, j, k| {
-            if !l.interior_row(j, k) {
-                return;
-            }
-            for i in l.interior_i() {
-                let c = start + i;
-                let r = c - off;
-                // step 8: pressure work of the face pressures on the mixture's volume flux
-                let mut acc = 0.0;
-                for d in 0..l.dim {
-                    let s = l.stride[d];
-                    let (mut u_hi, mut u_lo) = (0.0, 0.0);
-                    for m in 0..n {
-                        let th = &cfs[m].vol_frac;
-                        let (a, b) = (uf[m][d][c + s], uf[m][d][c]);
-                        u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
-                        u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
-                    }
-                    acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
-                }
-                let press_work = dt * acc;
-                let inv_sum_kappa = 1.0 / sum_kappa[c];
-                let mut inv_mass = [0.0; MAX_MATERIALS];
-                // steps 8 + 9 per material
-                let mut u = [DVec3::ZERO; MAX_MATERIALS];
-                let mut t = [0.0; MAX_MATERIALS];
-                let mut v = [0.0; MAX_MATERIALS];
-                let mut f = [0.0; MAX_MATERIALS];
-                for m in 0..n {
-                    let cf = cfs[m];
-                    let (mass, th) = (cf.mass[c], cf.vol_frac[c]);
-                    inv_mass[m] = 1.0 / mass;
-                    let mut press_force = DVec3::ZERO;
-                    for d in 0..l.dim {
-                        press_force[d] -= th * (pf[d][c + l.stride[d]] - pf[d][c]) * area[d];
-                    }
-                    let mut force = mass * grav + press_force;
-                    if let Some(vs) = visc[m] {
-                        force += vs[c];
-                    }
-                    let (u0, u1) = (cf.vel[c], cf.vel[c] + force * (dt * inv_mass[m]));
-                    // The material's share f_θ = θκ/Σθκ of the pressure work, less the
-                    // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
-                    // internal + kinetic energy then move only through faces.
-                    let f_theta = th * cf.kappa[c] * inv_sum_kappa;
-                    let q_work = f_theta * press_work - 0.5 * (u0 + u1).dot(press_force) * dt;
-                    u[m] = u1;
-                    t[m] = cf.temp[c] + q_work * inv_mass[m] * inv_cv[m];
-                    v[m] = cf.sp_vol[c];
-                    f[m] = th;
-                }
-                // step 10
-                if !k_mom.is_empty() {
-                    exchange_vec3(n, k_mom, &v[..n], &f[..n], dt, &mut u[..n]);
-                }
-                if !k_heat.is_empty() {
-                    exchange_scalar(n, k_heat, &v[..n], &f[..n], &inv_cv[..n], dt, &mut t[..n]);
-                }
-                // step 11: Σ_n θ_n α_n Ṫ_n (fluids; solids have α = 0)
-                let mut th_al_td = [0.0; MAX_MATERIALS];
-                let mut sum = 0.0;
-                if n > 1 {
-                    for m in 0..n {
-                        let cf = cfs[m];
-                        if let MaterialEos::Fluid(fl) = &eos[m] {
-                            let tdot = (t[m] - cf.temp[c]) * inv_dt;
-                            th_al_td[m] = cf.vol_frac[c]
-                                * fl.thermal_expansivity(cf.rho_micro[c], cf.temp[c])
-                                * tdot;
-                            sum += th_al_td[m];
-                        }
-                    }
-                }
-                for m in 0..n {
-                    let cf = cfs[m];
-                    let th_k = cf.vol_frac[c] * cf.kappa[c];
-                    let mut mv = cf.mass[c] * cf.sp_vol[c] - th_k * vol * del_press[c];
-                    if n > 1 {
-                        mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
-                    }
-                    let sv = mv * inv_mass[m];
-                    if !(sv > 0.0) {
-                        bad.raise();
-                    }
-                    let (ml, ul, tl, svl) = o.get(m);
-                    ml[r] = cf.mass[c];
-                    ul[r] = u[m];
-                    tl[r] = t[m];
-                    svl[r] = sv;
-                }
+            if l.interior_row(j, k) {
+                rows(ctx, off, start, &mut o);
             }
         });
     });
@@ -282,3 +235,205 @@ fn lagrangian_pass(p: LagrangianPass) {
 }
 
 static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
+/// What every row of the fused pass reads.
+struct PassCtx<'a> {
+    l: Layout,
+    n: usize,
+    dt: f64,
+    inv_dt: f64,
+    vol: f64,
+    area: [f64; 3],
+    grav: DVec3,
+    eos: &'a [MaterialEos],
+    k_mom: &'a [f64],
+    k_heat: &'a [f64],
+    inv_cv: [f64; MAX_MATERIALS],
+    fields: CellSlices<'a>,
+    visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
+    visc_any: bool,
+    pf: [&'a [f64]; 3],
+    sum_kappa: &'a [f64],
+    del_press: &'a [f64],
+    bad: &'a HealthFlag,
+}
+
+/// Steps 8–11 on the interior cells of the row starting at `start` (piece offset `off`);
+/// `N` materials and `DIM` axes when non-zero, else taken from `ctx`.
+#[inline(never)]
+fn pass_rows<const N: usize, const DIM: usize>(
+    ctx: &PassCtx,
+    off: usize,
+    start: usize,
+    o: &mut PerMat<LagrangianRows>,
+) {
+    let PassCtx {
+        l,
+        n,
+        dt,
+        inv_dt,
+        vol,
+        area,
+        grav,
+        eos,
+        k_mom,
+        k_heat,
+        inv_cv,
+        fields,
+        visc,
+        visc_any,
+        pf,
+        sum_kappa,
+        del_press,
+        bad,
+    } = ctx;
+    let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
+    let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
+    let nm = if N > 0 { N } else { *n };
+    let dim = if DIM > 0 { DIM } else { l.dim };
+    let stride = l.stride;
+    let CellSlices {
+        mass,
+        vel,
+        temp,
+        sp_vol,
+        vol_frac,
+        kappa,
+        rho_micro,
+        face_vel,
+    } = *fields;
+    for i in l.interior_i() {
+        let c = start + i;
+        let r = c - off;
+        // step 8: pressure work of the face pressures on the mixture's volume flux
+        let mut acc = 0.0;
+        for d in 0..dim {
+            let s = stride[d];
+            let (mut u_hi, mut u_lo) = (0.0, 0.0);
+            for m in 0..nm {
+                let th = vol_frac[m];
+                let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
+                u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
+                u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
+            }
+            acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
+        }
+        let press_work = dt * acc;
+        let inv_sum_kappa = 1.0 / sum_kappa[c];
+        let mut dpf = [0.0; 3];
+        for d in 0..dim {
+            dpf[d] = (pf[d][c + stride[d]] - pf[d][c]) * area[d];
+        }
+        // this cell's state of every material
+        let mut m_c = [0.0; MAX_MATERIALS];
+        let mut u0 = [DVec3::ZERO; MAX_MATERIALS];
+        let mut t0 = [0.0; MAX_MATERIALS];
+        let mut v = [0.0; MAX_MATERIALS];
+        let mut f = [0.0; MAX_MATERIALS];
+        let mut ka = [0.0; MAX_MATERIALS];
+        for m in 0..nm {
+            m_c[m] = mass[m][c];
+            u0[m] = vel[m][c];
+            t0[m] = temp[m][c];
+            v[m] = sp_vol[m][c];
+            f[m] = vol_frac[m][c];
+            ka[m] = kappa[m][c];
+        }
+        // steps 8 + 9 per material
+        let mut inv_mass = [0.0; MAX_MATERIALS];
+        let mut u = [DVec3::ZERO; MAX_MATERIALS];
+        let mut t = [0.0; MAX_MATERIALS];
+        for m in 0..nm {
+            let (mass, th) = (m_c[m], f[m]);
+            inv_mass[m] = 1.0 / mass;
+            let mut press_force = DVec3::ZERO;
+            for d in 0..dim {
+                press_force[d] -= th * dpf[d];
+            }
+            let mut force = mass * grav + press_force;
+            if visc_any && let Some(vs) = visc[m] {
+                force += vs[c];
+            }
+            let u1 = u0[m] + force * (dt * inv_mass[m]);
+            // The material's share f_θ = θκ/Σθκ of the pressure work, less the
+            // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
+            // internal + kinetic energy then move only through faces.
+            let f_theta = th * ka[m] * inv_sum_kappa;
+            let q_work = f_theta * press_work - 0.5 * (u0[m] + u1).dot(press_force) * dt;
+            u[m] = u1;
+            t[m] = t0[m] + q_work * inv_mass[m] * inv_cv[m];
+        }
+        // step 10
+        if !k_mom.is_empty() {
+            exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
+        }
+        if !k_heat.is_empty() {
+            exchange_scalar(
+                nm,
+                k_heat,
+                &v[..nm],
+                &f[..nm],
+                &inv_cv[..nm],
+                dt,
+                &mut t[..nm],
+            );
+        }
+        // step 11: Σ_n θ_n α_n Ṫ_n (fluids, α = 1/T; solids have α = 0)
+        let mut th_al_td = [0.0; MAX_MATERIALS];
+        let mut sum = 0.0;
+        if nm > 1 {
+            for m in 0..nm {
+                if let MaterialEos::Fluid(fl) = &eos[m] {
+                    let tdot = (t[m] - t0[m]) * inv_dt;
+                    th_al_td[m] = f[m] * fl.thermal_expansivity(rho_micro[m][c], t0[m]) * tdot;
+                    sum += th_al_td[m];
+                }
+            }
+        }
+        let dp_vol = vol * del_press[c];
+        for m in 0..nm {
+            let th_k = f[m] * ka[m];
+            let mut mv = m_c[m] * v[m] - th_k * dp_vol;
+            if nm > 1 {
+                mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+            }
+            let sv = mv * inv_mass[m];
+            if !(sv > 0.0) {
+                bad.raise();
+            }
+            let (ml, ul, tl, svl) = o.get(m);
+            ml[r] = m_c[m];
+            ul[r] = u[m];
+            tl[r] = t[m];
+            svl[r] = sv;
+        }
+    }
+}
+
+/// The cell arrays of every material the fused pass reads, as plain slices.
+#[derive(Clone, Copy)]
+struct CellSlices<'a> {
+    mass: [&'a [f64]; MAX_MATERIALS],
+    vel: [&'a [DVec3]; MAX_MATERIALS],
+    temp: [&'a [f64]; MAX_MATERIALS],
+    sp_vol: [&'a [f64]; MAX_MATERIALS],
+    vol_frac: [&'a [f64]; MAX_MATERIALS],
+    kappa: [&'a [f64]; MAX_MATERIALS],
+    rho_micro: [&'a [f64]; MAX_MATERIALS],
+    face_vel: [[&'a [f64]; 3]; MAX_MATERIALS],
+}
+
+impl<'a> CellSlices<'a> {
+    fn of(cfs: &[&'a CellFields; MAX_MATERIALS], uf: &[&'a [Vec<f64>; 3]; MAX_MATERIALS]) -> Self {
+        Self {
+            mass: cfs.map(|c| &c.mass[..]),
+            vel: cfs.map(|c| &c.vel[..]),
+            temp: cfs.map(|c| &c.temp[..]),
+            sp_vol: cfs.map(|c| &c.sp_vol[..]),
+            vol_frac: cfs.map(|c| &c.vol_frac[..]),
+            kappa: cfs.map(|c| &c.kappa[..]),
+            rho_micro: cfs.map(|c| &c.rho_micro[..]),
+            face_vel: uf.map(|f| [0, 1, 2].map(|d| &f[d][..])),
+        }
+    }
+}
