@@ -104,7 +104,13 @@ pub fn face_velocities_and_exchange(
         sv[m] = &cf.sp_vol;
         th[m] = &cf.vol_frac;
     }
-    let ones = [1.0; MAX_MATERIALS];
+    let cells = FaceCells {
+        press: &p[..],
+        mass,
+        vel,
+        sp_vol: sv,
+        vol_frac: th,
+    };
     par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
                                                    mut o: PerMat<(
         &mut [f64],
@@ -128,30 +134,97 @@ pub fn face_velocities_and_exchange(
                         };
                     }
                 }
-                let s = l.stride[d];
-                let (kdx, g) = (dt / l.dx[d], dt * grav[d]);
-                for i in range {
-                    let hi = start + i;
-                    let lo = hi - s;
-                    let dp = p[hi] - p[lo];
-                    let mut u = [0.0; MAX_MATERIALS];
-                    let mut vh = [0.0; MAX_MATERIALS];
-                    let mut tf = [0.0; MAX_MATERIALS];
-                    for m in 0..n {
-                        let (ml, mr) = (mass[m][lo], mass[m][hi]);
-                        let adv = (ml * vel[m][lo][d] + mr * vel[m][hi][d]) / (ml + mr + 1e-100);
-                        vh[m] = harmonic(sv[m][lo], sv[m][hi]);
-                        u[m] = adv - kdx * vh[m] * dp + g;
-                        tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
-                    }
-                    exchange_scalar(n, k_mom, &vh[..n], &tf[..n], &ones[..n], dt, &mut u[..n]);
-                    for m in 0..n {
-                        arr[m][hi - off] = u[m];
-                    }
+                let row = FaceRow {
+                    first: start + range.start,
+                    end: start + range.end,
+                    off,
+                    stride: l.stride[d],
+                    axis: d,
+                    kdx: dt / l.dx[d],
+                    g: dt * grav[d],
+                    dt,
+                };
+                // two materials (the common mixture) with the loops over materials unrolled
+                if n == 2 {
+                    exchange_faces::<2>(&row, n, &cells, k_mom, &mut arr);
+                } else {
+                    exchange_faces::<0>(&row, n, &cells, k_mom, &mut arr);
                 }
             }
         });
     });
+}
+
+/// One row of faces along one axis for [`exchange_faces`].
+struct FaceRow {
+    /// Flat index of the upper-side cell of the first and one past the last face.
+    first: usize,
+    end: usize,
+    /// Flat index of the piece's first cell (output offset).
+    off: usize,
+    stride: usize,
+    axis: usize,
+    /// Δt/Δx and Δt g along the axis.
+    kdx: f64,
+    g: f64,
+    dt: f64,
+}
+
+/// The cell arrays step 3 reads.
+struct FaceCells<'a> {
+    press: &'a [f64],
+    mass: [&'a [f64]; MAX_MATERIALS],
+    vel: [&'a [glam::DVec3]; MAX_MATERIALS],
+    sp_vol: [&'a [f64]; MAX_MATERIALS],
+    vol_frac: [&'a [f64]; MAX_MATERIALS],
+}
+
+/// u*_f of every material on a row of faces, then their exchange; `N` materials if
+/// non-zero (unrolled), else `n`.
+#[inline(never)]
+fn exchange_faces<const N: usize>(
+    row: &FaceRow,
+    n: usize,
+    cells: &FaceCells,
+    k_mom: &[f64],
+    arr: &mut [&mut [f64]; MAX_MATERIALS],
+) {
+    let nm = if N > 0 { N } else { n };
+    let FaceCells {
+        press: p,
+        mass,
+        vel,
+        sp_vol: sv,
+        vol_frac: th,
+    } = *cells;
+    let (s, d, kdx, g, dt) = (row.stride, row.axis, row.kdx, row.g, row.dt);
+    let ones = [1.0; MAX_MATERIALS];
+    for hi in row.first..row.end {
+        let lo = hi - s;
+        let dp = p[hi] - p[lo];
+        let mut u = [0.0; MAX_MATERIALS];
+        let mut vh = [0.0; MAX_MATERIALS];
+        let mut tf = [0.0; MAX_MATERIALS];
+        for m in 0..nm {
+            let (ml, mr) = (mass[m][lo], mass[m][hi]);
+            let adv = (ml * vel[m][lo][d] + mr * vel[m][hi][d]) / (ml + mr + 1e-100);
+            vh[m] = harmonic(sv[m][lo], sv[m][hi]);
+            u[m] = adv - kdx * vh[m] * dp + g;
+            tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
+        }
+        exchange_scalar(
+            nm,
+            k_mom,
+            &vh[..nm],
+            &tf[..nm],
+            &ones[..nm],
+            dt,
+            &mut u[..nm],
+        );
+        for m in 0..nm {
+            arr[m][hi - row.off] = u[m];
+        }
+    }
 }
 
 /// Face-velocity BCs on the domain-boundary faces (after the exchange).
