@@ -4,7 +4,7 @@
 use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
-use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, Layout};
+use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout};
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -92,6 +92,25 @@ pub fn equilibrium_pressure(
         sk,
         sr,
     )| {
+        if n > 1
+            && let Some(gas) = ideal
+        {
+            let piece = IdealPiece {
+                off,
+                vol,
+                gas,
+                mass: &mass,
+                temp: &temp,
+                flag: &flag,
+            };
+            // two gases (the common mixture) with the loops over materials unrolled
+            if n == 2 {
+                ideal_gas_piece::<2>(&piece, n, &mut o, pe, it, sk, sr);
+            } else {
+                ideal_gas_piece::<0>(&piece, n, &mut o, pe, it, sk, sr);
+            }
+            return;
+        }
         for k in 0..pe.len() {
             let c = off + k;
             let mut m_c = [0.0; MAX_MATERIALS];
@@ -112,42 +131,6 @@ pub fn equilibrium_pressure(
                 r[0] = rho;
                 th[0] = 1.0;
                 (p, r, th, 0)
-            } else if let Some(gas) = ideal {
-                // all ideal gases: Σθ(p) = Σ ρ̂_m R_m T_m / p, so Σθ = 1 in closed form, and
-                // every derived quantity follows from p without division per material:
-                // v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp).
-                let mut tmv = 0.0;
-                let mut mrt = 0.0;
-                let mut rt = [0.0; MAX_MATERIALS];
-                for m in 0..n {
-                    tmv += m_c[m] * v_c[m];
-                    rt[m] = gas[m].r_gas * t_c[m];
-                    mrt += m_c[m] * rt[m];
-                }
-                let inv_tmv = 1.0 / tmv;
-                let p = mrt * inv_tmv;
-                let inv_p = 1.0 / p;
-                let mut skap = 0.0;
-                for m in 0..n {
-                    let (sv, rm, vf, ss, ka) = o.get(m);
-                    let v = rt[m] * inv_p;
-                    let theta = m_c[m] * v * inv_tmv;
-                    let kappa = inv_p * gas[m].inv_gamma;
-                    sv[k] = v;
-                    rm[k] = p / rt[m];
-                    vf[k] = theta;
-                    if !(-1e-10..=1.0 + 1e-10).contains(&theta) {
-                        flag.raise();
-                    }
-                    ss[k] = (gas[m].gamma * rt[m]).sqrt();
-                    ka[k] = kappa;
-                    skap += theta * kappa;
-                }
-                pe[k] = p;
-                it[k] = 1;
-                sk[k] = skap;
-                sr[k] = rho_sum;
-                continue;
             } else {
                 let cell = EquilibriumCell {
                     eos: &eos[..n],
@@ -202,6 +185,102 @@ pub fn equilibrium_pressure(
                 detail.join(", ")
             ),
         );
+    }
+}
+
+/// One material's step-2 outputs on a piece: (v, ρ, θ, c, κ).
+type EquilibriumRows<'a> = (
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+);
+
+/// What the closed-form equilibration of a piece reads.
+struct IdealPiece<'a> {
+    off: usize,
+    vol: f64,
+    gas: &'a [IdealGasConstants],
+    mass: &'a [&'a [f64]; MAX_MATERIALS],
+    temp: &'a [&'a [f64]; MAX_MATERIALS],
+    flag: &'a HealthFlag,
+}
+
+/// Step 2 for mixtures of ideal gases only, on one piece: Σθ(p) = Σ ρ̂_m R_m T_m / p, so
+/// Σθ = 1 in closed form, and every derived quantity follows from p without division per
+/// material: v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp). `N` materials if non-zero
+/// (unrolled loops), else `n`.
+#[inline(never)]
+fn ideal_gas_piece<const N: usize>(
+    piece: &IdealPiece,
+    n: usize,
+    o: &mut PerMat<EquilibriumRows>,
+    pe: &mut [f64],
+    it: &mut [u32],
+    sk: &mut [f64],
+    sr: &mut [f64],
+) {
+    let nm = if N > 0 { N } else { n };
+    let IdealPiece {
+        off,
+        vol,
+        gas,
+        mass,
+        temp,
+        flag,
+    } = *piece;
+    let mut sv: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut rm: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut vf: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut ss: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut ka: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    for (m, slot) in o.0.iter_mut().enumerate().take(nm) {
+        let (a, b, c, d, e) = slot.as_mut().expect("material slot");
+        (sv[m], rm[m], vf[m], ss[m], ka[m]) = (&mut **a, &mut **b, &mut **c, &mut **d, &mut **e);
+    }
+    let mut g = [IdealGasConstants {
+        r_gas: 0.0,
+        gamma: 0.0,
+        inv_gamma: 0.0,
+    }; MAX_MATERIALS];
+    g[..nm].copy_from_slice(&gas[..nm]);
+    for k in 0..pe.len() {
+        let c = off + k;
+        let mut m_c = [0.0; MAX_MATERIALS];
+        let mut rt = [0.0; MAX_MATERIALS];
+        let mut tmv = 0.0;
+        let mut mrt = 0.0;
+        let mut rho_sum = 0.0;
+        for m in 0..nm {
+            m_c[m] = mass[m][c];
+            tmv += m_c[m] * sv[m][k];
+            rt[m] = g[m].r_gas * temp[m][c];
+            mrt += m_c[m] * rt[m];
+            rho_sum += m_c[m] / vol;
+        }
+        let inv_tmv = 1.0 / tmv;
+        let p = mrt * inv_tmv;
+        let inv_p = 1.0 / p;
+        let mut skap = 0.0;
+        for m in 0..nm {
+            let v = rt[m] * inv_p;
+            let theta = m_c[m] * v * inv_tmv;
+            let kappa = inv_p * g[m].inv_gamma;
+            sv[m][k] = v;
+            rm[m][k] = p / rt[m];
+            vf[m][k] = theta;
+            if !(-1e-10..=1.0 + 1e-10).contains(&theta) {
+                flag.raise();
+            }
+            ss[m][k] = (g[m].gamma * rt[m]).sqrt();
+            ka[m][k] = kappa;
+            skap += theta * kappa;
+        }
+        pe[k] = p;
+        it[k] = 1;
+        sk[k] = skap;
+        sr[k] = rho_sum;
     }
 }
 
