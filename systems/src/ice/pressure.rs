@@ -325,6 +325,14 @@ pub fn pressure_increment(
         ..
     } = &mut *shared;
     let press_eq = &*press_eq;
+    let faces = VolumeFluxes {
+        n,
+        dim: l.dim,
+        stride: l.stride,
+        courant,
+        theta,
+        face: face.map(|f| [0, 1, 2].map(|d| &f[d][..])),
+    };
     par_rows(
         (&mut press[..], &mut del_press[..]),
         l.len(),
@@ -341,16 +349,11 @@ pub fn pressure_increment(
                         dp[r + i] = 0.0;
                         continue;
                     }
-                    let mut outflow = 0.0;
-                    for m in 0..n {
-                        let th = theta[m];
-                        for d in 0..l.dim {
-                            let s = l.stride[d];
-                            let f_lo = face[m][d][c] * courant[d];
-                            let f_hi = face[m][d][c + s] * courant[d];
-                            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
-                        }
-                    }
+                    let outflow = match (n, l.dim) {
+                        (2, 2) => outflow::<2, 2>(&faces, c),
+                        (1, 1) => outflow::<1, 1>(&faces, c),
+                        _ => outflow::<0, 0>(&faces, c),
+                    };
                     let delta = -outflow / sum_kappa[c];
                     dp[r + i] = delta;
                     let pc = press_eq[c] + delta;
@@ -366,6 +369,35 @@ pub fn pressure_increment(
 }
 
 static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
+/// The face velocities and volume fractions of step 5.
+struct VolumeFluxes<'a> {
+    n: usize,
+    dim: usize,
+    stride: [usize; 3],
+    courant: [f64; 3],
+    theta: [&'a [f64]; MAX_MATERIALS],
+    face: [[&'a [f64]; 3]; MAX_MATERIALS],
+}
+
+/// Net outflow Σ_m Σ_faces ±θ_m,up f of cell `c`; `N` materials and `DIM` axes if non-zero
+/// (unrolled loops), else from `v`.
+#[inline(always)]
+fn outflow<const N: usize, const DIM: usize>(v: &VolumeFluxes, c: usize) -> f64 {
+    let nm = if N > 0 { N } else { v.n };
+    let dim = if DIM > 0 { DIM } else { v.dim };
+    let mut outflow = 0.0;
+    for m in 0..nm {
+        let th = v.theta[m];
+        for d in 0..dim {
+            let s = v.stride[d];
+            let f_lo = v.face[m][d][c] * v.courant[d];
+            let f_hi = v.face[m][d][c + s] * v.courant[d];
+            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
+        }
+    }
+    outflow
+}
 
 /// Step 6: P_f = (P_L Σρ̄_R + P_R Σρ̄_L)/(Σρ̄_L + Σρ̄_R) on every face.
 pub fn face_pressure(grid: Res<GridRes>, shared: Res<SharedCells>, mut work: ResMut<IceWork>) {
