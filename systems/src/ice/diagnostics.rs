@@ -32,16 +32,30 @@ pub fn ice_time_step(
                 if !l.interior_row(j, k) {
                     return 0.0;
                 }
-                let mut r: f64 = 0.0;
+                // max of c + |u_d| per axis, scaled once per row (the scaling by a positive
+                // constant commutes with the max; NaN speeds are skipped as by f64::max)
+                let (cs, vel, sp_vol) = (&cf.sound_speed[..], &cf.vel[..], &cf.sp_vol[..]);
+                let mut w = [0.0f64; 3];
+                let mut v_max = 0.0f64;
                 for i in l.interior_i() {
                     let c = start + i;
-                    let cs = cf.sound_speed[c];
-                    for d in 0..l.dim {
-                        r = r.max((cs + cf.vel[c][d].abs()) * inv_dx[d]);
+                    let (s, u) = (cs[c], vel[c]);
+                    for d in 0..3 {
+                        let x = s + u[d].abs();
+                        if x > w[d] {
+                            w[d] = x;
+                        }
                     }
-                    if mu > 0.0 {
-                        r = r.max(2.0 * mu * cf.sp_vol[c] * sum_inv_dx2);
+                    if mu > 0.0 && sp_vol[c] > v_max {
+                        v_max = sp_vol[c];
                     }
+                }
+                let mut r: f64 = 0.0;
+                for d in 0..l.dim {
+                    r = r.max(w[d] * inv_dx[d]);
+                }
+                if mu > 0.0 {
+                    r = r.max(2.0 * mu * v_max * sum_inv_dx2);
                 }
                 r
             })
