@@ -179,9 +179,11 @@ fn face_flux<const NA: usize>(
     let md = q[0];
     let ms = md + g[0] * s;
     let mut out = [0.0; NA];
-    out[0] = f * ms;
+    // F_q = f (M_s q_D + M_D g_q s) with the two weights formed once per face
+    let (w_q, w_g) = (f * ms, f * md * s);
+    out[0] = w_q;
     for k in 1..NA {
-        out[k] = f * (ms * q[k] + md * g[k] * s);
+        out[k] = w_q * q[k] + w_g * g[k];
     }
     out
 }
