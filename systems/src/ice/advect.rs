@@ -150,21 +150,14 @@ fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f
     );
 }
 
-/// Limited gradients of the donor cell, or none (first order).
-#[inline(always)]
-fn donor_grad(grad: Option<&[[f64; NQ]]>, c: usize) -> [f64; NQ] {
-    match grad {
-        Some(g) => g[c],
-        None => [0.0; NQ],
-    }
-}
-
 /// Fluxes (mass, then mass-weighted q for q = 1..NA; the rest 0) through the face from
 /// `lo` to `hi`.
+/// `SECOND`: second order, with the limited gradients `grad` of the axis (first order
+/// reads none).
 #[inline(always)]
-fn face_flux<const NA: usize>(
+fn face_flux<const NA: usize, const SECOND: bool>(
     prim: &[[f64; NQ]],
-    grad: Option<&[[f64; NQ]]>,
+    grad: &[[f64; NQ]],
     f: f64,
     lo: usize,
     hi: usize,
@@ -175,7 +168,7 @@ fn face_flux<const NA: usize>(
         (hi, -0.5 * (1.0 + f))
     };
     let q = prim[donor];
-    let g = donor_grad(grad, donor);
+    let g = if SECOND { grad[donor] } else { [0.0; NQ] };
     let md = q[0];
     let ms = md + g[0] * s;
     let mut out = [0.0; NA];
@@ -239,23 +232,17 @@ pub fn advect_fluids(
         let prim = &prim[..];
         // velocity components along unresolved axes that are zero in every cell (the usual
         // 1D/2D case) get no flux and stay exactly zero: they are not advected
-        let pass = match (transverse, l.dim) {
-            (false, 1) => advect_material::<{ VEL + 1 }>,
-            (false, 2) => advect_material::<{ VEL + 2 }>,
-            _ => advect_material::<NQ>,
+        let second = cfg.order == 2 && !grad[0].is_empty();
+        let pass = match (transverse, l.dim, second) {
+            (false, 1, true) => advect_material::<{ VEL + 1 }, true>,
+            (false, 2, true) => advect_material::<{ VEL + 2 }, true>,
+            (_, _, true) => advect_material::<NQ, true>,
+            (false, 1, false) => advect_material::<{ VEL + 1 }, false>,
+            (false, 2, false) => advect_material::<{ VEL + 2 }, false>,
+            (_, _, false) => advect_material::<NQ, false>,
         };
         pass(
-            &l,
-            &bcs.0,
-            cfg.order == 2,
-            courant,
-            inv_cv,
-            flag,
-            &fv.vel,
-            prim,
-            grad,
-            flux_up,
-            &mut cf,
+            &l, &bcs.0, courant, inv_cv, flag, &fv.vel, prim, grad, flux_up, &mut cf,
         );
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
     }
@@ -264,10 +251,9 @@ pub fn advect_fluids(
 /// Step 12 for one material with the first `NA` packed quantities advected (the others are
 /// velocity components along unresolved axes, zero in every cell: no flux moves them, so
 /// they stay zero).
-fn advect_material<const NA: usize>(
+fn advect_material<const NA: usize, const SECOND: bool>(
     l: &Layout,
     bcs: &[FaceBc; 6],
-    second_order: bool,
     courant: [f64; 3],
     inv_cv: f64,
     flag: &HealthFlag,
@@ -277,15 +263,13 @@ fn advect_material<const NA: usize>(
     flux_up: &mut [Vec<[f64; NQ]>; 3],
     cf: &mut CellFields,
 ) {
-    let second_order = second_order && !grad[0].is_empty();
-    if second_order {
+    if SECOND {
         gradients::<NA>(l, prim, grad);
         for d in 0..l.dim {
             fill_gradient_ghosts(l, bcs, &mut grad[d]);
         }
     }
-    let grad: [Option<&[[f64; NQ]]>; 3] =
-        [0, 1, 2].map(|d| (second_order && !grad[d].is_empty()).then_some(&grad[d][..]));
+    let grad: [&[[f64; NQ]]; 3] = [0, 1, 2].map(|d| &grad[d][..]);
     let [_, flux_1, flux_2] = flux_up;
     let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
     // pieces of many rows, so that most y (z) face fluxes are reused from the previous
@@ -329,7 +313,7 @@ fn advect_material<const NA: usize>(
                     let range = l.interior_i();
                     // x fluxes: the upper face of one cell is the lower face of the next
                     let first = start + range.start;
-                    let mut f_x_lo = face_flux::<NA>(
+                    let mut f_x_lo = face_flux::<NA, SECOND>(
                         prim,
                         grad[0],
                         fvel[0][first] * courant[0],
@@ -345,8 +329,13 @@ fn advect_material<const NA: usize>(
                         for q in 1..NA {
                             acc[q] = qc[0] * qc[q];
                         }
-                        let f_x_hi =
-                            face_flux::<NA>(prim, grad[0], fvel[0][c + 1] * courant[0], c, c + 1);
+                        let f_x_hi = face_flux::<NA, SECOND>(
+                            prim,
+                            grad[0],
+                            fvel[0][c + 1] * courant[0],
+                            c,
+                            c + 1,
+                        );
                         for q in 0..NA {
                             acc[q] += f_x_lo[q] - f_x_hi[q];
                         }
@@ -359,9 +348,15 @@ fn advect_material<const NA: usize>(
                                 f.copy_from_slice(&buf[r - s][..NA]);
                                 f
                             } else {
-                                face_flux::<NA>(prim, grad[d], fvel[d][c] * courant[d], c - s, c)
+                                face_flux::<NA, SECOND>(
+                                    prim,
+                                    grad[d],
+                                    fvel[d][c] * courant[d],
+                                    c - s,
+                                    c,
+                                )
                             };
-                            let f_hi = face_flux::<NA>(
+                            let f_hi = face_flux::<NA, SECOND>(
                                 prim,
                                 grad[d],
                                 fvel[d][c + s] * courant[d],
