@@ -21,13 +21,20 @@
 //! Sod tube is off by ≈ −0.6 % in p* and +0.4 % in u* and this bias does not shrink with
 //! resolution (measured at 100–800 cells), which caps the L1 order of ρ near 0.55.
 //!
-//! Performance notes: cross-material passes hand each rayon task the same row range of all
-//! materials' arrays ([`split`], no allocation); one-material scenes skip the iteration of
-//! step 2 (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
-//! (p = Σ ρ̂_m R_m T_m); the health check only scans the state when a fused pass raised the
-//! [`fields::HealthFlag`]. Advection packs the primitives once per step, limits the slopes
-//! of all axes in one pass with a branch-free limiter and evaluates every face flux once;
-//! the two-material exchange solve is inlined into the cell and face loops.
+//! Performance notes (all passes are compute-bound; memory traffic is secondary): cross-
+//! material passes hand each rayon task the same row range of all materials' arrays
+//! ([`split`], no allocation); one-material scenes skip the iteration of step 2
+//! (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
+//! (p = Σ M_m R_m T_m / Σ M_m v_m, then v, θ, c, κ = 1/(γp) without per-material division);
+//! the face velocities and the face exchange are one pass over faces, and steps 8–11 one
+//! pass over cells; the hot kernels are specialised on the material count (2) and, for
+//! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll; the
+//! health check only scans the state when a fused pass raised the [`fields::HealthFlag`].
+//! Advection packs the primitives once per step, skips velocity components along
+//! unresolved axes when they are zero everywhere, limits the slopes of all axes in one pass
+//! with a branch-free limiter and evaluates every face flux once (pieces of many rows, so
+//! the y/z fluxes are reused from the previous row); the two-material exchange solve is
+//! inlined into the cell and face loops.
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
