@@ -182,7 +182,11 @@ fn show_prints_a_scene_file_that_runs_the_same() {
     assert_eq!(a, b);
     let (code, out, err) = mpmice(&["schedule", shown.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("7 material stresses"), "{out}");
+    assert!(out.contains("13 advect solids"), "{out}");
+    assert!(
+        out.contains("advect_particles_with_stress<2, 2, LinearElastic>"),
+        "{out}"
+    );
 }
 
 #[test]

@@ -147,3 +147,117 @@ fn custom_model_parameter_errors_name_the_field() {
         .expect("unknown model must fail");
     assert!(err.0[0].message.contains("kelvin_voigt"), "{err}");
 }
+
+/// Bits of the particle state (x, v, F, σ) after `steps` steps of `scene`.
+fn state_bits(scene: &Scene, models: &ModelRegistry, steps: usize) -> Vec<u64> {
+    let mut sim = mpmice_systems::setup::build_with(scene, models, 2).expect("scene builds");
+    for _ in 0..steps {
+        sim.step().expect("step");
+    }
+    let mut q = sim.world.query::<&Particles>();
+    let p = q.iter(&sim.world).next().unwrap();
+    let vecs = p.x.iter().chain(p.v.iter()).flat_map(|v| v.to_array());
+    let mats = p
+        .def_grad
+        .iter()
+        .chain(p.stress.iter())
+        .flat_map(|m| m.to_cols_array());
+    vecs.chain(mats).map(f64::to_bits).collect()
+}
+
+/// A pointwise model (`register_pointwise`: σ evaluated inside the particle update) and the
+/// same model registered with its own stress system (`register`) run bit for bit alike: the
+/// fused evaluation is only a bookkeeping change. Linear elastic on the vibrating bar and
+/// neo-Hookean through the elastic drop's impact.
+#[test]
+fn pointwise_and_own_pass_stress_updates_agree_bitwise() {
+    use mpmice_scenarios::scenes::mpm::elastic_drop;
+    use mpmice_systems::models::NeoHookean;
+    let mut r = ModelRegistry::default();
+    r.register::<LinearElastic>("linear_elastic_own_pass", |_, p| {
+        let get = |k: &str| p.get(k).and_then(|v| v.as_float()).ok_or(k.to_string());
+        Ok(LinearElastic::new(
+            get("youngs_modulus")?,
+            get("poisson_ratio")?,
+        ))
+    });
+    r.register::<NeoHookean>("neo_hookean_own_pass", |m, p| {
+        let get = |k: &str| p.get(k).and_then(|v| v.as_float()).ok_or(k.to_string());
+        Ok(NeoHookean::new(
+            get("youngs_modulus")?,
+            get("poisson_ratio")?,
+            m.density,
+            false,
+        ))
+    });
+    let own_pass = |s: &Scene, name: &str| {
+        let (e, nu) = match s.materials[0].model {
+            Some(ConstitutiveSpec::LinearElastic {
+                youngs_modulus,
+                poisson_ratio,
+            })
+            | Some(ConstitutiveSpec::NeoHookean {
+                youngs_modulus,
+                poisson_ratio,
+                ..
+            }) => (youngs_modulus, poisson_ratio),
+            _ => panic!("built-in model expected"),
+        };
+        s.with_overrides(&[format!(
+            "materials.0.model = {{ type = \"custom\", name = \"{name}\", params = {{ youngs_modulus = {e:?}, poisson_ratio = {nu:?} }} }}"
+        )])
+        .unwrap()
+    };
+    let mut bar = vibrating_bar();
+    bar.resolution = 32;
+    let mut drop = elastic_drop();
+    drop.resolution = 16;
+    for (scene, name, steps) in [
+        (bar, "linear_elastic_own_pass", 200),
+        (drop, "neo_hookean_own_pass", 300),
+    ] {
+        let fused = state_bits(&scene, &r, steps);
+        let separate = state_bits(&own_pass(&scene, name), &r, steps);
+        assert!(
+            fused == separate,
+            "{}: the two stress updates differ",
+            scene.name
+        );
+    }
+}
+
+/// A model's stress at t = 0 is its σ(F⁰), evaluated when the simulation is built (the stress
+/// is otherwise updated at the end of each step, so the first step's internal force needs it).
+#[test]
+fn initial_stress_is_the_models_stress_at_setup() {
+    #[derive(Component)]
+    struct Prestressed(f64);
+    impl ConstitutiveModel for Prestressed {
+        fn update_stress(&mut self, p: &mut Particles, _dt: f64) {
+            p.stress
+                .fill(glam::DMat3::from_diagonal(glam::DVec3::splat(self.0)));
+        }
+        fn wave_speed(&self, density: f64) -> f64 {
+            (100.0 / density).sqrt()
+        }
+        fn eos(&self) -> SolidEos {
+            LinearElastic::new(100.0, 0.0).eos()
+        }
+    }
+    let mut r = ModelRegistry::default();
+    r.register::<Prestressed>("prestressed", |_, _| Ok(Prestressed(-3.5)));
+    let s = vibrating_bar()
+        .with_overrides(&[
+            "materials.0.model = { type = \"custom\", name = \"prestressed\" }".to_string(),
+        ])
+        .unwrap();
+    let mut sim = mpmice_systems::setup::build_with(&s, &r, 1).expect("scene builds");
+    let mut q = sim.world.query::<&Particles>();
+    let p = q.iter(&sim.world).next().unwrap();
+    assert!(!p.stress.is_empty());
+    assert!(
+        p.stress
+            .iter()
+            .all(|s| s.x_axis.x == -3.5 && s.z_axis.z == -3.5)
+    );
+}

@@ -228,18 +228,17 @@ fn mpm_only_schedule_has_no_fluid_systems() {
             .map(|e| e.name.clone())
             .collect::<Vec<_>>()
     };
+    // Without fluids the internal force joins the step-1 scatter (nothing in steps 7 and 8),
+    // and the (pointwise) linear-elastic stress is updated last, inside the particle update.
     assert_eq!(
         names(Step::ParticlesToGrid),
-        vec!["particles_to_grid<2, 3>"]
+        vec!["particles_to_grid_with_forces<2, 3>"]
     );
+    assert!(names(Step::AccumulateSources).is_empty());
+    assert!(names(Step::MaterialStresses).is_empty());
     assert_eq!(
-        names(Step::AccumulateSources),
-        vec!["grid_acceleration<2, 3>"]
-    );
-    assert_eq!(names(Step::AdvectSolids), vec!["advect_particles<2, 3>"]);
-    assert_eq!(
-        names(Step::MaterialStresses),
-        vec!["update_stress<LinearElastic>"]
+        names(Step::AdvectSolids),
+        vec!["advect_particles_with_stress<2, 3, LinearElastic>"]
     );
 }
 
@@ -386,5 +385,68 @@ fn two_solid_materials_do_not_interact_without_contact() {
         };
         let dv = p.v.iter().fold(0.0f64, |a, v| a.max((*v - v0).length()));
         assert!(dv < 1e-12, "material {}: velocity changed by {dv}", m.name);
+    }
+}
+
+/// The two places the internal force can be scattered (`ForcePath`: in step 8 after the fluid
+/// pressure, as coupled scenes need, or fused into the step-1 scatter) give bitwise-identical
+/// particle and node states, in 1D, 2D and 3D with both shape functions, through wall contact
+/// (elastic drop) and damping-free free flight.
+#[test]
+fn fused_and_split_internal_force_paths_agree_bitwise() {
+    use mpmice_systems::mpm::ForcePath;
+    let three_d = bench_block_n(12)
+        .with_overrides(&[
+            "dimension=3".to_string(),
+            "domain.upper=[1.0, 1.0, 1.0]".to_string(),
+            "materials.0.regions.0.shape={ type = \"box\", lower = [0.25, 0.25, 0.25], upper = [0.75, 0.75, 0.75] }".to_string(),
+        ])
+        .unwrap();
+    let mut bar = mpmice_scenarios::scenes::mpm::vibrating_bar();
+    bar.resolution = 32;
+    let mut drop = elastic_drop();
+    drop.resolution = 24;
+    let mut scenes = Vec::new();
+    for shape in [ShapeFunction::Linear, ShapeFunction::Gimp] {
+        for s in [&three_d, &bar, &drop] {
+            let mut s = s.clone();
+            s.shape_function = shape;
+            scenes.push(s);
+        }
+    }
+    for s in &scenes {
+        let run = |path| {
+            let models = mpmice_systems::models::ModelRegistry::default();
+            let b = mpmice_systems::setup::build_builder_on(s, &models, path).unwrap();
+            let (world, schedule, listing) = b.build();
+            let mut sim = Simulation::new(world, schedule, listing, 2);
+            steps(&mut sim, 60);
+            let mut bits = state_bits(&mut sim);
+            let mut q = sim.world.query::<&NodeFields>();
+            let n = q.iter(&sim.world).next().unwrap();
+            for field in [&n.vel, &n.vel_new, &n.acc, &n.f_int] {
+                bits.extend(field.iter().flat_map(|v| v.to_array()).map(f64::to_bits));
+            }
+            (bits, sim.listing)
+        };
+        let (split, split_listing) = run(ForcePath::Split);
+        let (fused, fused_listing) = run(ForcePath::Fused);
+        assert!(
+            split_listing
+                .iter()
+                .any(|e| e.step == Step::AccumulateSources)
+                && !fused_listing
+                    .iter()
+                    .any(|e| e.step == Step::AccumulateSources),
+            "{}: the paths must differ in their schedules",
+            s.name
+        );
+        assert!(
+            split == fused,
+            "{} ({:?}, dimension {}): split and fused paths differ",
+            s.name,
+            s.shape_function,
+            s.dimension
+        );
     }
 }

@@ -10,13 +10,17 @@
 //!   velocities (3) so that the face exchange sees the θ modified by the sources. We have no
 //!   phase-change model yet (no effect schedules a system in step 4), so the paper's order is
 //!   kept; a phase-change model will have to move its volume-fraction update into step 3.
-//! * **Step 7, solid stress (update stress last, USL).** Uintah computes the solid stress at
-//!   the end of the step (after the grid→particle update, from the exchanged grid velocity).
-//!   We keep step 7 in place and let the constitutive-model systems compute σ_p from the
-//!   deformation gradient F_p that step 13 of the previous timestep produced (from L_p
-//!   evaluated with v*). The arithmetic is exactly Uintah's USL: the internal force of step 8
-//!   uses σ(F^n), and F^{n+1} = (I + Δt L) F^n with L from v*; only the bookkeeping point
-//!   differs. The first step uses σ(F⁰) = the initial stress.
+//! * **Solid stress: update stress last (USL), as Uintah does.** Uintah computes σ_p^{n+1}
+//!   at the end of step 13, right after the grid→particle update has produced F_p^{n+1} from
+//!   L_p evaluated with the exchanged grid velocity v*; the internal force of the next step
+//!   uses that σ. We do the same: each constitutive-model system runs in step 13, after the
+//!   particle update, and the initial stress σ(F⁰) is evaluated once when the simulation is
+//!   built ([`SimBuilder::add_initial`]). Step 7 keeps what it does in the paper for the
+//!   current step: the fluid viscous stress and, in coupled scenes, the fluid pressure the
+//!   solid stress is combined with. Because σ^n is known before step 1, a scene without
+//!   fluids (no pressure to add) scatters the internal force together with mass and momentum
+//!   in step 1 and forms v* there (the MPM module's `ForcePath`); coupled scenes keep the
+//!   internal force and grid acceleration in step 8.
 //! * **Steps 12 and 13.** Uintah runs 13 (particles) before 12 (fluid advection); the two are
 //!   independent (different materials, different fields), so the paper's order is kept.
 //!
@@ -49,7 +53,8 @@ pub enum Step {
     PressureIncrement,
     /// 6: face-centred pressure.
     FacePressure,
-    /// 7: material stresses (solid constitutive models, fluid viscous stress).
+    /// 7: material stresses (fluid viscous stress; the solid constitutive update runs last,
+    /// in step 13, see the module doc).
     MaterialStresses,
     /// 8: accumulate momentum/energy sources (and the MPM grid acceleration).
     AccumulateSources,
@@ -61,7 +66,7 @@ pub enum Step {
     SpecificVolume,
     /// 12: advect fluids.
     AdvectFluids,
-    /// 13: advect solids (grid → particles).
+    /// 13: advect solids (grid → particles), then the solid stress σ^{n+1}.
     AdvectSolids,
     /// Invariant checks and advancing the clock, after step 13.
     Diagnostics,
@@ -126,6 +131,10 @@ struct Mark(usize);
 #[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct TimestepSchedule;
 
+/// The label of the schedule run once when the simulation is built.
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct InitialSchedule;
+
 /// Wall time spent in each step set, accumulated over steps.
 #[derive(Resource, Clone, Debug, Default)]
 pub struct StepTimings {
@@ -170,6 +179,8 @@ pub struct SimBuilder {
     /// The effects the scene declared.
     pub effects: Effects,
     schedule: Schedule,
+    initial: Schedule,
+    initial_count: usize,
     systems: Vec<(Step, usize, String)>,
     registered: std::collections::BTreeSet<String>,
 }
@@ -180,12 +191,16 @@ impl SimBuilder {
         let mut schedule = Schedule::new(TimestepSchedule);
         schedule.set_executor(SingleThreadedExecutor::new());
         schedule.set_apply_final_deferred(false);
+        let mut initial = Schedule::new(InitialSchedule);
+        initial.set_executor(SingleThreadedExecutor::new());
         let mut world = World::new();
         world.init_resource::<StepTimings>();
         Self {
             world,
             effects,
             schedule,
+            initial,
+            initial_count: 0,
             systems: Vec::new(),
             registered: Default::default(),
         }
@@ -201,6 +216,21 @@ impl SimBuilder {
         let slot = self.systems.len();
         self.schedule.add_systems(system.in_set(Slot(slot)));
         self.systems.push((step, slot, name));
+    }
+
+    /// Add `system` to the systems run once, in insertion order, when the simulation is built
+    /// (after every material exists; e.g. the initial stress σ(F⁰)). A restart then
+    /// overwrites the state they computed with the checkpoint's.
+    pub fn add_initial<M>(
+        &mut self,
+        system: impl IntoScheduleConfigs<ScheduleSystem, M> + 'static,
+    ) {
+        let n = self.initial_count;
+        self.initial.add_systems(system.in_set(Slot(n)));
+        if n > 0 {
+            self.initial.configure_sets(Slot(n).after(Slot(n - 1)));
+        }
+        self.initial_count += 1;
     }
 
     /// Run `f` only the first time `key` is seen (e.g. register a model's systems once even
@@ -270,6 +300,7 @@ impl SimBuilder {
         self.schedule
             .initialize(&mut self.world)
             .expect("schedule graph");
+        self.initial.run(&mut self.world);
         (self.world, self.schedule, listing)
     }
 }

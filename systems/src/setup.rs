@@ -3,6 +3,7 @@
 //! only the systems of the scene's effects.
 
 use crate::models::ModelRegistry;
+use crate::mpm::ForcePath;
 use glam::DVec3;
 use mpmice_engine::components::{Material, ParticleLayout, Particles, Phase};
 use mpmice_engine::effects::Effect;
@@ -22,6 +23,16 @@ pub fn build(scene: &Scene, threads: usize) -> Result<Simulation, SceneErrors> {
 
 /// Build the world and schedule only (for `mpmice schedule` and tests).
 pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder, SceneErrors> {
+    build_builder_on(scene, models, ForcePath::for_scene(scene))
+}
+
+/// [`build_builder`] with the MPM internal-force path chosen by the caller (tests compare the
+/// two paths).
+pub fn build_builder_on(
+    scene: &Scene,
+    models: &ModelRegistry,
+    force_path: ForcePath,
+) -> Result<SimBuilder, SceneErrors> {
     scene.validate()?;
     let has_solid = scene.materials.iter().any(|m| m.model.is_some());
     let has_fluid = scene.materials.iter().any(|m| m.eos.is_some());
@@ -69,6 +80,7 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
     b.add(Step::TimeStep, crate::core::reset_time_step_proposal);
 
     let mut errors = Vec::new();
+    let mut installers = Vec::new();
     for (i, spec) in scene.materials.iter().enumerate() {
         let phase = if spec.model.is_some() {
             Phase::Solid
@@ -84,11 +96,10 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
         };
         let entity = b.world.spawn(material).id();
         match phase {
-            Phase::Solid => {
-                if let Err(e) = spawn_solid(&mut b, scene, i, &grid, models, entity) {
-                    errors.push(e);
-                }
-            }
+            Phase::Solid => match spawn_solid(&mut b, scene, i, &grid, models, entity) {
+                Ok(install) => installers.push((install, entity)),
+                Err(e) => errors.push(e),
+            },
             Phase::Fluid => {
                 if let Err(mut e) = crate::ice::spawn_fluid(&mut b, scene, i, &grid, entity) {
                     errors.append(&mut e.0);
@@ -100,7 +111,11 @@ pub fn build_builder(scene: &Scene, models: &ModelRegistry) -> Result<SimBuilder
         return Err(SceneErrors(errors));
     }
     if effects.has(Effect::SolidMechanics) {
-        crate::mpm::schedule(&mut b, scene)?;
+        crate::mpm::schedule(&mut b, scene, force_path)?;
+    }
+    // The constitutive models join step 13 after the particle update (update stress last).
+    for (install, entity) in installers {
+        install(&mut b, entity);
     }
     if effects.has(Effect::FluidFlow) {
         crate::ice::schedule(&mut b, scene);
@@ -121,7 +136,7 @@ pub fn build_with(
     Ok(Simulation::new(world, schedule, listing, threads))
 }
 
-/// Seed particles of solid material `i` and install its constitutive model.
+/// Seed particles of solid material `i`; returns the installer of its constitutive model.
 fn spawn_solid(
     b: &mut SimBuilder,
     scene: &Scene,
@@ -129,7 +144,7 @@ fn spawn_solid(
     grid: &Grid,
     models: &ModelRegistry,
     entity: bevy_ecs::entity::Entity,
-) -> Result<(), SceneError> {
+) -> Result<crate::models::ModelInstaller, SceneError> {
     let spec = &scene.materials[i];
     let field = |k: &str| format!("materials[{i}].{k}");
     let model_spec = spec.model.as_ref().expect("solid has a model");
@@ -153,8 +168,12 @@ fn spawn_solid(
         store_vel_grad: installed.needs_velocity_gradient,
     };
     b.world.entity_mut(entity).insert((particles, layout));
-    (installed.install)(b, entity);
-    Ok(())
+    if installed.pointwise {
+        b.world
+            .entity_mut(entity)
+            .insert(crate::mpm::StressInParticleUpdate);
+    }
+    Ok(installed.install)
 }
 
 /// Particles on a regular lattice of `particles_per_cell`^dim points per cell, kept where a

@@ -1,12 +1,14 @@
 //! Small-strain linear elasticity (paper step 7, a solid's stress from its deformation):
 //! σ = λ tr(ε) I + 2μ ε with ε = ½(F + Fᵀ) − I; ψ = ½λ tr(ε)² + μ ε:ε per unit initial volume.
 
-use super::{ConstitutiveModel, SolidEos, SolidEosKind, lame};
+use super::{
+    ConstitutiveModel, PointState, PointwiseStress, SolidEos, SolidEosKind, lame,
+    update_stress_pointwise,
+};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
-use mpmice_engine::par::{MIN_LEN, sum_by};
-use rayon::prelude::*;
+use mpmice_engine::par::sum_by;
 
 /// Linear elastic parameters.
 #[derive(Component, Clone, Debug)]
@@ -39,14 +41,16 @@ impl LinearElastic {
     }
 }
 
+impl PointwiseStress for LinearElastic {
+    #[inline(always)]
+    fn stress_at(&self, s: PointState) -> DMat3 {
+        self.stress(s.def_grad)
+    }
+}
+
 impl ConstitutiveModel for LinearElastic {
-    fn update_stress(&mut self, p: &mut Particles, _dt: f64) {
-        let me = &*self;
-        p.stress
-            .par_iter_mut()
-            .zip(p.def_grad.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|(s, f)| *s = me.stress(f));
+    fn update_stress(&mut self, p: &mut Particles, dt: f64) {
+        update_stress_pointwise(self, p, dt);
     }
 
     fn wave_speed(&self, density: f64) -> f64 {

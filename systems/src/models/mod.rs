@@ -1,8 +1,9 @@
 //! Constitutive models of solids (paper step 7) and how a model plugs into the engine.
 //!
 //! A model is a component on the material entity (its parameters and any per-particle history
-//! it keeps) plus one system in [`Step::MaterialStresses`] that updates the Cauchy stress of
-//! that material's particles. Implement [`ConstitutiveModel`] and register it by name with
+//! it keeps) plus one system that updates the Cauchy stress of that material's particles. The
+//! system runs in [`Step::AdvectSolids`], right after the particle update (update stress
+//! last, as the reference does: see `mpmice_engine::schedule`), and once at setup for σ(F⁰). Implement [`ConstitutiveModel`] and register it by name with
 //! [`ModelRegistry::register`]; a scene then selects it with
 //! `model = { type = "custom", name = "...", params = { ... } }`. Nothing in `engine` or
 //! `systems` has to change (the test `tests/custom_model.rs` does exactly this).
@@ -13,11 +14,13 @@
 
 use bevy_ecs::component::Mutable;
 use bevy_ecs::prelude::*;
+use glam::DMat3;
 use mpmice_engine::components::Particles;
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::{SimClock, TimeStepControl};
 use mpmice_engine::scene::{ConstitutiveSpec, MaterialSpec};
 use mpmice_engine::schedule::{SimBuilder, Step};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -30,9 +33,10 @@ pub use neo_hookean::NeoHookean;
 
 /// A constitutive model of a solid material.
 pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'static {
-    /// Update σ_p of every particle of the material (USL: from the current deformation
-    /// gradient F_p, and L_p if [`ConstitutiveModel::needs_velocity_gradient`]). `dt` is the
-    /// step that produced the current F.
+    /// Update σ_p of every particle of the material (USL: from the deformation gradient F_p
+    /// the particle update just produced, and L_p if
+    /// [`ConstitutiveModel::needs_velocity_gradient`]). `dt` is the step that produced F_p
+    /// (0 in the initial evaluation at setup).
     fn update_stress(&mut self, particles: &mut Particles, dt: f64);
 
     /// Dilatational wave speed √((K + 4G/3)/ρ) (m/s) at micro-density ρ, for the stable
@@ -52,6 +56,57 @@ pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'st
     fn strain_energy(&self, _particles: &Particles) -> Option<f64> {
         None
     }
+}
+
+/// What a pointwise stress law sees at one particle: the state the particle update of step 13
+/// has just produced, and the stress of the step before.
+#[derive(Clone, Copy, Debug)]
+pub struct PointState<'a> {
+    /// F_p^{n+1}.
+    pub def_grad: &'a DMat3,
+    /// L_p = Σ_i v*_i ⊗ ∇S_ip of this step (zero in the evaluation at setup).
+    pub vel_grad: &'a DMat3,
+    /// σ_p^n.
+    pub stress: &'a DMat3,
+    /// The step that produced F_p^{n+1} (0 at setup).
+    pub dt: f64,
+}
+
+/// A model whose stress at a particle depends only on that particle's F, L, σ^n and Δt (no
+/// other per-particle history). It is evaluated inside the particle update of step 13, in
+/// the same pass over the particles, instead of in a system of its own (one pass over the
+/// particle columns less per step). Register it with [`ModelRegistry::register_pointwise`];
+/// its [`ConstitutiveModel::update_stress`] (used once at setup) can simply call
+/// [`update_stress_pointwise`].
+pub trait PointwiseStress: ConstitutiveModel {
+    /// σ_p^{n+1}.
+    fn stress_at(&self, s: PointState) -> DMat3;
+}
+
+/// [`ConstitutiveModel::update_stress`] of a pointwise model: [`PointwiseStress::stress_at`]
+/// at every particle (L_p is zero unless the model stores it).
+pub fn update_stress_pointwise<M: PointwiseStress>(model: &M, p: &mut Particles, dt: f64) {
+    let Particles {
+        def_grad,
+        vel_grad,
+        stress,
+        ..
+    } = p;
+    let stored_l = vel_grad.len() == def_grad.len();
+    stress
+        .par_iter_mut()
+        .zip(def_grad.par_iter())
+        .enumerate()
+        .with_min_len(mpmice_engine::par::MIN_LEN)
+        .for_each(|(i, (s, f))| {
+            let l = if stored_l { vel_grad[i] } else { DMat3::ZERO };
+            *s = model.stress_at(PointState {
+                def_grad: f,
+                vel_grad: &l,
+                stress: s,
+                dt,
+            });
+        });
 }
 
 /// How to ask a material's model for its strain energy without knowing its type.
@@ -135,7 +190,7 @@ pub fn lame(youngs: f64, poisson: f64) -> (f64, f64) {
     (lambda, mu)
 }
 
-/// σ update system of model `M`, in step 7.
+/// σ update system of model `M`, at the end of step 13 (and once at setup).
 pub fn update_stress<M: ConstitutiveModel>(
     clock: Res<SimClock>,
     mut q: Query<(&mut M, &mut Particles)>,
@@ -186,6 +241,8 @@ pub struct InstalledModel {
     pub eos: SolidEos,
     /// Whether L_p must be stored.
     pub needs_velocity_gradient: bool,
+    /// Whether the stress is evaluated inside the particle update ([`PointwiseStress`]).
+    pub pointwise: bool,
 }
 
 /// Name → constitutive-model factory.
@@ -200,14 +257,14 @@ impl Default for ModelRegistry {
         let mut r = Self {
             factories: BTreeMap::new(),
         };
-        r.register::<LinearElastic>("linear_elastic", |m, _| match &m.model {
+        r.register_pointwise::<LinearElastic>("linear_elastic", |m, _| match &m.model {
             Some(ConstitutiveSpec::LinearElastic {
                 youngs_modulus,
                 poisson_ratio,
             }) => Ok(LinearElastic::new(*youngs_modulus, *poisson_ratio)),
             _ => Err("expected linear_elastic".into()),
         });
-        r.register::<NeoHookean>("neo_hookean", |m, _| match &m.model {
+        r.register_pointwise::<NeoHookean>("neo_hookean", |m, _| match &m.model {
             Some(ConstitutiveSpec::NeoHookean {
                 youngs_modulus,
                 poisson_ratio,
@@ -227,10 +284,33 @@ impl Default for ModelRegistry {
 impl ModelRegistry {
     /// Register model `M` under `name`. `make` builds it from the material and the scene's
     /// `params` table; an `Err(message)` is reported as an error of `materials[i].model`.
+    /// Its stress system runs in step 13 after the particle update.
     pub fn register<M: ConstitutiveModel>(
         &mut self,
         name: &str,
         make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+    ) {
+        self.register_with(name, make, false, |b| {
+            b.add(Step::AdvectSolids, update_stress::<M>)
+        });
+    }
+
+    /// Register a pointwise model `M` under `name` (as [`ModelRegistry::register`]); its
+    /// stress is evaluated inside the particle update of step 13.
+    pub fn register_pointwise<M: PointwiseStress>(
+        &mut self,
+        name: &str,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+    ) {
+        self.register_with(name, make, true, crate::mpm::g2p::add_with_stress::<M>);
+    }
+
+    fn register_with<M: ConstitutiveModel>(
+        &mut self,
+        name: &str,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+        pointwise: bool,
+        add_stress_update: fn(&mut SimBuilder),
     ) {
         let key = name.to_string();
         let factory: ModelFactory = Arc::new(move |spec: &MaterialSpec, params: &toml::Table| {
@@ -249,11 +329,13 @@ impl ModelRegistry {
                     ));
                     b.once(std::any::type_name::<M>(), |b| {
                         b.add(Step::TimeStep, propose_time_step::<M>);
-                        b.add(Step::MaterialStresses, update_stress::<M>);
+                        add_stress_update(b);
+                        b.add_initial(update_stress::<M>);
                     });
                 }),
                 eos,
                 needs_velocity_gradient,
+                pointwise,
             })
         });
         self.factories.insert(key, factory);

@@ -7,12 +7,14 @@
 //! Its volumetric part p = −½K(J − 1/J) (relative to p_ref) is the equilibration EOS
 //! ([`SolidEosKind::NeoHookean`]).
 
-use super::{ConstitutiveModel, SolidEos, SolidEosKind, lame};
+use super::{
+    ConstitutiveModel, PointState, PointwiseStress, SolidEos, SolidEosKind, lame,
+    update_stress_pointwise,
+};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
-use mpmice_engine::par::{MIN_LEN, sum_by};
-use rayon::prelude::*;
+use mpmice_engine::par::sum_by;
 
 /// Neo-Hookean parameters.
 #[derive(Component, Clone, Debug)]
@@ -62,14 +64,16 @@ impl NeoHookean {
     }
 }
 
+impl PointwiseStress for NeoHookean {
+    #[inline(always)]
+    fn stress_at(&self, s: PointState) -> DMat3 {
+        self.stress(s.def_grad)
+    }
+}
+
 impl ConstitutiveModel for NeoHookean {
-    fn update_stress(&mut self, p: &mut Particles, _dt: f64) {
-        let me = &*self;
-        p.stress
-            .par_iter_mut()
-            .zip(p.def_grad.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|(s, f)| *s = me.stress(f));
+    fn update_stress(&mut self, p: &mut Particles, dt: f64) {
+        update_stress_pointwise(self, p, dt);
     }
 
     fn wave_speed(&self, density: f64) -> f64 {

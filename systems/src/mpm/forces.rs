@@ -1,4 +1,5 @@
-//! Step 8, the MPM part (paper Eqs. 7–8): internal force f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
+//! Step 8, the MPM part of a coupled scene (paper Eqs. 7–8; `ForcePath::Split`, see the
+//! `mpm` module doc; scenes without fluids do this in the step-1 scatter): internal force f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
 //! (p_p is the gauge fluid pressure at the particle in coupled runs, absent otherwise), grid
 //! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
 //! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).
@@ -29,7 +30,8 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
         let geom = scratch.geom;
         let (vol, stress, press) = (&p.vol, &p.stress, &p.pressure);
         let coupled = press.len() == p.len();
-        scratch.slabs.scatter::<D, N, 3, DMat3>(
+        scratch.slabs.scatter::<D, N, 4, 3, DMat3>(
+            &mut scratch.split_buffers,
             &geom,
             &p.x,
             |i| {
@@ -46,13 +48,46 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
             },
         );
         integrate_grid(&mut nodes, scratch, physics.gravity, physics.damping, dt);
-        let NodeFields {
-            vel, vel_new, acc, ..
-        } = &mut *nodes;
-        apply_constraints(&grid.0, &scratch.constraints, vel_new);
-        if dt > 0.0 {
-            recompute_constrained_acc(&grid.0, scratch, vel, vel_new, acc, dt);
-        }
+        constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
+    }
+}
+
+/// Eq. 8 at one node: a_i = f_int,i/m_i + g − c v_i; a node lighter than `tiny` feels only
+/// gravity and damping, an empty node nothing.
+#[inline(always)]
+pub fn node_acceleration(
+    m: f64,
+    v: DVec3,
+    f: DVec3,
+    tiny: f64,
+    gravity: DVec3,
+    damping: f64,
+) -> DVec3 {
+    if m > tiny {
+        f / m + gravity - damping * v
+    } else if m > 0.0 {
+        gravity - damping * v
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// The velocity BCs on v*, then a = (v* − v)/Δt on the constrained node planes, so the FLIP
+/// update sees the BCs.
+pub fn constrain_updated_velocity(
+    grid: &mpmice_engine::grid::Grid,
+    constraints: &[super::NodeConstraint],
+    nodes: &mut NodeFields,
+    dt: f64,
+) {
+    let NodeFields {
+        vel, vel_new, acc, ..
+    } = nodes;
+    apply_constraints(grid, constraints, vel_new);
+    if dt > 0.0 {
+        super::for_each_constrained_node(grid, constraints, |n, _| {
+            acc[n] = (vel_new[n] - vel[n]) / dt;
+        });
     }
 }
 
@@ -89,34 +124,13 @@ fn integrate_grid(
                 return;
             }
             // The same binning as the P2G: the sources cover exactly `range`.
-            let src = slabs.sources(k);
+            let src = slabs.sources(&scratch.split_buffers, k);
             src.for_each_node(|i, s| {
                 let fi = DVec3::new(s[0], s[1], s[2]);
                 f[i] = fi;
-                let mi = m[i];
-                let ai = if mi > tiny {
-                    fi / mi + gravity - damping * v[i]
-                } else if mi > 0.0 {
-                    gravity - damping * v[i]
-                } else {
-                    DVec3::ZERO
-                };
+                let ai = node_acceleration(m[i], v[i], fi, tiny, gravity, damping);
                 a[i] = ai;
                 vn[i] = v[i] + dt * ai;
             });
         });
-}
-
-/// a = (v* − v)/Δt on the constrained node planes, so the FLIP update sees the BCs.
-fn recompute_constrained_acc(
-    grid: &mpmice_engine::grid::Grid,
-    scratch: &MpmScratch,
-    vel: &[DVec3],
-    vel_new: &[DVec3],
-    acc: &mut [DVec3],
-    dt: f64,
-) {
-    super::for_each_constrained_node(grid, &scratch.constraints, |n, _| {
-        acc[n] = (vel_new[n] - vel[n]) / dt;
-    });
 }

@@ -1,11 +1,21 @@
 //! MPM for solids (paper §2.3, Eqs. 5–10; steps 1, 7, 8 and 13 of §2.4).
 //!
 //! * Step 1 ([`p2g`]): lumped nodal mass and momentum, nodal velocity v_i (Eqs. 5–6), velocity BCs.
-//! * Step 7: σ_p from F_p by the material's constitutive model (`models::update_stress`).
 //! * Step 8 ([`forces`]): internal force f_int = −Σ_p V_p σ_p ∇S_ip (Eq. 7), grid acceleration
 //!   a_i = f_int/m_i + g − c·v_i and v*_i = v_i + Δt a_i (Eq. 8), BCs on v*.
 //! * Step 13 ([`g2p`]): FLIP particle update (Eqs. 9–10), L_p, F_p, V_p, and the particle
-//!   health check (non-finite state, J ≤ 0, particle leaving the grid).
+//!   health check (non-finite state, J ≤ 0, particle leaving the grid); then σ_p^{n+1} from
+//!   F_p^{n+1} by the material's constitutive model (update stress last: see the chain's doc
+//!   in `mpmice_engine::schedule`), in the same pass for a pointwise model
+//!   (`models::PointwiseStress`), else in the model's own system after it.
+//!
+//! **Where the internal force is scattered ([`ForcePath`]).** f_int uses σ^n, known since the
+//! end of the previous step. In a coupled scene it also needs the particle's fluid pressure,
+//! which step 7 interpolates from this step's equilibrium pressure, so Eqs. 7–8 run in step 8
+//! ([`ForcePath::Split`]). A scene without fluids has no such pressure: the internal force then
+//! goes into the step-1 scatter with the mass and momentum, and step 1 finishes with a_i and
+//! v*_i ([`ForcePath::Fused`], one scatter and one node pass instead of two each). Both paths
+//! do the same arithmetic in the same order (a test checks they agree bit for bit).
 //!
 //! Each system is monomorphised over the number of active axes `D` and the stencil width `N`
 //! (2 linear, 3 uGIMP), see [`shape`]. Scatters go through [`slabs`] (deterministic, no atomics).
@@ -68,8 +78,13 @@ pub struct NodeConstraint {
 pub struct MpmScratch {
     /// Shape-function constants of this material.
     pub geom: ShapeGeom,
-    /// Particle binning and slab scatter buffers.
+    /// Particle binning into slabs.
     pub slabs: Slabs,
+    /// Slab buffers of the split path: mass and momentum in step 1, then the internal force
+    /// in step 8 (4 values per node).
+    pub split_buffers: Vec<[f64; 4]>,
+    /// Slab buffers of the fused path: mass, momentum and internal force (8 values per node).
+    pub fused_buffers: Vec<[f64; 8]>,
     /// In-plane node range of plane k written by the last P2G (`None`: no mass; such planes
     /// and the nodes outside the range are zero and skipped).
     pub plane_range: Vec<Option<[usize; 2]>>,
@@ -154,9 +169,46 @@ pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut 
     });
 }
 
+/// Marks a solid material whose model evaluates its stress inside the particle update
+/// (`models::PointwiseStress`); the plain particle update skips it.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct StressInParticleUpdate;
+
+/// The scene's MPM stencil: active axes and nodes per axis (2 linear, 3 uGIMP).
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct MpmStencil {
+    /// Active axes.
+    pub dim: usize,
+    /// Nodes per axis.
+    pub width: usize,
+}
+
+/// Where the internal force of Eq. 7 is scattered (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForcePath {
+    /// Mass and momentum in step 1, internal force and grid acceleration in step 8.
+    Split,
+    /// Mass, momentum and internal force in one step-1 scatter, which also computes a_i and v*_i.
+    Fused,
+}
+
+impl ForcePath {
+    /// The path a scene needs: split when fluids add their pressure to the solid stress.
+    pub fn for_scene(scene: &Scene) -> Self {
+        if scene
+            .effect_set()
+            .has(mpmice_engine::effects::Effect::FluidFlow)
+        {
+            ForcePath::Split
+        } else {
+            ForcePath::Fused
+        }
+    }
+}
+
 /// Add the MPM systems of the scene to the schedule and the MPM scratch components to the
 /// solid material entities.
-pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
+pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<(), SceneErrors> {
     let grid = scene.grid();
     let faces = scene.domain.boundaries.as_array();
     let constraints = node_constraints(&grid, &faces).map_err(|e| SceneErrors(vec![e]))?;
@@ -174,11 +226,21 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
         lo[d] -= 0.5 * grid.dx[d];
         hi[d] += 0.5 * grid.dx[d];
     }
-    let mut q = b
-        .world
-        .query::<(Entity, &Material, &mut Particles, &ParticleLayout)>();
+    b.world.insert_resource(MpmStencil {
+        dim: grid.dim,
+        width,
+    });
+    let mut q = b.world.query::<(
+        Entity,
+        &Material,
+        &mut Particles,
+        &ParticleLayout,
+        Has<StressInParticleUpdate>,
+    )>();
     let mut solids = Vec::new();
-    for (e, m, mut p, l) in q.iter_mut(&mut b.world) {
+    let mut plain_update = false;
+    for (e, m, mut p, l, in_update) in q.iter_mut(&mut b.world) {
+        plain_update |= !in_update;
         // L_p is stored only for models that ask for it.
         let n = p.len();
         if l.store_vel_grad && p.vel_grad.len() != n {
@@ -187,9 +249,16 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
         solids.push((e, m.density, n, l.half_width));
     }
     for (e, density, n, half_width) in solids {
+        let slabs = Slabs::new(&grid, width, n);
+        let (split_buffers, fused_buffers) = match path {
+            ForcePath::Split => (slabs.buffer(), Vec::new()),
+            ForcePath::Fused => (Vec::new(), slabs.buffer()),
+        };
         let scratch = MpmScratch {
             geom: ShapeGeom::new(&grid, half_width),
-            slabs: Slabs::new(&grid, width, n),
+            slabs,
+            split_buffers,
+            fused_buffers,
             plane_range: vec![None; grid.node_dims()[grid.dim - 1]],
             tiny_mass: light_fraction * density * grid.cell_volume(),
             constraints: constraints.clone(),
@@ -201,9 +270,21 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) -> Result<(), SceneErrors> {
     }
     macro_rules! add_all {
         ($d:literal, $n:literal) => {{
-            b.add(Step::ParticlesToGrid, p2g::particles_to_grid::<$d, $n>);
-            b.add(Step::AccumulateSources, forces::grid_acceleration::<$d, $n>);
-            b.add(Step::AdvectSolids, g2p::advect_particles::<$d, $n>);
+            match path {
+                ForcePath::Split => {
+                    b.add(Step::ParticlesToGrid, p2g::particles_to_grid::<$d, $n>);
+                    b.add(Step::AccumulateSources, forces::grid_acceleration::<$d, $n>);
+                }
+                ForcePath::Fused => {
+                    b.add(
+                        Step::ParticlesToGrid,
+                        p2g::particles_to_grid_with_forces::<$d, $n>,
+                    );
+                }
+            }
+            if plain_update {
+                b.add(Step::AdvectSolids, g2p::advect_particles::<$d, $n>);
+            }
         }};
     }
     match (grid.dim, width) {

@@ -1,44 +1,147 @@
 //! Step 1, particles → grid (paper Eqs. 5–6): lumped nodal mass m_i = Σ_p S_ip m_p, momentum
 //! Σ_p S_ip m_p v_p and nodal velocity v_i = (Σ_p S_ip m_p v_p)/m_i, then the velocity BCs.
 //! Mass and momentum go in one fused scatter.
+//!
+//! In a scene without fluids (`ForcePath::Fused`, see the `mpm` module doc) the same scatter
+//! also carries the internal force f_int,i = −Σ_p V_p σ_p^n ∇S_ip (Eq. 7), and the node pass
+//! that forms v_i goes on to a_i and v*_i = v_i + Δt a_i (Eq. 8), as step 8 does otherwise.
 
+use super::forces::{constrain_updated_velocity, node_acceleration};
+use super::shape::mat_vec;
+use super::slabs::PlaneSources;
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 use mpmice_engine::components::{NodeFields, Particles};
-use mpmice_engine::resources::GridRes;
+use mpmice_engine::resources::{GridRes, Physics, SimClock};
 use rayon::prelude::*;
 
-/// The P2G system for `D` active axes and stencil width `N`.
+/// The P2G system for `D` active axes and stencil width `N` (mass and momentum).
 pub fn particles_to_grid<const D: usize, const N: usize>(
     grid: Res<GridRes>,
     mut q: Query<(&Particles, &mut NodeFields, &mut MpmScratch)>,
 ) {
     for (p, mut nodes, mut scratch) in &mut q {
         let scratch = &mut *scratch;
-        let geom = scratch.geom;
-        if !scratch.slabs.keys_valid || scratch.slabs.keys.len() != p.len() {
-            scratch.slabs.compute_keys::<D, N>(&p.x, &geom);
-        }
-        scratch.slabs.sort();
-        scratch.slabs.keys_valid = false;
+        bin_particles::<D, N>(p, scratch);
         let (mass, vel) = (&p.mass, &p.v);
-        scratch.slabs.scatter::<D, N, 4, (f64, DVec3)>(
-            &geom,
+        scratch.slabs.scatter::<D, N, 4, 4, (f64, DVec3)>(
+            &mut scratch.split_buffers,
+            &scratch.geom,
             &p.x,
             |i| (mass[i], mass[i] * vel[i]),
             |&(m, mv), w, _| [w * m, w * mv.x, w * mv.y, w * mv.z],
         );
-        reduce_mass_and_velocity(&mut nodes, scratch);
+        let slabs = &scratch.slabs;
+        let buffers = &scratch.split_buffers;
+        for_each_plane(
+            &mut nodes,
+            &mut scratch.plane_range,
+            slabs.plane_size,
+            |k, n| {
+                let src = slabs.sources(buffers, k);
+                let [lo, hi] = src.range.unwrap_or([0, 0]);
+                let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
+                src.for_each_node(|i, s| {
+                    m[i - lo] = s[0];
+                    v[i - lo] = velocity(&s);
+                });
+                src.range
+            },
+        );
         apply_constraints(&grid.0, &scratch.constraints, &mut nodes.vel);
     }
 }
 
-/// Sum the slab buffers into m_i and v_i, plane by plane, over the in-plane range the
-/// particles reach; nodes that leave that range are zeroed once and skipped afterwards.
-fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
-    let slabs = &scratch.slabs;
-    let ps = slabs.plane_size;
+/// The P2G system of scenes without fluids: mass, momentum and internal force in one scatter,
+/// then v_i, a_i and v*_i in one node pass (Eqs. 5–8), then the velocity BCs on v and v*.
+pub fn particles_to_grid_with_forces<const D: usize, const N: usize>(
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    physics: Res<Physics>,
+    mut q: Query<(&Particles, &mut NodeFields, &mut MpmScratch)>,
+) {
+    let dt = clock.dt;
+    let (gravity, damping) = (physics.gravity, physics.damping);
+    for (p, mut nodes, mut scratch) in &mut q {
+        let scratch = &mut *scratch;
+        bin_particles::<D, N>(p, scratch);
+        let (mass, vel, vol, stress) = (&p.mass, &p.v, &p.vol, &p.stress);
+        scratch.slabs.scatter::<D, N, 8, 7, (f64, DVec3, DMat3)>(
+            &mut scratch.fused_buffers,
+            &scratch.geom,
+            &p.x,
+            |i| (mass[i], mass[i] * vel[i], stress[i] * (-vol[i])),
+            |(m, mv, vs), w, grad| {
+                let f = mat_vec::<D>(vs, grad);
+                [w * m, w * mv.x, w * mv.y, w * mv.z, f.x, f.y, f.z, 0.0]
+            },
+        );
+        let slabs = &scratch.slabs;
+        let buffers = &scratch.fused_buffers;
+        let tiny = scratch.tiny_mass;
+        for_each_plane(
+            &mut nodes,
+            &mut scratch.plane_range,
+            slabs.plane_size,
+            |k, n| {
+                let src: PlaneSources<'_, 8> = slabs.sources(buffers, k);
+                src.for_each_node(|i, s| {
+                    let (mi, vi) = (s[0], velocity(&s));
+                    let fi = DVec3::new(s[4], s[5], s[6]);
+                    let ai = node_acceleration(mi, vi, fi, tiny, gravity, damping);
+                    n.m[i] = mi;
+                    n.v[i] = vi;
+                    n.f[i] = fi;
+                    n.a[i] = ai;
+                    n.vn[i] = vi + dt * ai;
+                });
+                src.range
+            },
+        );
+        apply_constraints(&grid.0, &scratch.constraints, &mut nodes.vel);
+        constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
+    }
+}
+
+/// Bin the particles into slabs (keys from step 13, or recomputed if the positions changed
+/// elsewhere).
+fn bin_particles<const D: usize, const N: usize>(p: &Particles, scratch: &mut MpmScratch) {
+    if !scratch.slabs.keys_valid || scratch.slabs.keys.len() != p.len() {
+        scratch.slabs.compute_keys::<D, N>(&p.x, &scratch.geom);
+    }
+    scratch.slabs.sort();
+    scratch.slabs.keys_valid = false;
+}
+
+/// v_i = (m v)_i / m_i from a slab sum `[m, (m v)_x, (m v)_y, (m v)_z, …]` (zero if empty).
+#[inline(always)]
+fn velocity<const W: usize>(s: &[f64; W]) -> DVec3 {
+    if s[0] > 0.0 {
+        DVec3::new(s[1], s[2], s[3]) / s[0]
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// One node plane of the node fields.
+struct PlaneMut<'a> {
+    m: &'a mut [f64],
+    v: &'a mut [DVec3],
+    vn: &'a mut [DVec3],
+    a: &'a mut [DVec3],
+    f: &'a mut [DVec3],
+}
+
+/// Run `fill(k, plane)` on every node plane k in parallel; `fill` writes the in-plane range
+/// its particles reach and returns it. Nodes the previous range covered and the new one does
+/// not are zeroed first, so nodes outside the range are zero and later passes skip them.
+fn for_each_plane(
+    nodes: &mut NodeFields,
+    plane_range: &mut [Option<[usize; 2]>],
+    ps: usize,
+    fill: impl Fn(usize, &mut PlaneMut) -> Option<[usize; 2]> + Sync,
+) {
     let NodeFields {
         mass,
         vel,
@@ -53,34 +156,25 @@ fn reduce_mass_and_velocity(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
         .zip(vel_new.par_chunks_mut(ps))
         .zip(acc.par_chunks_mut(ps))
         .zip(f_int.par_chunks_mut(ps))
-        .zip(scratch.plane_range.par_iter_mut())
+        .zip(plane_range.par_iter_mut())
         .enumerate()
         .with_min_len(min_len)
         .for_each(|(k, (((((m, v), vn), a), f), range))| {
-            let src = slabs.sources(k);
-            let [lo, hi] = src.range.unwrap_or([0, 0]);
+            let mut plane = PlaneMut { m, v, vn, a, f };
+            let new = fill(k, &mut plane);
+            let [lo, hi] = new.unwrap_or([0, 0]);
             if let Some([old_lo, old_hi]) = *range {
-                // Zero what the old range covered outside the new one.
                 for part in [old_lo..old_hi.min(lo).max(old_lo), hi.max(old_lo)..old_hi] {
                     if part.is_empty() {
                         continue;
                     }
-                    m[part.clone()].fill(0.0);
-                    v[part.clone()].fill(DVec3::ZERO);
-                    vn[part.clone()].fill(DVec3::ZERO);
-                    a[part.clone()].fill(DVec3::ZERO);
-                    f[part].fill(DVec3::ZERO);
+                    plane.m[part.clone()].fill(0.0);
+                    plane.v[part.clone()].fill(DVec3::ZERO);
+                    plane.vn[part.clone()].fill(DVec3::ZERO);
+                    plane.a[part.clone()].fill(DVec3::ZERO);
+                    plane.f[part].fill(DVec3::ZERO);
                 }
             }
-            *range = src.range;
-            let (m, v) = (&mut m[lo..hi], &mut v[lo..hi]);
-            src.for_each_node(|i, s| {
-                m[i - lo] = s[0];
-                v[i - lo] = if s[0] > 0.0 {
-                    DVec3::new(s[1], s[2], s[3]) / s[0]
-                } else {
-                    DVec3::ZERO
-                };
-            });
+            *range = new;
         });
 }

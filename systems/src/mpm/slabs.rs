@@ -7,7 +7,9 @@
 //! slab s visits the chunks' slab-s runs in chunk order, i.e. its particles in ascending index). Every slab
 //! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
 //! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
-//! slab buffers covering it, added in slab order. Neither the binning nor the sums depend on
+//! slab buffers covering it, added in slab order. A buffer holds `W` values per node (4: mass
+//! and momentum, or a force; 8: mass, momentum and internal force in one scatter) and lives
+//! beside the binning, which all buffers share. Neither the binning nor the sums depend on
 //! the thread count, so the result is bitwise identical for any number of threads. All
 //! buffers are allocated at setup (the particle count only changes if particles are added).
 
@@ -20,7 +22,7 @@ use rayon::prelude::*;
 /// thread count).
 pub const SORT_CHUNK: usize = 16384;
 
-/// Binning of one material's particles and the slab-local scatter buffers.
+/// Binning of one material's particles into slabs (shared by all slab buffers of the material).
 #[derive(Clone, Debug)]
 pub struct Slabs {
     /// Node planes owned by one slab (4, 8 or 16: a power of two, so binning is a shift).
@@ -50,8 +52,6 @@ pub struct Slabs {
     pub start: Vec<u32>,
     /// Per chunk and slab, the in-plane range of first stencil nodes `[min, max]`.
     pub chunk_extent: Vec<[usize; 2]>,
-    /// Slab-local node buffers, `n_slabs × (h + N − 1) × plane_size` entries of 4 values.
-    pub local: Vec<[f64; 4]>,
     /// Does slab s hold particles this step?
     pub used: Vec<bool>,
     /// In-plane node range `[lo, hi)` touched by slab s in the last scatter (only this range
@@ -69,7 +69,6 @@ impl Slabs {
         let h = (n_planes / 32).clamp(4, 16).next_power_of_two().min(16);
         let bases = n_planes - width + 1;
         let n_slabs = bases.div_ceil(h);
-        let local_len = n_slabs * (h + width - 1) * plane_size;
         let span = (0..grid.dim)
             .filter(|&d| d != last_axis)
             .map(|d| (width - 1) * grid.node_stride(d))
@@ -87,7 +86,6 @@ impl Slabs {
             order: vec![0; n_particles],
             start: vec![0; n_particles.div_ceil(SORT_CHUNK) * (n_slabs + 1)],
             chunk_extent: vec![[0, 0]; n_particles.div_ceil(SORT_CHUNK) * n_slabs],
-            local: vec![[0.0; 4]; local_len],
             used: vec![false; n_slabs],
             extent: vec![[0, 0]; n_slabs],
         }
@@ -97,6 +95,11 @@ impl Slabs {
     #[inline]
     pub fn slab_len(&self) -> usize {
         (self.h + self.width - 1) * self.plane_size
+    }
+
+    /// A zeroed set of slab-local node buffers of `W` values per node (allocated at setup).
+    pub fn buffer<const W: usize>(&self) -> Vec<[f64; W]> {
+        vec![[0.0; W]; self.n_slabs * self.slab_len()]
     }
 
     /// What computes a particle's slab (copyable, so it can be used while `keys` is borrowed).
@@ -162,15 +165,17 @@ impl Slabs {
         }
     }
 
-    /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers, all
-    /// slabs in parallel. `prep` computes a particle's per-particle factor once. Only the
-    /// first `L` of the 4 values are accumulated (the others stay zero).
-    pub fn scatter<const D: usize, const N: usize, const L: usize, P>(
-        &mut self,
+    /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers `local`
+    /// (from [`Slabs::buffer`]), all slabs in parallel. `prep` computes a particle's
+    /// per-particle factor once. Only the first `L` of the `W` values are accumulated (the
+    /// others stay zero).
+    pub fn scatter<const D: usize, const N: usize, const W: usize, const L: usize, P>(
+        &self,
+        local: &mut [[f64; W]],
         g: &ShapeGeom,
         x: &[DVec3],
         prep: impl Fn(usize) -> P + Sync,
-        value: impl Fn(&P, f64, DVec3) -> [f64; 4] + Sync,
+        value: impl Fn(&P, f64, DVec3) -> [f64; W] + Sync,
     ) {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
@@ -181,7 +186,7 @@ impl Slabs {
             n_slabs: self.n_slabs,
         };
         let strides = g.strides;
-        self.local
+        local
             .par_chunks_mut(slab_len)
             .zip(self.extent.par_iter())
             .enumerate()
@@ -191,7 +196,7 @@ impl Slabs {
                 }
                 // Only the in-plane range the slab's particles reach is zeroed and summed.
                 for plane in buf.chunks_mut(ps) {
-                    plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; 4]);
+                    plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; W]);
                 }
                 let first_plane = s * h;
                 for run in bins.runs(s) {
@@ -209,7 +214,7 @@ impl Slabs {
                             for b in 0..ny {
                                 let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
                                 let start = origin + row;
-                                let cells: &mut [[f64; 4]; N] = (&mut buf[start..start + N])
+                                let cells: &mut [[f64; W]; N] = (&mut buf[start..start + N])
                                     .try_into()
                                     .expect("stencil row of N nodes");
                                 for (a, e) in cells.iter_mut().enumerate() {
@@ -238,9 +243,14 @@ impl Slabs {
         .map(|&p| p as usize)
     }
 
-    /// The slab-buffer planes that cover node plane `k`, lower slab first (at most two).
+    /// The planes of the slab buffers `local` that cover node plane `k`, lower slab first (at
+    /// most two).
     #[inline]
-    pub fn sources(&self, k: usize) -> PlaneSources<'_> {
+    pub fn sources<'a, const W: usize>(
+        &self,
+        local: &'a [[f64; W]],
+        k: usize,
+    ) -> PlaneSources<'a, W> {
         let mut out = PlaneSources {
             src: [None, None],
             range: None,
@@ -255,7 +265,7 @@ impl Slabs {
             }
             let off = s * slab_len + (k - s * self.h) * self.plane_size;
             let e = self.extent[s];
-            out.src[n] = Some((&self.local[off..off + self.plane_size], e));
+            out.src[n] = Some((&local[off..off + self.plane_size], e));
             out.range = Some(match out.range {
                 None => e,
                 Some([a, b]) => [a.min(e[0]), b.max(e[1])],
@@ -322,23 +332,23 @@ fn sort_chunk(
 }
 
 /// One slab's buffer plane and the in-plane range `[lo, hi)` it is valid on.
-type SourcePlane<'a> = (&'a [[f64; 4]], [usize; 2]);
+type SourcePlane<'a, const W: usize> = (&'a [[f64; W]], [usize; 2]);
 
 /// The (up to two) slab-buffer planes contributing to one node plane, with the in-plane range
 /// each of them is valid on.
-pub struct PlaneSources<'a> {
-    src: [Option<SourcePlane<'a>>; 2],
+pub struct PlaneSources<'a, const W: usize> {
+    src: [Option<SourcePlane<'a, W>>; 2],
     /// Union of the valid ranges (`None`: no particle reaches the plane).
     pub range: Option<[usize; 2]>,
 }
 
-impl PlaneSources<'_> {
+impl<const W: usize> PlaneSources<'_, W> {
     /// `f(i, at(i))` for every in-plane node i of `range`, ascending. The range is cut at the
     /// sources' range ends, so each piece is one tight loop over slices (no per-node range
     /// tests or bounds checks).
     #[inline(always)]
-    pub fn for_each_node(&self, mut f: impl FnMut(usize, [f64; 4])) {
-        let add = |x: &[f64; 4], y: &[f64; 4]| [x[0] + y[0], x[1] + y[1], x[2] + y[2], x[3] + y[3]];
+    pub fn for_each_node(&self, mut f: impl FnMut(usize, [f64; W])) {
+        let add = |x: &[f64; W], y: &[f64; W]| std::array::from_fn(|k| x[k] + y[k]);
         match self.src {
             [Some((a, [a0, a1])), Some((b, [b0, b1]))] => {
                 let mut cuts = [a0, a1, b0, b1];
@@ -366,7 +376,7 @@ impl PlaneSources<'_> {
                         }
                         (false, false) => {
                             for i in p..q {
-                                f(i, [0.0; 4]);
+                                f(i, [0.0; W]);
                             }
                         }
                     }
