@@ -327,16 +327,22 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         *vp += dt * a_p;
         *xp += dt * v_p;
         // F ← (I + Δt L) F, using that only the first D columns of L are non-zero:
-        // column j of L F is Σ_{d<D} L_col_d · F_dj.
-        let fo = *fp;
-        let step = |c: DVec3| {
-            let mut r = c;
+        // column j of L F is Σ_{d<D} L_col_d · F_dj. The columns j ≥ D of F are e_j and stay
+        // so (F⁰ = I, and their first D entries, the only ones L F reads, are zero), so only
+        // the first D columns change.
+        let step = |c: &mut DVec3| {
+            let f = *c;
             for (d, col) in cols.iter().enumerate().take(D) {
-                r += *col * (dt * c[d]);
+                *c += *col * (dt * f[d]);
             }
-            r
         };
-        *fp = DMat3::from_cols(step(fo.x_axis), step(fo.y_axis), step(fo.z_axis));
+        step(&mut fp.x_axis);
+        if D >= 2 {
+            step(&mut fp.y_axis);
+        }
+        if D >= 3 {
+            step(&mut fp.z_axis);
+        }
         let j = fp.determinant();
         *volp = *vol0p * j;
         if let Some(l) = l.as_deref_mut() {
