@@ -3,10 +3,10 @@
 //! What the scheme conserves exactly (to round-off): the mass of every material (flux form,
 //! no flux through walls); the total momentum Σ_m M u in a periodic box (the pressure force
 //! Σ_m θ_m ∇P_f telescopes because Σθ = 1, exchange is symmetric, advection is flux form);
-//! the thermal energy Σ_m M c_v T under heat exchange. What it does not conserve: the total
-//! energy Σ (M c_v T + ½M|u|²) — ICE advances the internal energy in non-conservative form
-//! (p dV work θκPΔP V), and neither the kinetic energy removed by the momentum exchange nor the
-//! numerical dissipation of kinetic energy reappears as heat. Its drift is measured below.
+//! the thermal energy Σ_m M c_v T under heat exchange; and, in a closed box, the total energy
+//! Σ_m (M c_v T + ½M|u|²): the energy source is in flux form, advection returns the kinetic
+//! energy its remap dissipates as heat, and the momentum exchange returns the kinetic energy
+//! its drag dissipates as heat (see the README's departures).
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{FaceBc, Scene, Shape};
@@ -44,7 +44,7 @@ fn total_energy(t: &[MaterialTotals]) -> f64 {
 }
 
 #[test]
-fn closed_box_conserves_every_mass_and_the_total_momentum() {
+fn closed_box_conserves_every_mass_the_total_momentum_and_the_total_energy() {
     let (t0, t1) = run_steps(&closed_box(), 1000);
     for (a, b) in t0.iter().zip(&t1) {
         let rel = (b.mass - a.mass).abs() / a.mass;
@@ -62,8 +62,11 @@ fn closed_box_conserves_every_mass_and_the_total_momentum() {
         );
     }
     let de = (total_energy(&t1) - total_energy(&t0)) / total_energy(&t0);
-    println!("closed box, 1000 steps: total energy (internal + kinetic) relative change {de:e}");
-    assert!(de.abs() < 1e-2, "energy drift {de:e}");
+    let internal_change: f64 = t0.iter().zip(&t1).map(|(a, b)| b.stored - a.stored).sum();
+    println!(
+        "closed box, 1000 steps: total energy (internal + kinetic) relative change {de:e}, kinetic energy {kinetic:.3e} J, internal energy change {internal_change:.3e} J"
+    );
+    assert!(de.abs() < 1e-12, "energy drift {de:e}");
 }
 
 #[test]

@@ -211,9 +211,6 @@ fn exchange_relaxation_decays_at_the_exact_discrete_rate_for_any_k() {
             "K = 1e{e}: overshoot past the common value {over:e}"
         );
         assert!(dm <= 1e-13, "K = 1e{e}: momentum change {dm:e}");
-        assert!(
-            de.abs() <= 1e-13,
-            "K = 1e{e}: internal energy change {de:e}"
-        );
+        assert!(de.abs() <= 1e-13, "K = 1e{e}: total energy change {de:e}");
     }
 }

@@ -18,13 +18,15 @@
 //!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
 //!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
 //!   λ = H(θ_2 v_1/c_v1 + θ_1 v_2/c_v2) for heat, with θ, v from the equilibration at the start
-//!   of the step (recomputed here with the same kernel). Metrics: `decay_factor_error` (max over
+//!   of the step (recomputed here with the same kernel); the temperature gap that heat
+//!   exchange relaxes includes the step's drag heat (the kinetic energy the momentum exchange
+//!   dissipated, computed here from the observed velocities). Metrics: `decay_factor_error` (max over
 //!   steps and cells of |Δq_{n+1} − Δq_n/(1 + λΔt_n)| / |Δq_0|, the larger of velocity and
 //!   temperature), `velocity_decay_error`, `temperature_decay_error`, `overshoot` (largest
 //!   sign reversal of a gap, relative to the initial gap), `momentum_relative_change`,
-//!   `energy_relative_change` (internal energy Σ M c_v T, which the exchange conserves) and
-//!   `kinetic_energy_relative_change` (drag dissipates it; the ICE energy equation has no
-//!   frictional heating term).
+//!   `energy_relative_change` (total energy Σ M (c_v T + ½u²), which the exchange with its
+//!   drag heat conserves) and `kinetic_energy_relative_change` (what the drag dissipated into
+//!   heat).
 
 use super::{Analysis, params};
 use crate::exact::riemann::{GasState, RiemannSolution, Wave, try_solve};
@@ -230,12 +232,28 @@ struct Previous {
     /// Per interior cell: λ_u and λ_T from the equilibration of that state.
     lambda_u: Vec<f64>,
     lambda_t: Vec<f64>,
+    /// Per interior cell: both velocities and both bulk densities ρ̄ = θ/v (for the drag heat).
+    vel: Vec<[f64; 2]>,
+    rho_bar: Vec<[f64; 2]>,
+}
+
+/// The temperature rise of both materials from the drag heat of one step (as the cell exchange
+/// computes it: `mpmice_systems::ice::exchange::frictional_heating`), for velocities u → u'.
+fn drag_heating(rho_bar: [f64; 2], cv: [f64; 2], u: [f64; 2], u_new: [f64; 2]) -> [f64; 2] {
+    let u_mix = (rho_bar[0] * u[0] + rho_bar[1] * u[1]) / (rho_bar[0] + rho_bar[1]);
+    std::array::from_fn(|r| {
+        let exchanged = rho_bar[r] * (u_new[r] - u[r]);
+        let heat = exchanged * u_mix - exchanged * 0.5 * (u[r] + u_new[r]);
+        heat / (rho_bar[r] * cv[r])
+    })
 }
 
 /// Uniform two-material relaxation by the implicit exchange.
 pub struct ExchangeRelaxation {
     k_mom: f64,
     k_heat: f64,
+    /// c_v of both materials (J/(kg·K)).
+    cv: [f64; 2],
     eos: Vec<MaterialEos>,
     p_ref: f64,
     prev: Option<Previous>,
@@ -275,6 +293,10 @@ impl ExchangeRelaxation {
         Ok(Self {
             k_mom: coef(&scene.exchange.momentum),
             k_heat: coef(&scene.exchange.heat),
+            cv: [
+                scene.materials[0].specific_heat,
+                scene.materials[1].specific_heat,
+            ],
             eos,
             p_ref: scene.reference_pressure,
             prev: None,
@@ -316,6 +338,8 @@ impl ExchangeRelaxation {
             dtemp: Vec::with_capacity(n),
             lambda_u: Vec::with_capacity(n),
             lambda_t: Vec::with_capacity(n),
+            vel: Vec::with_capacity(n),
+            rho_bar: Vec::with_capacity(n),
         };
         let cv = [mats[0].1, mats[1].1];
         for c in grid.interior_cells() {
@@ -346,6 +370,8 @@ impl ExchangeRelaxation {
                     ([f64::NAN; 2], [f64::NAN; 2])
                 }
             };
+            prev.vel.push([a.vel[c].x, b.vel[c].x]);
+            prev.rho_bar.push([theta[0] / v[0], theta[1] / v[1]]);
             prev.lambda_u
                 .push(self.k_mom * (theta[1] * v[0] + theta[0] * v[1]));
             prev.lambda_t
@@ -371,18 +397,16 @@ impl Analysis for ExchangeRelaxation {
             }
             Some(prev) => {
                 self.steps += 1;
+                let cv = self.cv;
                 for i in 0..now.du.len() {
                     let fu = 1.0 / (1.0 + prev.lambda_u[i] * dt);
                     let ft = 1.0 / (1.0 + prev.lambda_t[i] * dt);
+                    // The drag heat is added before the heat exchange relaxes the gap.
+                    let heat = drag_heating(prev.rho_bar[i], cv, prev.vel[i], now.vel[i]);
+                    let heated_gap = prev.dtemp[i] + heat[0] - heat[1];
                     for (gap, gap_prev, factor, gap0, err) in [
                         (now.du[i], prev.du[i], fu, self.du0, &mut self.err_u),
-                        (
-                            now.dtemp[i],
-                            prev.dtemp[i],
-                            ft,
-                            self.dtemp0,
-                            &mut self.err_t,
-                        ),
+                        (now.dtemp[i], heated_gap, ft, self.dtemp0, &mut self.err_t),
                     ] {
                         if gap0 == 0.0 {
                             continue;
@@ -424,7 +448,7 @@ impl Analysis for ExchangeRelaxation {
         );
         m.insert(
             "energy_relative_change".into(),
-            json!((e_int - e_int0) / e_int0),
+            json!((e_int + e_kin - e_int0 - e_kin0) / (e_int0 + e_kin0)),
         );
         m.insert(
             "kinetic_energy_relative_change".into(),

@@ -267,6 +267,49 @@ pub fn exchange_vec3(
     exchange_any(n, k, sp_vol, vol_frac, None, dt, u);
 }
 
+/// The kinetic energy a cell's momentum exchange dissipated, returned to the materials as heat
+/// (the drag work between the materials; not in the paper's energy equation, see the README's
+/// departures). Per unit volume, with ρ̄_r = θ_r/v_r, the exchanged momentum
+/// F_r = ρ̄_r (u'_r − u_r), its kinetic-energy change ΔK_r = F_r·(u_r + u'_r)/2 and the mixture
+/// velocity u_I = Σ ρ̄ u / Σ ρ̄ (which the exchange conserves), material r receives
+///
+/// ```text
+///   Q_r = F_r·u_I − ΔK_r,   ΔT_r = Q_r / (ρ̄_r c_v,r).
+/// ```
+///
+/// Σ_r F_r = 0, so Σ_r Q_r = −Σ_r ΔK_r: internal plus kinetic energy is unchanged. For two
+/// materials both shares are ≥ 0 (u'_r lies between u_r and u_I, so F_r points from ū_r to u_I).
+pub fn frictional_heating(
+    n: usize,
+    sp_vol: &[f64],
+    vol_frac: &[f64],
+    specific_heat: &[f64],
+    u_old: &[DVec3],
+    u_new: &[DVec3],
+    temp: &mut [f64],
+) {
+    let mut rho_bar = [0.0; M];
+    let (mut mass, mut momentum) = (0.0, DVec3::ZERO);
+    for r in 0..n {
+        rho_bar[r] = vol_frac[r] / sp_vol[r];
+        mass += rho_bar[r];
+        momentum += rho_bar[r] * u_old[r];
+    }
+    if mass <= 0.0 {
+        return;
+    }
+    let u_mix = momentum / mass;
+    for r in 0..n {
+        if rho_bar[r] <= 0.0 {
+            continue;
+        }
+        let exchanged = rho_bar[r] * (u_new[r] - u_old[r]);
+        let kinetic_change = exchanged.dot(0.5 * (u_old[r] + u_new[r]));
+        let heat = exchanged.dot(u_mix) - kinetic_change;
+        temp[r] += heat / (rho_bar[r] * specific_heat[r]);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,6 +343,72 @@ mod tests {
     const SP_VOL: [f64; 2] = [1.0 / 1.2, 1.0 / 0.16];
     const VOL_FRAC: [f64; 2] = [0.6, 0.4];
     const CV: [f64; 2] = [717.5, 3115.6];
+
+    /// The drag heat closes the energy balance: internal + kinetic energy is unchanged by the
+    /// momentum exchange plus its heating, for 2 and 3 materials and any K, and no material
+    /// is cooled (2 materials).
+    #[test]
+    fn frictional_heating_returns_the_dissipated_kinetic_energy() {
+        let cases: [(usize, &[f64], [DVec3; 3]); 3] = [
+            (
+                2,
+                &[1e3],
+                [
+                    DVec3::new(10.0, 2.0, 0.0),
+                    DVec3::new(-5.0, 1.0, 0.0),
+                    DVec3::ZERO,
+                ],
+            ),
+            (
+                2,
+                &[1e15],
+                [
+                    DVec3::new(300.0, 0.0, 0.0),
+                    DVec3::new(-5.0, 0.0, 0.0),
+                    DVec3::ZERO,
+                ],
+            ),
+            (
+                3,
+                &[1e4, 3e5, 2e2],
+                [
+                    DVec3::new(10.0, 0.0, 1.0),
+                    DVec3::new(-5.0, 4.0, 0.0),
+                    DVec3::new(2.0, -3.0, 7.0),
+                ],
+            ),
+        ];
+        for (n, upper, u0) in cases {
+            let k = k_matrix(n, upper);
+            let sp_vol = [0.8, 5.0, 1e-3];
+            let vol_frac = [0.3, 0.5, 0.2];
+            let cv = [716.0, 3116.0, 450.0];
+            let temp0 = [300.0, 500.0, 400.0];
+            let mut u = u0;
+            exchange_vec3(n, &k, &sp_vol[..n], &vol_frac[..n], 1e-3, &mut u[..n]);
+            let mut temp = temp0;
+            frictional_heating(n, &sp_vol, &vol_frac, &cv, &u0, &u, &mut temp);
+            let energy = |u: &[DVec3; 3], t: &[f64; 3]| {
+                (0..n)
+                    .map(|r| {
+                        let rho_bar = vol_frac[r] / sp_vol[r];
+                        rho_bar * (cv[r] * t[r] + 0.5 * u[r].length_squared())
+                    })
+                    .sum::<f64>()
+            };
+            let (e0, e1) = (energy(&u0, &temp0), energy(&u, &temp));
+            let dissipated: f64 = (0..n)
+                .map(|r| {
+                    0.5 * vol_frac[r] / sp_vol[r] * (u0[r].length_squared() - u[r].length_squared())
+                })
+                .sum();
+            assert!(dissipated > 0.0, "n = {n}: nothing dissipated");
+            assert!((e1 - e0).abs() <= 1e-15 * e0, "n = {n}: energy {e0} → {e1}");
+            if n == 2 {
+                assert!(temp[0] >= temp0[0] && temp[1] >= temp0[1], "{temp:?}");
+            }
+        }
+    }
 
     #[test]
     fn two_materials_decay_exactly_by_one_over_one_plus_lambda_dt() {

@@ -16,7 +16,7 @@
 //! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ.
 
 use super::eos::{MAX_MATERIALS, MaterialEos};
-use super::exchange::{exchange_scalar, exchange_vec3};
+use super::exchange::{exchange_scalar, exchange_vec3, frictional_heating};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -194,6 +194,7 @@ pub fn cell_exchange(
     let dt = clock.dt;
     let n = cfg.n_mat;
     let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
+    let cv = &cfg.cv[..];
     let mut scale = [0.0; MAX_MATERIALS];
     for m in 0..n {
         scale[m] = 1.0 / cfg.cv[m];
@@ -234,7 +235,9 @@ pub fn cell_exchange(
                     f[m] = th[m][c];
                 }
                 if !k_mom.is_empty() {
+                    let u_old = u;
                     exchange_vec3(n, k_mom, &v[..n], &f[..n], dt, &mut u[..n]);
+                    frictional_heating(n, &v, &f, cv, &u_old, &u, &mut t);
                 }
                 if !k_heat.is_empty() {
                     exchange_scalar(n, k_heat, &v[..n], &f[..n], &scale[..n], dt, &mut t[..n]);
