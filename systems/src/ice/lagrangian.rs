@@ -16,7 +16,7 @@
 //! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ.
 
 use super::eos::{MAX_MATERIALS, MaterialEos};
-use super::exchange::{exchange_scalar, exchange_vec3};
+use super::exchange::{exchange_scalar, exchange_vec3, frictional_heating};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -77,7 +77,8 @@ pub fn viscous_stress(
 ///   gets Q = f_θ W − ½(u⁰ + u¹)·F_p Δt, f_θ = θκ/Σθκ.
 /// * Step 8, momentum: F = −θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc.
 /// * Step 9: M_L = M, u_L = u + F Δt/M, T_L = T + Q/(M c_v).
-/// * Step 10: pointwise-implicit exchange of u_L and T_L.
+/// * Step 10: pointwise-implicit exchange of u_L and T_L; the kinetic energy the momentum
+///   exchange dissipates returns as heat ([`frictional_heating`]).
 /// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt.
 ///
 /// Scheduled as [`sources_exchange_and_specific_volume`] when a cell exchange is on (N > 1
@@ -137,8 +138,10 @@ fn lagrangian_pass(p: LagrangianPass) {
     let del_press = &shared.del_press;
     let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
     let mut inv_cv = [0.0; MAX_MATERIALS];
+    let mut cv = [0.0; MAX_MATERIALS];
     for m in 0..n {
         inv_cv[m] = 1.0 / cfg.cv[m];
+        cv[m] = cfg.cv[m];
     }
     let bad = &HealthFlag::default();
     let inv_dt = 1.0 / dt;
@@ -184,6 +187,7 @@ fn lagrangian_pass(p: LagrangianPass) {
         k_mom,
         k_heat,
         inv_cv,
+        cv,
         fields,
         visc,
         visc_any,
@@ -249,6 +253,7 @@ struct PassCtx<'a> {
     k_mom: &'a [f64],
     k_heat: &'a [f64],
     inv_cv: [f64; MAX_MATERIALS],
+    cv: [f64; MAX_MATERIALS],
     fields: CellSlices<'a>,
     visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
     visc_any: bool,
@@ -279,6 +284,7 @@ fn pass_rows<const N: usize, const DIM: usize>(
         k_mom,
         k_heat,
         inv_cv,
+        cv,
         fields,
         visc,
         visc_any,
@@ -365,7 +371,9 @@ fn pass_rows<const N: usize, const DIM: usize>(
         }
         // step 10
         if !k_mom.is_empty() {
+            let u_old = u;
             exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
+            frictional_heating(nm, &v, &f, cv, &u_old, &u, &mut t);
         }
         if !k_heat.is_empty() {
             exchange_scalar(
