@@ -279,6 +279,7 @@ pub fn exchange_vec3(
 ///
 /// Σ_r F_r = 0, so Σ_r Q_r = −Σ_r ΔK_r: internal plus kinetic energy is unchanged. For two
 /// materials both shares are ≥ 0 (u'_r lies between u_r and u_I, so F_r points from ū_r to u_I).
+#[inline]
 pub fn frictional_heating(
     n: usize,
     sp_vol: &[f64],
