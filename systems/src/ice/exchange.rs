@@ -304,10 +304,11 @@ pub fn frictional_heating(
         if rho_bar[r] <= 0.0 {
             continue;
         }
-        let exchanged = rho_bar[r] * (u_new[r] - u_old[r]);
-        let kinetic_change = exchanged.dot(0.5 * (u_old[r] + u_new[r]));
-        let heat = exchanged.dot(u_mix) - kinetic_change;
-        temp[r] += heat / (rho_bar[r] * specific_heat[r]);
+        // Q_r/(ρ̄_r c_v,r) with ρ̄_r cancelled: (u'_r − u_r)·(u_I − (u_r + u'_r)/2)/c_v,r
+        // (one division fewer on the dependency chain of every cell)
+        let du = u_new[r] - u_old[r];
+        let heat = du.dot(u_mix - 0.5 * (u_old[r] + u_new[r]));
+        temp[r] += heat / specific_heat[r];
     }
 }
 
