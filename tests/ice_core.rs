@@ -123,7 +123,11 @@ fn single_material_schedules_no_exchange_or_viscosity() {
         b.listing().into_iter().map(|x| x.name).collect()
     };
     let one = names(&sod(20, 2));
-    for absent in ["face_momentum_exchange", "cell_exchange", "viscous_stress"] {
+    for absent in [
+        "face_velocities_and_exchange",
+        "cell_exchange",
+        "viscous_stress",
+    ] {
         assert!(
             !one.iter().any(|n| n == absent),
             "{absent} scheduled: {one:?}"
@@ -131,8 +135,8 @@ fn single_material_schedules_no_exchange_or_viscosity() {
     }
     let two = names(&mpmice_scenarios::scenes::ice::bench_gas());
     for present in [
-        "face_momentum_exchange",
-        "cell_exchange",
+        "face_velocities_and_exchange",
+        "sources_exchange_and_specific_volume",
         "advect_fluids",
         "equilibrium_pressure",
     ] {
@@ -332,4 +336,29 @@ fn ice_checkpoint_restart_continues_bit_for_bit() {
         assert_eq!(bits(&a.sp_vol), bits(&b.sp_vol));
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn transverse_velocity_of_a_1d_tube_is_carried_not_dropped() {
+    // The advection skips velocity components along unresolved axes only when they are zero
+    // everywhere; a uniform transverse u_y must be carried through the shock tube unchanged.
+    let mut scene = sod(100, 2);
+    for r in &mut scene.materials[0].regions {
+        r.velocity = [0.0, 10.0, 0.0];
+    }
+    let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
+    for _ in 0..20 {
+        sim.step().unwrap();
+    }
+    let grid = sim.world.resource::<GridRes>().0.clone();
+    let w = &mut sim.world;
+    let mut q = w.query::<&CellFields>();
+    let cf = q.single(w).unwrap();
+    for c in grid.interior_cells() {
+        let u = cf.vel[c];
+        assert!((u.y - 10.0).abs() < 1e-9, "cell {c}: u_y = {}", u.y);
+        assert_eq!(u.z, 0.0, "cell {c}");
+    }
+    // the tube did move: the normal velocity is non-zero somewhere
+    assert!(grid.interior_cells().any(|c| cf.vel[c].x.abs() > 1.0));
 }

@@ -34,7 +34,7 @@ pub struct LagrangianCells {
     pub sp_vol: Vec<f64>,
 }
 
-/// Number of advected primitive quantities: M, u_x, u_y, u_z, T, v, k = ½|u|².
+/// Number of advected primitive quantities: M, T, v, k = ½|u|², u_x, u_y, u_z.
 pub const NQ: usize = 7;
 
 /// Work arrays of the advection (step 12) of one fluid material.
@@ -49,7 +49,7 @@ pub struct AdvectionScratch {
     /// (each face flux is computed once). Empty for `d = 0` and inactive axes.
     pub flux_up: [Vec<[f64; NQ]>; 3],
     /// The advected primitive quantities of every storage cell, packed once per step
-    /// ([M, u_x, u_y, u_z, T, v, ½|u|²]) so the stencils read one stream.
+    /// ([M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
     pub prim: Vec<[f64; NQ]>,
 }
 
@@ -81,8 +81,20 @@ pub struct IceConfig {
     pub gravity: DVec3,
     /// Reference pressure (Pa).
     pub p_ref: f64,
-    /// R_m = (γ_m − 1) c_v,m when every material is an ideal gas (closed-form equilibration).
-    pub ideal_gas_constants: Option<Vec<f64>>,
+    /// Per material, when every material is an ideal gas: the constants of the closed-form
+    /// equilibration (step 2). `None` if any material has another EOS.
+    pub ideal_gas_constants: Option<Vec<IdealGasConstants>>,
+}
+
+/// Constants of one ideal gas for the closed-form equilibration of step 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IdealGasConstants {
+    /// Gas constant R = (γ − 1) c_v (J/(kg·K)): p = ρ R T.
+    pub r_gas: f64,
+    /// γ: c² = γ R T.
+    pub gamma: f64,
+    /// 1/γ: κ = 1/(ρc²) = 1/(γ p).
+    pub inv_gamma: f64,
 }
 
 /// Cell-wide ICE work arrays (all storage cells).
@@ -94,8 +106,6 @@ pub struct IceWork {
     pub sum_rho: Vec<f64>,
     /// Face pressure P_f per axis (Pa), step 6; indexed like [`FaceVelocity`].
     pub press_face: [Vec<f64>; 3],
-    /// Work of the face pressures on the mixture's volume flux in each cell (J), step 8.
-    pub press_work: Vec<f64>,
 }
 
 /// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value

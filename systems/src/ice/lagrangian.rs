@@ -1,11 +1,11 @@
-//! Steps 7–11 of the fluid: viscous stress (step 7/8, only with `viscosity`), momentum and
-//! energy sources with the Lagrangian values (steps 8 and 9, one pass), the cell-centred
-//! exchange (step 10, only N > 1 with an exchange effect) and the Lagrangian specific volume
-//! (step 11).
+//! Steps 7–11 of the fluid: viscous stress (step 7/8, only with `viscosity`), then in one
+//! pass over the cells ([`sources_exchange_and_specific_volume`]) the momentum and energy
+//! sources (step 8), the Lagrangian values (step 9), the cell-centred exchange (step 10,
+//! only N > 1 with an exchange effect) and the Lagrangian specific volume (step 11).
 //!
 //! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]; the energy source is the
 //!   material's share f_θ = θκ/Σθκ of the flux-form pressure work W = −Δt Σ_faces ±P_f U_f A
-//!   ([`pressure_work`]) less the kinetic energy its pressure force added, Q = f_θ W −
+//!   less the kinetic energy its pressure force added, Q = f_θ W −
 //!   ½(u⁰ + u¹)·F_p Δt. This replaces the paper's p dV form Q = V θκ P ΔP, which is
 //!   not conservative: with it Sod's star state kept a bias that did not shrink with
 //!   resolution (L1(ρ) order 0.66); with the flux form the order is 0.84. For a single
@@ -62,267 +62,160 @@ pub fn viscous_stress(
     }
 }
 
-/// Step 8, energy: the work the face pressures do on the mixture's volume flux through the
-/// faces of each interior cell, W_c = −Δt Σ_faces ±P_f U_f A with U_f = Σ_m θ_m,up u_m,f (θ
-/// upwind, as in step 5). It is a flux form: summed over cells it telescopes, so the total
-/// (internal + kinetic) energy changes only through the domain boundary.
-pub fn pressure_work(
-    grid: Res<GridRes>,
-    clock: Res<SimClock>,
-    mut work: ResMut<IceWork>,
-    q: Query<(&CellFields, &FaceVelocity)>,
-) {
-    let l = Layout::new(&grid.0);
-    let dt = clock.dt;
-    let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
-    let mats: Vec<(&[f64], &[Vec<f64>; 3])> = q
-        .iter()
-        .map(|(cf, fv)| (&cf.vol_frac[..], &fv.vel))
-        .collect();
-    let IceWork {
-        press_face,
-        press_work,
-        ..
-    } = &mut *work;
-    let pf = &*press_face;
-    let mats = &mats;
-    par_rows(
-        &mut press_work[..],
-        l.len(),
-        l.row(),
-        MIN_LEN,
-        &|off, w: &mut [f64]| {
-            l.rows(off, w.len(), |start, j, k| {
-                if !l.interior_row(j, k) {
-                    return;
-                }
-                for i in l.interior_i() {
-                    let c = start + i;
-                    let mut acc = 0.0;
-                    for d in 0..l.dim {
-                        let s = l.stride[d];
-                        let (mut u_hi, mut u_lo) = (0.0, 0.0);
-                        for (th, uf) in mats.iter() {
-                            let (a, b) = (uf[d][c + s], uf[d][c]);
-                            u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
-                            u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
-                        }
-                        acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
-                    }
-                    w[c - off] = dt * acc;
-                }
-            });
-        },
-    );
+/// Steps 8–11 of the fluids in one pass over the interior cells, all materials of a cell at
+/// once: the sources (step 8) with the flux-form pressure work, the Lagrangian values (9),
+/// the cell-centred exchange (10, only N > 1 with an exchange effect) and the Lagrangian
+/// specific volume (11). Every one of these is pointwise in the cell once the face
+/// quantities of steps 3–6 exist, so doing them cell by cell gives the values of four
+/// separate sweeps while reading each cell's state once (the four sweeps cost ~20 % of a
+/// step, mostly memory traffic). A non-positive (Mv)_L fails the run (step 11's label).
+///
+/// * Step 8, energy: the work the face pressures do on the mixture's volume flux through the
+///   faces of the cell, W_c = −Δt Σ_faces ±P_f U_f A with U_f = Σ_m θ_m,up u_m,f (θ upwind,
+///   as in step 5). It is a flux form: summed over cells it telescopes, so the total
+///   (internal + kinetic) energy changes only through the domain boundary. Each material
+///   gets Q = f_θ W − ½(u⁰ + u¹)·F_p Δt, f_θ = θκ/Σθκ.
+/// * Step 8, momentum: F = −θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc.
+/// * Step 9: M_L = M, u_L = u + F Δt/M, T_L = T + Q/(M c_v).
+/// * Step 10: pointwise-implicit exchange of u_L and T_L; the kinetic energy the momentum
+///   exchange dissipates returns as heat ([`frictional_heating`]).
+/// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt.
+///
+/// Scheduled as [`sources_exchange_and_specific_volume`] when a cell exchange is on (N > 1
+/// with `momentum_exchange` or `heat_exchange`), else as [`sources_and_specific_volume`];
+/// the exchange runs only for the non-empty K, H of [`IceConfig`].
+pub fn sources_exchange_and_specific_volume(p: LagrangianPass) {
+    lagrangian_pass(p);
 }
 
-/// Steps 8 and 9 in one pass over the interior cells of each material.
-#[allow(clippy::too_many_arguments)]
-pub fn sources_and_lagrangian_values(
-    cfg: Res<IceConfig>,
-    grid: Res<GridRes>,
-    clock: Res<SimClock>,
-    work: Res<IceWork>,
-    mut q: Query<(
-        &Material,
-        &CellFields,
-        &mut LagrangianCells,
-        Option<&ViscousSource>,
-    )>,
-) {
-    let l = Layout::new(&grid.0);
-    let dt = clock.dt;
-    let (pf, press_work, sum_kappa) = (&work.press_face, &work.press_work, &work.sum_kappa);
-    let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
-    for (mat, cf, mut lag, visc) in q.iter_mut() {
-        let cv = cfg.cv[mat.index];
-        let grav = cfg.gravity;
-        let visc = visc.map(|v| &v.force[..]);
-        let LagrangianCells {
-            mass: ml,
-            vel: ul,
-            temp: tl,
-            ..
-        } = &mut *lag;
-        par_rows(
-            (&mut ml[..], &mut ul[..], &mut tl[..]),
-            l.len(),
-            l.row(),
-            MIN_LEN,
-            &|off, (ml, ul, tl)| {
-                l.rows(off, ml.len(), |start, j, k| {
-                    if !l.interior_row(j, k) {
-                        return;
-                    }
-                    for i in l.interior_i() {
-                        let c = start + i;
-                        let r = c - off;
-                        let (m, th) = (cf.mass[c], cf.vol_frac[c]);
-                        let mut press_force = DVec3::ZERO;
-                        for d in 0..l.dim {
-                            press_force[d] -= th * (pf[d][c + l.stride[d]] - pf[d][c]) * area[d];
-                        }
-                        let mut force = m * grav + press_force;
-                        if let Some(v) = visc {
-                            force += v[c];
-                        }
-                        let (u0, u1) = (cf.vel[c], cf.vel[c] + force * (dt / m));
-                        // The material's share f_θ = θκ/Σθκ of the pressure work, less the
-                        // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
-                        // internal + kinetic energy then move only through faces.
-                        let f_theta = th * cf.kappa[c] / sum_kappa[c];
-                        let q_work =
-                            f_theta * press_work[c] - 0.5 * (u0 + u1).dot(press_force) * dt;
-                        ml[r] = m;
-                        ul[r] = u1;
-                        tl[r] = cf.temp[c] + q_work / (m * cv);
-                    }
-                });
-            },
-        );
-    }
+/// Steps 8, 9 and 11 in one pass, without exchange (see
+/// [`sources_exchange_and_specific_volume`]).
+pub fn sources_and_specific_volume(p: LagrangianPass) {
+    lagrangian_pass(p);
 }
 
-/// Step 10: cell-centred momentum and/or heat exchange on interior cells.
-pub fn cell_exchange(
-    cfg: Res<IceConfig>,
-    grid: Res<GridRes>,
-    clock: Res<SimClock>,
-    mut q: Query<(&Material, (&CellFields, &mut LagrangianCells))>,
-) {
-    let l = Layout::new(&grid.0);
-    let dt = clock.dt;
-    let n = cfg.n_mat;
-    let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
-    let cv = &cfg.cv[..];
-    let mut scale = [0.0; MAX_MATERIALS];
-    for m in 0..n {
-        scale[m] = 1.0 / cfg.cv[m];
-    }
-    let mut items = by_index(q.iter_mut());
-    let mut sv: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
-    let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
-    let mut out = PerMat::new();
-    for (m, slot) in items.iter_mut().enumerate() {
-        let Some((cf, lag)) = slot else { continue };
-        sv[m] = &cf.sp_vol;
-        th[m] = &cf.vol_frac;
-        let LagrangianCells { vel, temp, .. } = &mut **lag;
-        out.0[m] = Some((&mut vel[..], &mut temp[..]));
-    }
-    par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
-                                                   mut o: PerMat<(
-        &mut [DVec3],
-        &mut [f64],
-    )>| {
-        let len = o.get(0).0.len();
-        l.rows(off, len, |start, j, k| {
-            if !l.interior_row(j, k) {
-                return;
-            }
-            for i in l.interior_i() {
-                let c = start + i;
-                let r = c - off;
-                let mut u = [DVec3::ZERO; MAX_MATERIALS];
-                let mut t = [0.0; MAX_MATERIALS];
-                let mut v = [0.0; MAX_MATERIALS];
-                let mut f = [0.0; MAX_MATERIALS];
-                for m in 0..n {
-                    let x = o.get(m);
-                    u[m] = x.0[r];
-                    t[m] = x.1[r];
-                    v[m] = sv[m][c];
-                    f[m] = th[m][c];
-                }
-                if !k_mom.is_empty() {
-                    let u_old = u;
-                    exchange_vec3(n, k_mom, &v[..n], &f[..n], dt, &mut u[..n]);
-                    frictional_heating(n, &v, &f, cv, &u_old, &u, &mut t);
-                }
-                if !k_heat.is_empty() {
-                    exchange_scalar(n, k_heat, &v[..n], &f[..n], &scale[..n], dt, &mut t[..n]);
-                }
-                for m in 0..n {
-                    let x = o.get(m);
-                    x.0[r] = u[m];
-                    x.1[r] = t[m];
-                }
-            }
-        });
-    });
+/// The inputs and outputs of the fused steps 8–11.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct LagrangianPass<'w, 's> {
+    cfg: Res<'w, IceConfig>,
+    grid: Res<'w, GridRes>,
+    clock: Res<'w, SimClock>,
+    shared: Res<'w, SharedCells>,
+    work: Res<'w, IceWork>,
+    status: ResMut<'w, RunStatus>,
+    q: Query<'w, 's, (&'static Material, LagrangianItem)>,
 }
 
-/// Step 11 on interior cells; a non-positive (Mv)_L fails the run.
-#[allow(clippy::too_many_arguments)]
-pub fn lagrangian_specific_volume(
-    cfg: Res<IceConfig>,
-    grid: Res<GridRes>,
-    clock: Res<SimClock>,
-    shared: Res<SharedCells>,
-    work: Res<IceWork>,
-    mut status: ResMut<RunStatus>,
-    mut q: Query<(&Material, (&CellFields, &mut LagrangianCells))>,
-) {
+/// What the fused pass reads and writes of one material.
+type LagrangianItem = (
+    &'static CellFields,
+    &'static FaceVelocity,
+    &'static mut LagrangianCells,
+    Option<&'static ViscousSource>,
+);
+
+/// One material's Lagrangian output rows: (M_L, u_L, T_L, v_L).
+type LagrangianRows<'a> = (&'a mut [f64], &'a mut [DVec3], &'a mut [f64], &'a mut [f64]);
+
+fn lagrangian_pass(p: LagrangianPass) {
+    let LagrangianPass {
+        cfg,
+        grid,
+        clock,
+        shared,
+        work,
+        mut status,
+        mut q,
+    } = p;
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let n = cfg.n_mat;
     let eos = &cfg.eos;
-    let bad = HealthFlag::default();
-    let bad = &bad;
+    let grav = cfg.gravity;
+    let vol = l.vol;
+    let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
+    let (pf, sum_kappa) = (&work.press_face, &work.sum_kappa);
     let del_press = &shared.del_press;
-    let sum_kappa = &work.sum_kappa;
+    let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
+    let mut inv_cv = [0.0; MAX_MATERIALS];
+    let mut cv = [0.0; MAX_MATERIALS];
+    for m in 0..n {
+        inv_cv[m] = 1.0 / cfg.cv[m];
+        cv[m] = cfg.cv[m];
+    }
+    let bad = &HealthFlag::default();
+    let inv_dt = 1.0 / dt;
     let mut items = by_index(q.iter_mut());
     let mut cfs: [Option<&CellFields>; MAX_MATERIALS] = [None; MAX_MATERIALS];
-    let mut tl: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut uf: [&[Vec<f64>; 3]; MAX_MATERIALS] = [&EMPTY3; MAX_MATERIALS];
+    let mut visc: [Option<&[DVec3]>; MAX_MATERIALS] = [None; MAX_MATERIALS];
     let mut out = PerMat::new();
     for (m, slot) in items.iter_mut().enumerate() {
-        let Some((cf, lag)) = slot else { continue };
+        let Some((cf, fv, lag, vs)) = slot else {
+            continue;
+        };
         cfs[m] = Some(*cf);
-        let LagrangianCells { temp, sp_vol, .. } = &mut **lag;
-        tl[m] = temp;
-        out.0[m] = Some(&mut sp_vol[..]);
+        uf[m] = &fv.vel;
+        visc[m] = vs.map(|v| &v.force[..]);
+        let LagrangianCells {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+        } = &mut **lag;
+        out.0[m] = Some((&mut mass[..], &mut vel[..], &mut temp[..], &mut sp_vol[..]));
     }
-    let vol = l.vol;
-    par_rows(out, l.len(), l.row(), MIN_LEN / 2, &|off,
+    let cfs: [&CellFields; MAX_MATERIALS] =
+        std::array::from_fn(|m| cfs[m].unwrap_or(cfs[0].expect("a fluid material")));
+    // every array as a plain slice, copied into each task (no Vec headers re-read per cell)
+    let fields = CellSlices::of(&cfs, &uf);
+    let visc_any = visc[..n].iter().any(|v| v.is_some());
+    let (pf, sum_kappa, del_press) = (
+        [0, 1, 2].map(|d| &pf[d][..]),
+        &sum_kappa[..],
+        &del_press[..],
+    );
+    let ctx = PassCtx {
+        l,
+        n,
+        dt,
+        inv_dt,
+        vol,
+        area,
+        grav,
+        eos,
+        k_mom,
+        k_heat,
+        inv_cv,
+        cv,
+        fields,
+        visc,
+        visc_any,
+        pf,
+        sum_kappa,
+        del_press,
+        bad,
+    };
+    let ctx = &ctx;
+    // the material count and the dimension as constants for the common cases (fully
+    // unrolled loops over materials and axes); 0 = read at run time
+    let rows = match (n, l.dim) {
+        (1, 1) => pass_rows::<1, 1>,
+        (1, 2) => pass_rows::<1, 2>,
+        (1, 3) => pass_rows::<1, 3>,
+        (2, 1) => pass_rows::<2, 1>,
+        (2, 2) => pass_rows::<2, 2>,
+        (2, 3) => pass_rows::<2, 3>,
+        _ => pass_rows::<0, 0>,
+    };
+    par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
                                                    mut o: PerMat<
-        &mut [f64],
+        LagrangianRows,
     >| {
-        let len = o.get(0).len();
+        let len = o.get(0).0.len();
         l.rows(off, len, |start, j, k| {
-            if !l.interior_row(j, k) {
-                return;
-            }
-            for i in l.interior_i() {
-                let c = start + i;
-                let r = c - off;
-                // Σ_n θ_n α_n Ṫ_n (fluids; solids have α = 0)
-                let mut th_al_td = [0.0; MAX_MATERIALS];
-                let mut sum = 0.0;
-                if n > 1 {
-                    for m in 0..n {
-                        let cf = cfs[m].unwrap();
-                        if let MaterialEos::Fluid(f) = &eos[m] {
-                            let tdot = (tl[m][c] - cf.temp[c]) / dt;
-                            th_al_td[m] = cf.vol_frac[c]
-                                * f.thermal_expansivity(cf.rho_micro[c], cf.temp[c])
-                                * tdot;
-                            sum += th_al_td[m];
-                        }
-                    }
-                }
-                for m in 0..n {
-                    let cf = cfs[m].unwrap();
-                    let th_k = cf.vol_frac[c] * cf.kappa[c];
-                    let mut mv = cf.mass[c] * cf.sp_vol[c] - th_k * vol * del_press[c];
-                    if n > 1 {
-                        mv += dt * vol * (th_al_td[m] - th_k / sum_kappa[c] * sum);
-                    }
-                    let v = mv / cf.mass[c];
-                    if !(v > 0.0) {
-                        bad.raise();
-                    }
-                    o.get(m)[r] = v;
-                }
+            if l.interior_row(j, k) {
+                rows(ctx, off, start, &mut o);
             }
         });
     });
@@ -330,7 +223,7 @@ pub fn lagrangian_specific_volume(
         return;
     }
     for (m, slot) in items.iter().enumerate() {
-        let Some((_, lag)) = slot else { continue };
+        let Some((_, _, lag, _)) = slot else { continue };
         if let Some(c) = grid.0.interior_cells().find(|&c| !(lag.sp_vol[c] > 0.0)) {
             status.fail(
                 &clock,
@@ -341,6 +234,214 @@ pub fn lagrangian_specific_volume(
                     grid.0.cell_ijk(c)
                 ),
             );
+        }
+    }
+}
+
+static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
+/// What every row of the fused pass reads.
+struct PassCtx<'a> {
+    l: Layout,
+    n: usize,
+    dt: f64,
+    inv_dt: f64,
+    vol: f64,
+    area: [f64; 3],
+    grav: DVec3,
+    eos: &'a [MaterialEos],
+    k_mom: &'a [f64],
+    k_heat: &'a [f64],
+    inv_cv: [f64; MAX_MATERIALS],
+    cv: [f64; MAX_MATERIALS],
+    fields: CellSlices<'a>,
+    visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
+    visc_any: bool,
+    pf: [&'a [f64]; 3],
+    sum_kappa: &'a [f64],
+    del_press: &'a [f64],
+    bad: &'a HealthFlag,
+}
+
+/// Steps 8–11 on the interior cells of the row starting at `start` (piece offset `off`);
+/// `N` materials and `DIM` axes when non-zero, else taken from `ctx`.
+#[inline(never)]
+fn pass_rows<const N: usize, const DIM: usize>(
+    ctx: &PassCtx,
+    off: usize,
+    start: usize,
+    o: &mut PerMat<LagrangianRows>,
+) {
+    let PassCtx {
+        l,
+        n,
+        dt,
+        inv_dt,
+        vol,
+        area,
+        grav,
+        eos,
+        k_mom,
+        k_heat,
+        inv_cv,
+        cv,
+        fields,
+        visc,
+        visc_any,
+        pf,
+        sum_kappa,
+        del_press,
+        bad,
+    } = ctx;
+    let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
+    let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
+    let nm = if N > 0 { N } else { *n };
+    let dim = if DIM > 0 { DIM } else { l.dim };
+    let stride = l.stride;
+    let CellSlices {
+        mass,
+        vel,
+        temp,
+        sp_vol,
+        vol_frac,
+        kappa,
+        rho_micro,
+        face_vel,
+    } = *fields;
+    for i in l.interior_i() {
+        let c = start + i;
+        let r = c - off;
+        // step 8: pressure work of the face pressures on the mixture's volume flux
+        let mut acc = 0.0;
+        for d in 0..dim {
+            let s = stride[d];
+            let (mut u_hi, mut u_lo) = (0.0, 0.0);
+            for m in 0..nm {
+                let th = vol_frac[m];
+                let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
+                u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
+                u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
+            }
+            acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
+        }
+        let press_work = dt * acc;
+        let inv_sum_kappa = 1.0 / sum_kappa[c];
+        let mut dpf = [0.0; 3];
+        for d in 0..dim {
+            dpf[d] = (pf[d][c + stride[d]] - pf[d][c]) * area[d];
+        }
+        // this cell's state of every material
+        let mut m_c = [0.0; MAX_MATERIALS];
+        let mut u0 = [DVec3::ZERO; MAX_MATERIALS];
+        let mut t0 = [0.0; MAX_MATERIALS];
+        let mut v = [0.0; MAX_MATERIALS];
+        let mut f = [0.0; MAX_MATERIALS];
+        let mut ka = [0.0; MAX_MATERIALS];
+        for m in 0..nm {
+            m_c[m] = mass[m][c];
+            u0[m] = vel[m][c];
+            t0[m] = temp[m][c];
+            v[m] = sp_vol[m][c];
+            f[m] = vol_frac[m][c];
+            ka[m] = kappa[m][c];
+        }
+        // steps 8 + 9 per material
+        let mut inv_mass = [0.0; MAX_MATERIALS];
+        let mut u = [DVec3::ZERO; MAX_MATERIALS];
+        let mut t = [0.0; MAX_MATERIALS];
+        for m in 0..nm {
+            let (mass, th) = (m_c[m], f[m]);
+            inv_mass[m] = 1.0 / mass;
+            let mut press_force = DVec3::ZERO;
+            for d in 0..dim {
+                press_force[d] -= th * dpf[d];
+            }
+            let mut force = mass * grav + press_force;
+            if visc_any && let Some(vs) = visc[m] {
+                force += vs[c];
+            }
+            let u1 = u0[m] + force * (dt * inv_mass[m]);
+            // The material's share f_θ = θκ/Σθκ of the pressure work, less the
+            // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
+            // internal + kinetic energy then move only through faces.
+            let f_theta = th * ka[m] * inv_sum_kappa;
+            let q_work = f_theta * press_work - 0.5 * (u0[m] + u1).dot(press_force) * dt;
+            u[m] = u1;
+            t[m] = t0[m] + q_work * inv_mass[m] * inv_cv[m];
+        }
+        // step 10
+        if !k_mom.is_empty() {
+            let u_old = u;
+            exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
+            frictional_heating(nm, &v, &f, cv, &u_old, &u, &mut t);
+        }
+        if !k_heat.is_empty() {
+            exchange_scalar(
+                nm,
+                k_heat,
+                &v[..nm],
+                &f[..nm],
+                &inv_cv[..nm],
+                dt,
+                &mut t[..nm],
+            );
+        }
+        // step 11: Σ_n θ_n α_n Ṫ_n (fluids, α = 1/T; solids have α = 0)
+        let mut th_al_td = [0.0; MAX_MATERIALS];
+        let mut sum = 0.0;
+        if nm > 1 {
+            for m in 0..nm {
+                if let MaterialEos::Fluid(fl) = &eos[m] {
+                    let tdot = (t[m] - t0[m]) * inv_dt;
+                    th_al_td[m] = f[m] * fl.thermal_expansivity(rho_micro[m][c], t0[m]) * tdot;
+                    sum += th_al_td[m];
+                }
+            }
+        }
+        let dp_vol = vol * del_press[c];
+        for m in 0..nm {
+            let th_k = f[m] * ka[m];
+            let mut mv = m_c[m] * v[m] - th_k * dp_vol;
+            if nm > 1 {
+                mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+            }
+            let sv = mv * inv_mass[m];
+            if !(sv > 0.0) {
+                bad.raise();
+            }
+            let (ml, ul, tl, svl) = o.get(m);
+            ml[r] = m_c[m];
+            ul[r] = u[m];
+            tl[r] = t[m];
+            svl[r] = sv;
+        }
+    }
+}
+
+/// The cell arrays of every material the fused pass reads, as plain slices.
+#[derive(Clone, Copy)]
+struct CellSlices<'a> {
+    mass: [&'a [f64]; MAX_MATERIALS],
+    vel: [&'a [DVec3]; MAX_MATERIALS],
+    temp: [&'a [f64]; MAX_MATERIALS],
+    sp_vol: [&'a [f64]; MAX_MATERIALS],
+    vol_frac: [&'a [f64]; MAX_MATERIALS],
+    kappa: [&'a [f64]; MAX_MATERIALS],
+    rho_micro: [&'a [f64]; MAX_MATERIALS],
+    face_vel: [[&'a [f64]; 3]; MAX_MATERIALS],
+}
+
+impl<'a> CellSlices<'a> {
+    fn of(cfs: &[&'a CellFields; MAX_MATERIALS], uf: &[&'a [Vec<f64>; 3]; MAX_MATERIALS]) -> Self {
+        Self {
+            mass: cfs.map(|c| &c.mass[..]),
+            vel: cfs.map(|c| &c.vel[..]),
+            temp: cfs.map(|c| &c.temp[..]),
+            sp_vol: cfs.map(|c| &c.sp_vol[..]),
+            vol_frac: cfs.map(|c| &c.vol_frac[..]),
+            kappa: cfs.map(|c| &c.kappa[..]),
+            rho_micro: cfs.map(|c| &c.rho_micro[..]),
+            face_vel: uf.map(|f| [0, 1, 2].map(|d| &f[d][..])),
         }
     }
 }

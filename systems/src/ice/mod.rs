@@ -4,12 +4,12 @@
 //! Every system loops over all N materials. Per step:
 //! * time step: acoustic CFL ([`diagnostics::ice_time_step`]);
 //! * 2: equilibrium pressure, ρ, θ, c, κ per material ([`pressure::equilibrium_pressure`]);
-//! * 3: face velocities, face momentum exchange (N > 1 with `momentum_exchange`), face BCs
-//!   ([`face`]);
+//! * 3: face velocities, with the face momentum exchange in the same pass (N > 1 with
+//!   `momentum_exchange`), face BCs ([`face`]);
 //! * 5: pressure increment ΔP, 6: face pressure ([`pressure`]);
-//! * 7: viscous stress (only with `viscosity`); 8 + 9: momentum/energy sources and the
-//!   Lagrangian values in one pass; 10: cell exchange (N > 1 with an exchange effect);
-//!   11: Lagrangian specific volume ([`lagrangian`]);
+//! * 7: viscous stress (only with `viscosity`); 8–11 in one pass over the cells:
+//!   momentum/energy sources, Lagrangian values, cell exchange (N > 1 with an exchange
+//!   effect) and Lagrangian specific volume ([`lagrangian`]);
 //! * 12: advection, conserved → primitive, ghost BCs ([`advect`]);
 //! * diagnostics: health check.
 //!
@@ -21,13 +21,20 @@
 //! Sod tube is off by ≈ −0.6 % in p* and +0.4 % in u* and this bias does not shrink with
 //! resolution (measured at 100–800 cells), which caps the L1 order of ρ near 0.55.
 //!
-//! Performance notes: cross-material passes hand each rayon task the same row range of all
-//! materials' arrays ([`split`], no allocation); one-material scenes skip the iteration of
-//! step 2 (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
-//! (p = Σ ρ̂_m R_m T_m); the health check only scans the state when a fused pass raised the
-//! [`fields::HealthFlag`]. Advection packs the primitives once per step, limits the slopes
-//! of all axes in one pass with a branch-free limiter and evaluates every face flux once;
-//! the two-material exchange solve is inlined into the cell and face loops.
+//! Performance notes (all passes are compute-bound; memory traffic is secondary): cross-
+//! material passes hand each rayon task the same row range of all materials' arrays
+//! ([`split`], no allocation); one-material scenes skip the iteration of step 2
+//! (p = EOS(M/V, T)) and all-ideal-gas mixtures solve it in closed form
+//! (p = Σ M_m R_m T_m / Σ M_m v_m, then v, θ, c, κ = 1/(γp) without per-material division);
+//! the face velocities and the face exchange are one pass over faces, and steps 8–11 one
+//! pass over cells; the hot kernels are specialised on the material count (2) and, for
+//! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll; the
+//! health check only scans the state when a fused pass raised the [`fields::HealthFlag`].
+//! Advection packs the primitives once per step, skips velocity components along
+//! unresolved axes when they are zero everywhere, limits the slopes of all axes in one pass
+//! with a branch-free limiter and evaluates every face flux once (pieces of many rows, so
+//! the y/z fluxes are reused from the previous row); the two-material exchange solve is
+//! inlined into the cell and face loops.
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
 // written `!(x > 0.0)` on purpose (they also reject NaN); bevy systems take many resources.
@@ -133,7 +140,11 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             .iter()
             .map(|m| match &m.eos {
                 Some(mpmice_engine::scene::EosSpec::IdealGas { gamma }) => {
-                    Some((gamma - 1.0) * m.specific_heat)
+                    Some(fields::IdealGasConstants {
+                        r_gas: (gamma - 1.0) * m.specific_heat,
+                        gamma: *gamma,
+                        inv_gamma: 1.0 / gamma,
+                    })
                 }
                 _ => None,
             })
@@ -153,7 +164,6 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         sum_kappa: vec![0.0; n],
         sum_rho: vec![0.0; n],
         press_face: face_arrays(),
-        press_work: vec![0.0; n],
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());
@@ -168,9 +178,10 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
 
     b.add(Step::TimeStep, diagnostics::ice_time_step);
     b.add(Step::EquilibriumPressure, pressure::equilibrium_pressure);
-    b.add(Step::FaceVelocities, face::face_velocities);
     if momentum {
-        b.add(Step::FaceVelocities, face::face_momentum_exchange);
+        b.add(Step::FaceVelocities, face::face_velocities_and_exchange);
+    } else {
+        b.add(Step::FaceVelocities, face::face_velocities);
     }
     b.add(Step::FaceVelocities, face::face_velocity_boundaries);
     b.add(Step::PressureIncrement, pressure::pressure_increment);
@@ -178,15 +189,18 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     if viscous {
         b.add(Step::MaterialStresses, lagrangian::viscous_stress);
     }
-    b.add(Step::AccumulateSources, lagrangian::pressure_work);
-    b.add(
-        Step::AccumulateSources,
-        lagrangian::sources_and_lagrangian_values,
-    );
+    // steps 8–11 are pointwise per cell: one fused pass (see the system's doc)
     if momentum || heat {
-        b.add(Step::Exchange, lagrangian::cell_exchange);
+        b.add(
+            Step::AccumulateSources,
+            lagrangian::sources_exchange_and_specific_volume,
+        );
+    } else {
+        b.add(
+            Step::AccumulateSources,
+            lagrangian::sources_and_specific_volume,
+        );
     }
-    b.add(Step::SpecificVolume, lagrangian::lagrangian_specific_volume);
     b.add(Step::AdvectFluids, advect::advect_fluids);
     b.add(Step::Diagnostics, diagnostics::ice_health_check);
 }

@@ -4,7 +4,7 @@
 use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
-use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, Layout};
+use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout};
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -18,7 +18,10 @@ const FAILED: u32 = u32::MAX;
 
 /// Step 2 over every storage cell (ghosts included, their state set by the BCs):
 /// p_eq with Σθ = 1, then per material ρ, v = 1/ρ, θ, c, κ = v/c², and Σθκ, Σρ̄.
-/// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T).
+/// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T) (iteration count 0).
+/// Mixtures of ideal gases only take the closed-form root p = Σ_m M_m R_m T_m / Σ_m M_m v_m
+/// of the same equation (iteration count 1: one evaluation); any other EOS in the mix goes
+/// through the safeguarded Newton of [`equilibrate`] (its count of residual evaluations).
 #[allow(clippy::too_many_arguments)]
 pub fn equilibrium_pressure(
     cfg: Res<IceConfig>,
@@ -72,6 +75,8 @@ pub fn equilibrium_pressure(
     let eos = &cfg.eos;
     let p_ref = cfg.p_ref;
     let ideal = cfg.ideal_gas_constants.as_deref();
+    // raised by a cell that failed to equilibrate (the failure scan runs only then)
+    let failed = &HealthFlag::default();
     let bundle = (
         outs,
         &mut press_eq[..],
@@ -87,6 +92,25 @@ pub fn equilibrium_pressure(
         sk,
         sr,
     )| {
+        if n > 1
+            && let Some(gas) = ideal
+        {
+            let piece = IdealPiece {
+                off,
+                vol,
+                gas,
+                mass: &mass,
+                temp: &temp,
+                flag: &flag,
+            };
+            // two gases (the common mixture) with the loops over materials unrolled
+            if n == 2 {
+                ideal_gas_piece::<2>(&piece, n, &mut o, pe, it, sk, sr);
+            } else {
+                ideal_gas_piece::<0>(&piece, n, &mut o, pe, it, sk, sr);
+            }
+            return;
+        }
         for k in 0..pe.len() {
             let c = off + k;
             let mut m_c = [0.0; MAX_MATERIALS];
@@ -107,24 +131,6 @@ pub fn equilibrium_pressure(
                 r[0] = rho;
                 th[0] = 1.0;
                 (p, r, th, 0)
-            } else if let Some(r_gas) = ideal {
-                // all ideal gases: Σθ(p) = Σ ρ̂_m R_m T_m / p, so Σθ = 1 in closed form
-                let mut tmv = 0.0;
-                for m in 0..n {
-                    tmv += m_c[m] * v_c[m];
-                }
-                let mut p = 0.0;
-                for m in 0..n {
-                    p += m_c[m] * r_gas[m] * t_c[m];
-                }
-                p /= tmv;
-                let mut r = [0.0; MAX_MATERIALS];
-                let mut th = [0.0; MAX_MATERIALS];
-                for m in 0..n {
-                    r[m] = p / (r_gas[m] * t_c[m]);
-                    th[m] = m_c[m] / (tmv * r[m]);
-                }
-                (p, r, th, 1)
             } else {
                 let cell = EquilibriumCell {
                     eos: &eos[..n],
@@ -138,6 +144,7 @@ pub fn equilibrium_pressure(
                     Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
                     Err(_) => {
                         it[k] = FAILED;
+                        failed.raise();
                         continue;
                     }
                 }
@@ -162,6 +169,9 @@ pub fn equilibrium_pressure(
             sr[k] = rho_sum;
         }
     });
+    if !failed.take() {
+        return;
+    }
     if let Some(c) = press_eq_iters.par_iter().position_first(|&x| x == FAILED) {
         let ijk = grid.0.cell_ijk(c);
         let detail: Vec<String> = (0..n)
@@ -175,6 +185,102 @@ pub fn equilibrium_pressure(
                 detail.join(", ")
             ),
         );
+    }
+}
+
+/// One material's step-2 outputs on a piece: (v, ρ, θ, c, κ).
+type EquilibriumRows<'a> = (
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [f64],
+);
+
+/// What the closed-form equilibration of a piece reads.
+struct IdealPiece<'a> {
+    off: usize,
+    vol: f64,
+    gas: &'a [IdealGasConstants],
+    mass: &'a [&'a [f64]; MAX_MATERIALS],
+    temp: &'a [&'a [f64]; MAX_MATERIALS],
+    flag: &'a HealthFlag,
+}
+
+/// Step 2 for mixtures of ideal gases only, on one piece: Σθ(p) = Σ ρ̂_m R_m T_m / p, so
+/// Σθ = 1 in closed form, and every derived quantity follows from p without division per
+/// material: v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp). `N` materials if non-zero
+/// (unrolled loops), else `n`.
+#[inline(never)]
+fn ideal_gas_piece<const N: usize>(
+    piece: &IdealPiece,
+    n: usize,
+    o: &mut PerMat<EquilibriumRows>,
+    pe: &mut [f64],
+    it: &mut [u32],
+    sk: &mut [f64],
+    sr: &mut [f64],
+) {
+    let nm = if N > 0 { N } else { n };
+    let IdealPiece {
+        off,
+        vol,
+        gas,
+        mass,
+        temp,
+        flag,
+    } = *piece;
+    let mut sv: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut rm: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut vf: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut ss: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut ka: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    for (m, slot) in o.0.iter_mut().enumerate().take(nm) {
+        let (a, b, c, d, e) = slot.as_mut().expect("material slot");
+        (sv[m], rm[m], vf[m], ss[m], ka[m]) = (&mut **a, &mut **b, &mut **c, &mut **d, &mut **e);
+    }
+    let mut g = [IdealGasConstants {
+        r_gas: 0.0,
+        gamma: 0.0,
+        inv_gamma: 0.0,
+    }; MAX_MATERIALS];
+    g[..nm].copy_from_slice(&gas[..nm]);
+    for k in 0..pe.len() {
+        let c = off + k;
+        let mut m_c = [0.0; MAX_MATERIALS];
+        let mut rt = [0.0; MAX_MATERIALS];
+        let mut tmv = 0.0;
+        let mut mrt = 0.0;
+        let mut rho_sum = 0.0;
+        for m in 0..nm {
+            m_c[m] = mass[m][c];
+            tmv += m_c[m] * sv[m][k];
+            rt[m] = g[m].r_gas * temp[m][c];
+            mrt += m_c[m] * rt[m];
+            rho_sum += m_c[m] / vol;
+        }
+        let inv_tmv = 1.0 / tmv;
+        let p = mrt * inv_tmv;
+        let inv_p = 1.0 / p;
+        let mut skap = 0.0;
+        for m in 0..nm {
+            let v = rt[m] * inv_p;
+            let theta = m_c[m] * v * inv_tmv;
+            let kappa = inv_p * g[m].inv_gamma;
+            sv[m][k] = v;
+            rm[m][k] = p / rt[m];
+            vf[m][k] = theta;
+            if !(-1e-10..=1.0 + 1e-10).contains(&theta) {
+                flag.raise();
+            }
+            ss[m][k] = (g[m].gamma * rt[m]).sqrt();
+            ka[m][k] = kappa;
+            skap += theta * kappa;
+        }
+        pe[k] = p;
+        it[k] = 1;
+        sk[k] = skap;
+        sr[k] = rho_sum;
     }
 }
 
@@ -219,6 +325,14 @@ pub fn pressure_increment(
         ..
     } = &mut *shared;
     let press_eq = &*press_eq;
+    let faces = VolumeFluxes {
+        n,
+        dim: l.dim,
+        stride: l.stride,
+        courant,
+        theta,
+        face: face.map(|f| [0, 1, 2].map(|d| &f[d][..])),
+    };
     par_rows(
         (&mut press[..], &mut del_press[..]),
         l.len(),
@@ -235,16 +349,11 @@ pub fn pressure_increment(
                         dp[r + i] = 0.0;
                         continue;
                     }
-                    let mut outflow = 0.0;
-                    for m in 0..n {
-                        let th = theta[m];
-                        for d in 0..l.dim {
-                            let s = l.stride[d];
-                            let f_lo = face[m][d][c] * courant[d];
-                            let f_hi = face[m][d][c + s] * courant[d];
-                            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
-                        }
-                    }
+                    let outflow = match (n, l.dim) {
+                        (2, 2) => outflow::<2, 2>(&faces, c),
+                        (1, 1) => outflow::<1, 1>(&faces, c),
+                        _ => outflow::<0, 0>(&faces, c),
+                    };
                     let delta = -outflow / sum_kappa[c];
                     dp[r + i] = delta;
                     let pc = press_eq[c] + delta;
@@ -260,6 +369,35 @@ pub fn pressure_increment(
 }
 
 static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
+/// The face velocities and volume fractions of step 5.
+struct VolumeFluxes<'a> {
+    n: usize,
+    dim: usize,
+    stride: [usize; 3],
+    courant: [f64; 3],
+    theta: [&'a [f64]; MAX_MATERIALS],
+    face: [[&'a [f64]; 3]; MAX_MATERIALS],
+}
+
+/// Net outflow Σ_m Σ_faces ±θ_m,up f of cell `c`; `N` materials and `DIM` axes if non-zero
+/// (unrolled loops), else from `v`.
+#[inline(always)]
+fn outflow<const N: usize, const DIM: usize>(v: &VolumeFluxes, c: usize) -> f64 {
+    let nm = if N > 0 { N } else { v.n };
+    let dim = if DIM > 0 { DIM } else { v.dim };
+    let mut outflow = 0.0;
+    for m in 0..nm {
+        let th = v.theta[m];
+        for d in 0..dim {
+            let s = v.stride[d];
+            let f_lo = v.face[m][d][c] * v.courant[d];
+            let f_hi = v.face[m][d][c + s] * v.courant[d];
+            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
+        }
+    }
+    outflow
+}
 
 /// Step 6: P_f = (P_L Σρ̄_R + P_R Σρ̄_L)/(Σρ̄_L + Σρ̄_R) on every face.
 pub fn face_pressure(grid: Res<GridRes>, shared: Res<SharedCells>, mut work: ResMut<IceWork>) {
