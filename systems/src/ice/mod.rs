@@ -13,13 +13,16 @@
 //! * 12: advection, conserved → primitive, ghost BCs ([`advect`]);
 //! * diagnostics: health check.
 //!
-//! Energy bookkeeping: the scheme carries the thermal energy M c_v T of each material in a
-//! non-conservative internal-energy form (the p dV work θκPΔP V of step 8). Mass and
-//! momentum are moved by exact flux differences; exchange conserves Σ M u and Σ M c_v T to
-//! round-off. The total energy Σ (M c_v T + ½ M |u|²) is not conserved exactly; see the
-//! conservation test for the measured drift. A consequence at shocks: the star state of a
-//! Sod tube is off by ≈ −0.6 % in p* and +0.4 % in u* and this bias does not shrink with
-//! resolution (measured at 100–800 cells), which caps the L1 order of ρ near 0.55.
+//! Energy bookkeeping: each material carries its thermal energy M c_v T. Mass and momentum
+//! are moved by exact flux differences; the exchange conserves Σ M u, and Σ M c_v T for heat
+//! exchange. Three choices make the total energy Σ (M c_v T + ½ M |u|²) move only through
+//! faces, so a closed box conserves it to round-off (tested): the step-8 energy source is in
+//! flux form (a material's share f_θ = θκ/Σθκ of the work of the face pressures on the
+//! mixture's volume flux, less the kinetic energy its pressure force added) instead of the
+//! paper's p dV form; advection returns the kinetic energy its momentum remap dissipates as
+//! heat; and the cell momentum exchange returns the kinetic energy its drag dissipates as heat
+//! ([`exchange::frictional_heating`]). With the p dV form, Sod's star state kept a −0.65 %
+//! bias in p* at every resolution and the L1(ρ) order stayed near 0.55.
 //!
 //! Performance notes (all passes are compute-bound; memory traffic is secondary): cross-
 //! material passes hand each rayon task the same row range of all materials' arrays
