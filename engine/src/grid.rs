@@ -1,5 +1,5 @@
 //! The common Eulerian grid shared by every material (paper §2.4: "the background mesh used to
-//! update the MPM materials [is] one and the same as the mesh used in the multi-material
+//! update the MPM materials is one and the same as the mesh used in the multi-material
 //! Eulerian description").
 //!
 //! Uniform Cartesian, 1D, 2D or 3D. Cells are ICE control volumes (cell-centred fields); MPM

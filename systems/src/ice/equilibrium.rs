@@ -4,7 +4,7 @@
 //!
 //! ρ̂_m = M_m/TMV is the normalised macroscopic density, TMV = Σ_m M_m v_m the total material
 //! volume from the current specific-volume guesses (the reference iterates on ρ̂, not on
-//! M/V). Both fluids ([`FluidEos`](super::eos::FluidEos)) and solids
+//! M/V). Both fluids ([`FluidEos`]) and solids
 //! ([`SolidEos`](crate::models::SolidEos)) take part, in any mix.
 //!
 //! A guess that already satisfies the tolerance is returned as is. For cells of ideal gases

@@ -137,8 +137,8 @@ impl<const N: usize> Stencil<N> {
     }
 
     /// Stencil row (b, c): flat offset of its first node from the base node, w_y·w_z, and the
-    /// ∂_y and ∂_z factors dw_y·w_z, w_y·dw_z. Node a of the row has S = w_x[a]·w_yz and
-    /// ∇S = (dw_x[a]·w_yz, w_x[a]·g_y, w_x[a]·g_z). Callers slice a row once (one bounds
+    /// ∂_y and ∂_z factors dw_y·w_z, w_y·dw_z. Node a of the row has S = `w_x[a]·w_yz` and
+    /// ∇S = `(dw_x[a]·w_yz, w_x[a]·g_y, w_x[a]·g_z)`. Callers slice a row once (one bounds
     /// check per row instead of one per node).
     #[inline(always)]
     pub fn row<const D: usize>(
