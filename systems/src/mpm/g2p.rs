@@ -356,10 +356,7 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         let xk = *xp;
         *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
-        // One finiteness test of a sum: NaN and ±∞ propagate through it (a sum of finite
-        // values overflows only for states of ~1e308, which are no less broken).
-        let sum = (xk.x + xk.y + xk.z) + (vp.x + vp.y + vp.z) + j;
-        let healthy = sum.is_finite() & (j > 0.0) & inside;
+        let healthy = xk.is_finite() & vp.is_finite() & (j > 0.0) & j.is_finite() & inside;
         if !healthy && first.is_none() {
             let why = if !(xk.is_finite() && vp.is_finite()) {
                 Sick::NonFinite

@@ -91,12 +91,12 @@ fn gimp(r: f64, l: f64) -> (f64, f64) {
 /// Index of the first stencil node along one axis for node coordinate ξ (node k sits at ξ = k).
 #[inline(always)]
 pub fn base_index<const N: usize>(xi: f64, nodes: usize) -> usize {
-    // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. A particle outside the grid (t < 0, NaN, or
-    // too large, reported by the health check) is clamped, never indexed out of bounds. The
-    // clamp is done on the float (`max` maps NaN to 0), so the cast sees t ∈ [0, last] and is
-    // a truncation, which for t ≥ 0 is the floor (no libm call on baseline x86-64).
+    // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. For t ≥ 0 the truncating cast is the floor
+    // (no libm call on baseline x86-64); a particle outside the grid (t < 0, NaN, or too large,
+    // reported by the health check) is clamped, never indexed out of bounds.
+    // The signed saturating cast (NaN → 0) is cheaper than the unsigned one.
     let t = if N == 2 { xi } else { xi - 0.5 };
-    t.max(0.0).min((nodes - N) as f64) as i64 as usize
+    (t as i64).clamp(0, (nodes - N) as i64) as usize
 }
 
 impl<const N: usize> Stencil<N> {
