@@ -1,5 +1,6 @@
 //! Step 8, the MPM part of a coupled scene (paper Eqs. 7–8; `ForcePath::Split`, see the
-//! `mpm` module doc; scenes without fluids do this in the step-1 scatter): internal force f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
+//! `mpm` module doc; scenes without fluids do this in the step-1 scatter): internal force
+//! f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
 //! (p_p is the gauge fluid pressure at the particle in coupled runs, absent otherwise), grid
 //! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
 //! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).

@@ -134,8 +134,8 @@ struct PlaneMut<'a> {
 }
 
 /// Run `fill(k, plane)` on every node plane k in parallel; `fill` writes the in-plane range
-/// its particles reach and returns it. Nodes the previous range covered and the new one does
-/// not are zeroed first, so nodes outside the range are zero and later passes skip them.
+/// its particles reach and returns it. Then the nodes the previous range covered and the new
+/// one does not are zeroed, so nodes outside the range are zero and later passes skip them.
 fn for_each_plane(
     nodes: &mut NodeFields,
     plane_range: &mut [Option<[usize; 2]>],
