@@ -54,20 +54,57 @@ fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
 /// Index of u_x in the packed quantities.
 const VEL: usize = 4;
 
+/// One past the last quantity whose slope is limited for `na` active quantities: the
+/// quantities 1..end are an even number (rounded up, at most [`NQ`]).
+const fn lanes_end(na: usize) -> usize {
+    let end = 1 + 2 * (na / 2);
+    if end < NQ { end } else { NQ }
+}
+
 /// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
 /// The face extrapolations q_c + g/(2a) (upper face) and q_c − g/(2b) (lower face) must stay
 /// within [min, max] of the three cells; `a`, `b` are the inverse weights the compatible flux
-/// puts on the slope (M_face/M_c, 1 for the mass itself). Without division: for g > 0,
-/// φg = min(g, 2a(q_max − q_c), 2b(q_c − q_min)), and symmetrically for g < 0.
+/// puts on the slope (M_face/M_c, 1 for the mass itself), passed as `a2` = 2a and `nb2` = −2b.
+/// Without division: for g > 0, φg = min(g, 2a(q_max − q_c), 2b(q_c − q_min)), and
+/// symmetrically for g < 0.
 #[inline(always)]
-fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
+fn limited(qm: f64, qc: f64, qp: f64, a2: f64, nb2: f64) -> f64 {
     let g = 0.5 * (qp - qm);
-    let up = max(max(qp - qc, qm - qc), 0.0);
-    let down = max(max(qc - qp, qc - qm), 0.0);
+    let (dp, dm) = (qp - qc, qm - qc);
+    // q_max − q_c ≥ 0 and q_min − q_c ≤ 0
+    let up = max(max(dp, dm), 0.0);
+    let dn = min(min(dp, dm), 0.0);
     // branch-free: lo ≤ 0 ≤ hi, so clamping g to [lo, hi] picks the bound of its sign
-    let hi = min(2.0 * a * up, 2.0 * b * down);
-    let lo = -min(2.0 * a * down, 2.0 * b * up);
+    let hi = min(a2 * up, nb2 * dn);
+    let lo = max(a2 * dn, nb2 * up);
     min(max(g, lo), hi)
+}
+
+/// [`limited`] with unit weights (the mass): the bounds are ±h, h = 2 min(q_max − q_c,
+/// q_c − q_min) (the monotonised-central limiter).
+#[inline(always)]
+fn limited_unit(qm: f64, qc: f64, qp: f64) -> f64 {
+    let g = 0.5 * (qp - qm);
+    let (dp, dm) = (qp - qc, qm - qc);
+    let h = 2.0 * min(max(max(dp, dm), 0.0), max(-min(dp, dm), 0.0));
+    min(max(g, -h), h)
+}
+
+/// [`limited`] for the packed quantities 1..[`lanes_end`]`(NA)` at once with the weights of
+/// the cell: the same branch-free arithmetic on every lane, which LLVM vectorises
+/// (`minpd`/`maxpd`, two lanes each; the mass in lane 0 is limited on its own first).
+#[inline(always)]
+fn limited_all<const NA: usize>(
+    qm: &[f64; NQ],
+    qc: &[f64; NQ],
+    qp: &[f64; NQ],
+    a2: f64,
+    nb2: f64,
+    g: &mut [f64; NQ],
+) {
+    for q in 1..lanes_end(NA) {
+        g[q] = limited(qm[q], qc[q], qp[q], a2, nb2);
+    }
 }
 
 /// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
@@ -133,15 +170,15 @@ fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f
                     for d in 0..l.dim {
                         let s = l.stride[d];
                         let (qm, qp) = (prim[c - s], prim[c + s]);
-                        let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
+                        let gm = limited_unit(qm[0], qc[0], qp[0]);
                         // M_face/M_c on the upper and lower faces
                         let a = 1.0 + 0.5 * gm * inv_mc;
                         let b = 1.0 - 0.5 * gm * inv_mc;
                         let mut g = [0.0; NQ];
                         g[0] = gm;
-                        for q in 1..NA {
-                            g[q] = limited(qm[q], qc[q], qp[q], a, b);
-                        }
+                        // an even number of lanes: one past NA is a (zero) velocity component
+                        // whose slope no flux reads
+                        limited_all::<NA>(&qm, &qc, &qp, 2.0 * a, -(2.0 * b), &mut g);
                         out[d][c - off] = g;
                     }
                 }
