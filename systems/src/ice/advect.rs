@@ -350,13 +350,10 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                     let range = l.interior_i();
                     // x fluxes: the upper face of one cell is the lower face of the next
                     let first = start + range.start;
-                    let mut f_x_lo = face_flux::<NA, SECOND>(
-                        prim,
-                        grad[0],
-                        fvel[0][first] * courant[0],
-                        first - 1,
-                        first,
-                    );
+                    // Courant number of the lower x face
+                    let mut cx_lo = fvel[0][first] * courant[0];
+                    let mut f_x_lo =
+                        face_flux::<NA, SECOND>(prim, grad[0], cx_lo, first - 1, first);
                     for i in range {
                         let c = start + i;
                         let r = c - off;
@@ -366,13 +363,11 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         for q in 1..NA {
                             acc[q] = qc[0] * qc[q];
                         }
-                        let f_x_hi = face_flux::<NA, SECOND>(
-                            prim,
-                            grad[0],
-                            fvel[0][c + 1] * courant[0],
-                            c,
-                            c + 1,
-                        );
+                        let cx_hi = fvel[0][c + 1] * courant[0];
+                        let f_x_hi = face_flux::<NA, SECOND>(prim, grad[0], cx_hi, c, c + 1);
+                        // outflow Courant number of the cell (the health check's CFL test)
+                        let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
+                        cx_lo = cx_hi;
                         for q in 0..NA {
                             acc[q] += f_x_lo[q] - f_x_hi[q];
                         }
@@ -380,26 +375,17 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         for d in 1..l.dim {
                             let s = l.stride[d];
                             let buf = &mut *flux_up[d - 1];
+                            let (c_lo, c_hi) =
+                                (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
+                            out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
                             let f_lo = if reuse[d - 1] {
                                 let mut f = [0.0; NA];
                                 f.copy_from_slice(&buf[r - s][..NA]);
                                 f
                             } else {
-                                face_flux::<NA, SECOND>(
-                                    prim,
-                                    grad[d],
-                                    fvel[d][c] * courant[d],
-                                    c - s,
-                                    c,
-                                )
+                                face_flux::<NA, SECOND>(prim, grad[d], c_lo, c - s, c)
                             };
-                            let f_hi = face_flux::<NA, SECOND>(
-                                prim,
-                                grad[d],
-                                fvel[d][c + s] * courant[d],
-                                c,
-                                c + s,
-                            );
+                            let f_hi = face_flux::<NA, SECOND>(prim, grad[d], c_hi, c, c + s);
                             if !buf.is_empty() {
                                 buf[r][..NA].copy_from_slice(&f_hi);
                             }
@@ -409,28 +395,24 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         }
                         let m = acc[0];
                         let inv = 1.0 / m;
-                        mo[r] = m;
                         // skipped transverse components stay exactly zero
                         let mut mom = [0.0; 3];
                         mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
-                        uo[r] = DVec3::from_array(mom) * inv;
+                        let u = DVec3::from_array(mom) * inv;
+                        let u2 = u.length_squared();
                         // Kinetic energy the momentum remap dissipates, returned as heat:
                         // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                        let dissipated = acc[3] - 0.5 * m * uo[r].length_squared();
-                        to[r] = (acc[1] + dissipated * inv_cv) * inv;
-                        vo[r] = acc[2] * inv;
-                        // the health check scans only if something looks wrong
-                        let mut out_c = 0.0;
-                        for d in 0..l.dim {
-                            let s = l.stride[d];
-                            out_c += (fvel[d][c + s].max(0.0) - fvel[d][c].min(0.0)) * courant[d];
-                        }
-                        if !(m > 0.0
-                            && to[r] > 0.0
-                            && to[r].is_finite()
-                            && uo[r].is_finite()
-                            && out_c <= 1.0)
-                        {
+                        let dissipated = acc[3] - 0.5 * m * u2;
+                        let t = (acc[1] + dissipated * inv_cv) * inv;
+                        (mo[r], uo[r], to[r], vo[r]) = (m, u, t, acc[2] * inv);
+                        // the health check scans only if something looks wrong (|u|² is
+                        // not finite if u is not, or if it overflows: then it scans too)
+                        let ok = (m > 0.0)
+                            & (t > 0.0)
+                            & (t < f64::INFINITY)
+                            & (u2 < f64::INFINITY)
+                            & (out_c <= 1.0);
+                        if !ok {
                             flag.raise();
                         }
                     }
