@@ -54,20 +54,57 @@ fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
 /// Index of u_x in the packed quantities.
 const VEL: usize = 4;
 
+/// One past the last quantity whose slope is limited for `na` active quantities: the
+/// quantities 1..end are an even number (rounded up, at most [`NQ`]).
+const fn lanes_end(na: usize) -> usize {
+    let end = 1 + 2 * (na / 2);
+    if end < NQ { end } else { NQ }
+}
+
 /// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
 /// The face extrapolations q_c + g/(2a) (upper face) and q_c − g/(2b) (lower face) must stay
 /// within [min, max] of the three cells; `a`, `b` are the inverse weights the compatible flux
-/// puts on the slope (M_face/M_c, 1 for the mass itself). Without division: for g > 0,
-/// φg = min(g, 2a(q_max − q_c), 2b(q_c − q_min)), and symmetrically for g < 0.
+/// puts on the slope (M_face/M_c, 1 for the mass itself), passed as `a2` = 2a and `nb2` = −2b.
+/// Without division: for g > 0, φg = min(g, 2a(q_max − q_c), 2b(q_c − q_min)), and
+/// symmetrically for g < 0.
 #[inline(always)]
-fn limited(qm: f64, qc: f64, qp: f64, a: f64, b: f64) -> f64 {
+fn limited(qm: f64, qc: f64, qp: f64, a2: f64, nb2: f64) -> f64 {
     let g = 0.5 * (qp - qm);
-    let up = max(max(qp - qc, qm - qc), 0.0);
-    let down = max(max(qc - qp, qc - qm), 0.0);
+    let (dp, dm) = (qp - qc, qm - qc);
+    // q_max − q_c ≥ 0 and q_min − q_c ≤ 0
+    let up = max(max(dp, dm), 0.0);
+    let dn = min(min(dp, dm), 0.0);
     // branch-free: lo ≤ 0 ≤ hi, so clamping g to [lo, hi] picks the bound of its sign
-    let hi = min(2.0 * a * up, 2.0 * b * down);
-    let lo = -min(2.0 * a * down, 2.0 * b * up);
+    let hi = min(a2 * up, nb2 * dn);
+    let lo = max(a2 * dn, nb2 * up);
     min(max(g, lo), hi)
+}
+
+/// [`limited`] with unit weights (the mass): the bounds are ±h, h = 2 min(q_max − q_c,
+/// q_c − q_min) (the monotonised-central limiter).
+#[inline(always)]
+fn limited_unit(qm: f64, qc: f64, qp: f64) -> f64 {
+    let g = 0.5 * (qp - qm);
+    let (dp, dm) = (qp - qc, qm - qc);
+    let h = 2.0 * min(max(max(dp, dm), 0.0), max(-min(dp, dm), 0.0));
+    min(max(g, -h), h)
+}
+
+/// [`limited`] for the packed quantities 1..[`lanes_end`]`(NA)` at once with the weights of
+/// the cell: the same branch-free arithmetic on every lane, which LLVM vectorises
+/// (`minpd`/`maxpd`, two lanes each; the mass in lane 0 is limited on its own first).
+#[inline(always)]
+fn limited_all<const NA: usize>(
+    qm: &[f64; NQ],
+    qc: &[f64; NQ],
+    qp: &[f64; NQ],
+    a2: f64,
+    nb2: f64,
+    g: &mut [f64; NQ],
+) {
+    for q in 1..lanes_end(NA) {
+        g[q] = limited(qm[q], qc[q], qp[q], a2, nb2);
+    }
 }
 
 /// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
@@ -133,15 +170,15 @@ fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f
                     for d in 0..l.dim {
                         let s = l.stride[d];
                         let (qm, qp) = (prim[c - s], prim[c + s]);
-                        let gm = limited(qm[0], qc[0], qp[0], 1.0, 1.0);
+                        let gm = limited_unit(qm[0], qc[0], qp[0]);
                         // M_face/M_c on the upper and lower faces
                         let a = 1.0 + 0.5 * gm * inv_mc;
                         let b = 1.0 - 0.5 * gm * inv_mc;
                         let mut g = [0.0; NQ];
                         g[0] = gm;
-                        for q in 1..NA {
-                            g[q] = limited(qm[q], qc[q], qp[q], a, b);
-                        }
+                        // an even number of lanes: one past NA is a (zero) velocity component
+                        // whose slope no flux reads
+                        limited_all::<NA>(&qm, &qc, &qp, 2.0 * a, -(2.0 * b), &mut g);
                         out[d][c - off] = g;
                     }
                 }
@@ -313,13 +350,10 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                     let range = l.interior_i();
                     // x fluxes: the upper face of one cell is the lower face of the next
                     let first = start + range.start;
-                    let mut f_x_lo = face_flux::<NA, SECOND>(
-                        prim,
-                        grad[0],
-                        fvel[0][first] * courant[0],
-                        first - 1,
-                        first,
-                    );
+                    // Courant number of the lower x face
+                    let mut cx_lo = fvel[0][first] * courant[0];
+                    let mut f_x_lo =
+                        face_flux::<NA, SECOND>(prim, grad[0], cx_lo, first - 1, first);
                     for i in range {
                         let c = start + i;
                         let r = c - off;
@@ -329,13 +363,11 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         for q in 1..NA {
                             acc[q] = qc[0] * qc[q];
                         }
-                        let f_x_hi = face_flux::<NA, SECOND>(
-                            prim,
-                            grad[0],
-                            fvel[0][c + 1] * courant[0],
-                            c,
-                            c + 1,
-                        );
+                        let cx_hi = fvel[0][c + 1] * courant[0];
+                        let f_x_hi = face_flux::<NA, SECOND>(prim, grad[0], cx_hi, c, c + 1);
+                        // outflow Courant number of the cell (the health check's CFL test)
+                        let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
+                        cx_lo = cx_hi;
                         for q in 0..NA {
                             acc[q] += f_x_lo[q] - f_x_hi[q];
                         }
@@ -343,26 +375,17 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         for d in 1..l.dim {
                             let s = l.stride[d];
                             let buf = &mut *flux_up[d - 1];
+                            let (c_lo, c_hi) =
+                                (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
+                            out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
                             let f_lo = if reuse[d - 1] {
                                 let mut f = [0.0; NA];
                                 f.copy_from_slice(&buf[r - s][..NA]);
                                 f
                             } else {
-                                face_flux::<NA, SECOND>(
-                                    prim,
-                                    grad[d],
-                                    fvel[d][c] * courant[d],
-                                    c - s,
-                                    c,
-                                )
+                                face_flux::<NA, SECOND>(prim, grad[d], c_lo, c - s, c)
                             };
-                            let f_hi = face_flux::<NA, SECOND>(
-                                prim,
-                                grad[d],
-                                fvel[d][c + s] * courant[d],
-                                c,
-                                c + s,
-                            );
+                            let f_hi = face_flux::<NA, SECOND>(prim, grad[d], c_hi, c, c + s);
                             if !buf.is_empty() {
                                 buf[r][..NA].copy_from_slice(&f_hi);
                             }
@@ -372,28 +395,24 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                         }
                         let m = acc[0];
                         let inv = 1.0 / m;
-                        mo[r] = m;
                         // skipped transverse components stay exactly zero
                         let mut mom = [0.0; 3];
                         mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
-                        uo[r] = DVec3::from_array(mom) * inv;
+                        let u = DVec3::from_array(mom) * inv;
+                        let u2 = u.length_squared();
                         // Kinetic energy the momentum remap dissipates, returned as heat:
                         // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                        let dissipated = acc[3] - 0.5 * m * uo[r].length_squared();
-                        to[r] = (acc[1] + dissipated * inv_cv) * inv;
-                        vo[r] = acc[2] * inv;
-                        // the health check scans only if something looks wrong
-                        let mut out_c = 0.0;
-                        for d in 0..l.dim {
-                            let s = l.stride[d];
-                            out_c += (fvel[d][c + s].max(0.0) - fvel[d][c].min(0.0)) * courant[d];
-                        }
-                        if !(m > 0.0
-                            && to[r] > 0.0
-                            && to[r].is_finite()
-                            && uo[r].is_finite()
-                            && out_c <= 1.0)
-                        {
+                        let dissipated = acc[3] - 0.5 * m * u2;
+                        let t = (acc[1] + dissipated * inv_cv) * inv;
+                        (mo[r], uo[r], to[r], vo[r]) = (m, u, t, acc[2] * inv);
+                        // the health check scans only if something looks wrong (|u|² is
+                        // not finite if u is not, or if it overflows: then it scans too)
+                        let ok = (m > 0.0)
+                            & (t > 0.0)
+                            & (t < f64::INFINITY)
+                            & (u2 < f64::INFINITY)
+                            & (out_c <= 1.0);
+                        if !ok {
                             flag.raise();
                         }
                     }
