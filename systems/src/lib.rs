@@ -3,8 +3,9 @@
 //! The physics of the MPM-ICE timestep as bevy_ecs systems, plus the scene → simulation
 //! setup.
 //!
-//! * [`models`]: constitutive models of solids (step 7) and how to plug one in.
-//! * [`mpm`]: the material point method (steps 1, 7, 8, 13).
+//! * [`models`]: constitutive models of solids (the paper's step 7, evaluated at the end of
+//!   step 13: update stress last) and how to plug one in.
+//! * [`mpm`]: the material point method (steps 1, 8 and 13; Eqs. 5–8 all in step 1 without fluids).
 //! * [`ice`]: the multi-material ICE method (steps 2–12).
 //! * [`core`]: time step and clock.
 //! * [`setup`]: building a simulation from a scene.
