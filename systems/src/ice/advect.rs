@@ -35,6 +35,9 @@ use mpmice_engine::scene::FaceBc;
 /// a piece recomputes the lower y (z) face fluxes of its first row (plane) only.
 const ADVECTION_PIECES: usize = 32;
 
+/// Cells of a row whose sums the flux pass forms before converting them to primitives.
+const TILE: usize = 32;
+
 /// All quantities of cell `c`: [M, T, v, k = ½|u|², u_x, u_y, u_z] (the velocity last, so
 /// that the active quantities are a prefix when transverse components are skipped).
 #[inline(always)]
@@ -334,6 +337,9 @@ fn advect_material<const NA: usize, const SECOND: bool>(
             band,
             &|off, (mo, uo, to, vo, f1, f2)| {
                 let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
+                // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
+                let mut sums = [[0.0; NA]; TILE];
+                let mut outflow = [0.0; TILE];
                 l.rows(off, mo.len(), |start, j, k| {
                     if !l.interior_row(j, k) {
                         return;
@@ -354,67 +360,82 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                     let mut cx_lo = fvel[0][first] * courant[0];
                     let mut f_x_lo =
                         face_flux::<NA, SECOND>(prim, grad[0], cx_lo, first - 1, first);
-                    for i in range {
-                        let c = start + i;
-                        let r = c - off;
-                        let qc = prim[c];
-                        let mut acc = [0.0; NA];
-                        acc[0] = qc[0];
-                        for q in 1..NA {
-                            acc[q] = qc[0] * qc[q];
-                        }
-                        let cx_hi = fvel[0][c + 1] * courant[0];
-                        let f_x_hi = face_flux::<NA, SECOND>(prim, grad[0], cx_hi, c, c + 1);
-                        // outflow Courant number of the cell (the health check's CFL test)
-                        let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
-                        cx_lo = cx_hi;
-                        for q in 0..NA {
-                            acc[q] += f_x_lo[q] - f_x_hi[q];
-                        }
-                        f_x_lo = f_x_hi;
-                        for d in 1..l.dim {
-                            let s = l.stride[d];
-                            let buf = &mut *flux_up[d - 1];
-                            let (c_lo, c_hi) =
-                                (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
-                            out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
-                            let f_lo = if reuse[d - 1] {
-                                let mut f = [0.0; NA];
-                                f.copy_from_slice(&buf[r - s][..NA]);
-                                f
-                            } else {
-                                face_flux::<NA, SECOND>(prim, grad[d], c_lo, c - s, c)
-                            };
-                            let f_hi = face_flux::<NA, SECOND>(prim, grad[d], c_hi, c, c + s);
-                            if !buf.is_empty() {
-                                buf[r][..NA].copy_from_slice(&f_hi);
+                    // tiles of the row: the fluxes and sums of a tile first, then the
+                    // conversions to primitives, whose divisions then overlap
+                    let mut t0 = range.start;
+                    while t0 < range.end {
+                        let n = TILE.min(range.end - t0);
+                        let base = start + t0;
+                        for i in 0..n {
+                            let c = base + i;
+                            let r = c - off;
+                            let qc = prim[c];
+                            let mut acc = [0.0; NA];
+                            acc[0] = qc[0];
+                            for q in 1..NA {
+                                acc[q] = qc[0] * qc[q];
                             }
+                            let cx_hi = fvel[0][c + 1] * courant[0];
+                            let f_x_hi = face_flux::<NA, SECOND>(prim, grad[0], cx_hi, c, c + 1);
+                            // outflow Courant number of the cell (the health check's CFL test)
+                            let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
+                            cx_lo = cx_hi;
                             for q in 0..NA {
-                                acc[q] += f_lo[q] - f_hi[q];
+                                acc[q] += f_x_lo[q] - f_x_hi[q];
                             }
+                            f_x_lo = f_x_hi;
+                            for d in 1..l.dim {
+                                let s = l.stride[d];
+                                let buf = &mut *flux_up[d - 1];
+                                let (c_lo, c_hi) =
+                                    (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
+                                out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
+                                let f_lo = if reuse[d - 1] {
+                                    let mut f = [0.0; NA];
+                                    f.copy_from_slice(&buf[r - s][..NA]);
+                                    f
+                                } else {
+                                    face_flux::<NA, SECOND>(prim, grad[d], c_lo, c - s, c)
+                                };
+                                let f_hi = face_flux::<NA, SECOND>(prim, grad[d], c_hi, c, c + s);
+                                if !buf.is_empty() {
+                                    buf[r][..NA].copy_from_slice(&f_hi);
+                                }
+                                for q in 0..NA {
+                                    acc[q] += f_lo[q] - f_hi[q];
+                                }
+                            }
+                            (sums[i], outflow[i]) = (acc, out_c);
                         }
-                        let m = acc[0];
-                        let inv = 1.0 / m;
-                        // skipped transverse components stay exactly zero
-                        let mut mom = [0.0; 3];
-                        mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
-                        let u = DVec3::from_array(mom) * inv;
-                        let u2 = u.length_squared();
-                        // Kinetic energy the momentum remap dissipates, returned as heat:
-                        // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                        let dissipated = acc[3] - 0.5 * m * u2;
-                        let t = (acc[1] + dissipated * inv_cv) * inv;
-                        (mo[r], uo[r], to[r], vo[r]) = (m, u, t, acc[2] * inv);
-                        // the health check scans only if something looks wrong (|u|² is
-                        // not finite if u is not, or if it overflows: then it scans too)
-                        let ok = (m > 0.0)
-                            & (t > 0.0)
-                            & (t < f64::INFINITY)
-                            & (u2 < f64::INFINITY)
-                            & (out_c <= 1.0);
-                        if !ok {
+                        let mut ok_all = true;
+                        for i in 0..n {
+                            let r = base + i - off;
+                            let (acc, out_c) = (&sums[i], outflow[i]);
+                            let m = acc[0];
+                            let inv = 1.0 / m;
+                            // skipped transverse components stay exactly zero
+                            let mut mom = [0.0; 3];
+                            mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
+                            let u = DVec3::from_array(mom) * inv;
+                            let u2 = u.length_squared();
+                            // Kinetic energy the momentum remap dissipates, returned as heat:
+                            // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
+                            let dissipated = acc[3] - 0.5 * m * u2;
+                            let t = (acc[1] + dissipated * inv_cv) * inv;
+                            (mo[r], uo[r], to[r], vo[r]) = (m, u, t, acc[2] * inv);
+                            // the health check scans only if something looks wrong (|u|² is
+                            // not finite if u is not, or if it overflows: then it scans too)
+                            let ok = (m > 0.0)
+                                & (t > 0.0)
+                                & (t < f64::INFINITY)
+                                & (u2 < f64::INFINITY)
+                                & (out_c <= 1.0);
+                            ok_all &= ok;
+                        }
+                        if !ok_all {
                             flag.raise();
                         }
+                        t0 += n;
                     }
                 });
             },
