@@ -238,6 +238,9 @@ fn lagrangian_pass(p: LagrangianPass) {
     }
 }
 
+/// Cells of a row that each loop of the fused pass covers before the next loop starts.
+const TILE: usize = 32;
+
 static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
 
 /// What every row of the fused pass reads.
@@ -308,113 +311,132 @@ fn pass_rows<const N: usize, const DIM: usize>(
         rho_micro,
         face_vel,
     } = *fields;
-    for i in l.interior_i() {
-        let c = start + i;
-        let r = c - off;
-        // step 8: pressure work of the face pressures on the mixture's volume flux
-        let mut acc = 0.0;
-        for d in 0..dim {
-            let s = stride[d];
-            let (mut u_hi, mut u_lo) = (0.0, 0.0);
-            for m in 0..nm {
-                let th = vol_frac[m];
-                let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
-                u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
-                u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
-            }
-            acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
-        }
-        let press_work = dt * acc;
-        let inv_sum_kappa = 1.0 / sum_kappa[c];
-        let mut dpf = [0.0; 3];
-        for d in 0..dim {
-            dpf[d] = (pf[d][c + stride[d]] - pf[d][c]) * area[d];
-        }
-        // this cell's state of every material
-        let mut m_c = [0.0; MAX_MATERIALS];
-        let mut u0 = [DVec3::ZERO; MAX_MATERIALS];
-        let mut t0 = [0.0; MAX_MATERIALS];
-        let mut v = [0.0; MAX_MATERIALS];
-        let mut f = [0.0; MAX_MATERIALS];
-        let mut ka = [0.0; MAX_MATERIALS];
-        for m in 0..nm {
-            m_c[m] = mass[m][c];
-            u0[m] = vel[m][c];
-            t0[m] = temp[m][c];
-            v[m] = sp_vol[m][c];
-            f[m] = vol_frac[m][c];
-            ka[m] = kappa[m][c];
-        }
-        // steps 8 + 9 per material
-        let mut inv_mass = [0.0; MAX_MATERIALS];
-        let mut u = [DVec3::ZERO; MAX_MATERIALS];
-        let mut t = [0.0; MAX_MATERIALS];
-        for m in 0..nm {
-            let (mass, th) = (m_c[m], f[m]);
-            inv_mass[m] = 1.0 / mass;
-            let mut press_force = DVec3::ZERO;
+    // tiles of the row: steps 8 + 9 of a tile first (into the output rows), then the
+    // exchange and step 11, so that each loop's division chains overlap across cells
+    let mut inv_m = [[0.0; MAX_MATERIALS]; TILE];
+    let mut inv_sk = [0.0; TILE];
+    let range = l.interior_i();
+    let mut t_start = range.start;
+    while t_start < range.end {
+        let n_t = TILE.min(range.end - t_start);
+        let base = start + t_start;
+        for ti in 0..n_t {
+            let c = base + ti;
+            let r = c - off;
+            // step 8: pressure work of the face pressures on the mixture's volume flux
+            let mut acc = 0.0;
             for d in 0..dim {
-                press_force[d] -= th * dpf[d];
+                let s = stride[d];
+                let (mut u_hi, mut u_lo) = (0.0, 0.0);
+                for m in 0..nm {
+                    let th = vol_frac[m];
+                    let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
+                    u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
+                    u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
+                }
+                acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
             }
-            let mut force = mass * grav + press_force;
-            if visc_any && let Some(vs) = visc[m] {
-                force += vs[c];
+            let press_work = dt * acc;
+            let inv_sum_kappa = 1.0 / sum_kappa[c];
+            let mut dpf = [0.0; 3];
+            for d in 0..dim {
+                dpf[d] = (pf[d][c + stride[d]] - pf[d][c]) * area[d];
             }
-            let u1 = u0[m] + force * (dt * inv_mass[m]);
-            // The material's share f_θ = θκ/Σθκ of the pressure work, less the
-            // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
-            // internal + kinetic energy then move only through faces.
-            let f_theta = th * ka[m] * inv_sum_kappa;
-            let q_work = f_theta * press_work - 0.5 * (u0[m] + u1).dot(press_force) * dt;
-            u[m] = u1;
-            t[m] = t0[m] + q_work * inv_mass[m] * inv_cv[m];
-        }
-        // step 10
-        if !k_mom.is_empty() {
-            let u_old = u;
-            exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
-            frictional_heating(nm, &v, &f, cv, &u_old, &u, &mut t);
-        }
-        if !k_heat.is_empty() {
-            exchange_scalar(
-                nm,
-                k_heat,
-                &v[..nm],
-                &f[..nm],
-                &inv_cv[..nm],
-                dt,
-                &mut t[..nm],
-            );
-        }
-        // step 11: Σ_n θ_n α_n Ṫ_n (fluids, α = 1/T; solids have α = 0)
-        let mut th_al_td = [0.0; MAX_MATERIALS];
-        let mut sum = 0.0;
-        if nm > 1 {
+            inv_sk[ti] = inv_sum_kappa;
+            let inv_mass = &mut inv_m[ti];
+            // steps 8 + 9 per material
             for m in 0..nm {
-                if let MaterialEos::Fluid(fl) = &eos[m] {
-                    let tdot = (t[m] - t0[m]) * inv_dt;
-                    th_al_td[m] = f[m] * fl.thermal_expansivity(rho_micro[m][c], t0[m]) * tdot;
-                    sum += th_al_td[m];
+                let (mass, th) = (mass[m][c], vol_frac[m][c]);
+                let (u0, t0, ka) = (vel[m][c], temp[m][c], kappa[m][c]);
+                inv_mass[m] = 1.0 / mass;
+                let mut press_force = DVec3::ZERO;
+                for d in 0..dim {
+                    press_force[d] -= th * dpf[d];
+                }
+                let mut force = mass * grav + press_force;
+                if visc_any && let Some(vs) = visc[m] {
+                    force += vs[c];
+                }
+                let u1 = u0 + force * (dt * inv_mass[m]);
+                // The material's share f_θ = θκ/Σθκ of the pressure work, less the
+                // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
+                // internal + kinetic energy then move only through faces.
+                let f_theta = th * ka * inv_sum_kappa;
+                let q_work = f_theta * press_work - 0.5 * (u0 + u1).dot(press_force) * dt;
+                let (ml, ul, tl, _) = o.get(m);
+                ml[r] = mass;
+                ul[r] = u1;
+                tl[r] = t0 + q_work * inv_mass[m] * inv_cv[m];
+            }
+        }
+        for ti in 0..n_t {
+            let c = base + ti;
+            let r = c - off;
+            let (inv_mass, inv_sum_kappa) = (&inv_m[ti], inv_sk[ti]);
+            // this cell's state of every material, with u_L and T_L of steps 8 + 9
+            let mut m_c = [0.0; MAX_MATERIALS];
+            let mut t0 = [0.0; MAX_MATERIALS];
+            let mut v = [0.0; MAX_MATERIALS];
+            let mut f = [0.0; MAX_MATERIALS];
+            let mut ka = [0.0; MAX_MATERIALS];
+            let mut u = [DVec3::ZERO; MAX_MATERIALS];
+            let mut t = [0.0; MAX_MATERIALS];
+            for m in 0..nm {
+                m_c[m] = mass[m][c];
+                t0[m] = temp[m][c];
+                v[m] = sp_vol[m][c];
+                f[m] = vol_frac[m][c];
+                ka[m] = kappa[m][c];
+                let (_, ul, tl, _) = o.get(m);
+                (u[m], t[m]) = (ul[r], tl[r]);
+            }
+            // step 10
+            if !k_mom.is_empty() {
+                let u_old = u;
+                exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
+                frictional_heating(nm, &v, &f, cv, &u_old, &u, &mut t);
+            }
+            if !k_heat.is_empty() {
+                exchange_scalar(
+                    nm,
+                    k_heat,
+                    &v[..nm],
+                    &f[..nm],
+                    &inv_cv[..nm],
+                    dt,
+                    &mut t[..nm],
+                );
+            }
+            // step 11: Σ_n θ_n α_n Ṫ_n (fluids, α = 1/T; solids have α = 0)
+            let mut th_al_td = [0.0; MAX_MATERIALS];
+            let mut sum = 0.0;
+            if nm > 1 {
+                for m in 0..nm {
+                    if let MaterialEos::Fluid(fl) = &eos[m] {
+                        let tdot = (t[m] - t0[m]) * inv_dt;
+                        th_al_td[m] = f[m] * fl.thermal_expansivity(rho_micro[m][c], t0[m]) * tdot;
+                        sum += th_al_td[m];
+                    }
                 }
             }
-        }
-        let dp_vol = vol * del_press[c];
-        for m in 0..nm {
-            let th_k = f[m] * ka[m];
-            let mut mv = m_c[m] * v[m] - th_k * dp_vol;
-            if nm > 1 {
-                mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+            let dp_vol = vol * del_press[c];
+            for m in 0..nm {
+                let th_k = f[m] * ka[m];
+                let mut mv = m_c[m] * v[m] - th_k * dp_vol;
+                if nm > 1 {
+                    mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+                }
+                let sv = mv * inv_mass[m];
+                if !(sv > 0.0) {
+                    bad.raise();
+                }
+                let (_, ul, tl, svl) = o.get(m);
+                ul[r] = u[m];
+                tl[r] = t[m];
+                svl[r] = sv;
             }
-            let sv = mv * inv_mass[m];
-            if !(sv > 0.0) {
-                bad.raise();
-            }
-            let (ml, ul, tl, svl) = o.get(m);
-            ml[r] = m_c[m];
-            ul[r] = u[m];
-            tl[r] = t[m];
-            svl[r] = sv;
         }
+        t_start += n_t;
     }
 }
 
