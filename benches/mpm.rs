@@ -4,7 +4,6 @@
 //! one full timestep (P2G, stress, internal force and grid update, G2P).
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use mpmice_engine::components::Particles;
 use mpmice_engine::scene::ShapeFunction;
 use mpmice_scenarios::scenes::mpm::bench_block_n;
 use std::time::Duration;
@@ -21,12 +20,7 @@ fn bench_block(c: &mut Criterion) {
             scene.shape_function = shape;
             scene.end_time = 1e9; // never finishes inside the benchmark
             let mut sim = mpmice_systems::setup::build(&scene, 2).expect("bench-block builds");
-            let particles: usize = sim
-                .world
-                .query::<&Particles>()
-                .iter(&sim.world)
-                .map(|p| p.len())
-                .sum();
+            let particles = sim.particle_count();
             for _ in 0..3 {
                 sim.step().expect("warm-up step");
             }

@@ -49,6 +49,12 @@ impl Simulation {
         self.world.resource::<SimClock>()
     }
 
+    /// Number of material points over all solid materials.
+    pub fn particle_count(&mut self) -> usize {
+        let mut q = self.world.query::<&crate::components::Particles>();
+        q.iter(&self.world).map(|p| p.len()).sum()
+    }
+
     /// Has the run reached its end time?
     pub fn finished(&self) -> bool {
         let c = self.clock();

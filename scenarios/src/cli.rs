@@ -296,12 +296,7 @@ pub fn bench(scene: &Scene, steps: u64, warmup: u64, threads: usize) -> Result<S
     let mut scene = scene.clone();
     scene.end_time = f64::MAX / 4.0;
     let mut sim = mpmice_systems::setup::build(&scene, threads).map_err(|e| e.to_string())?;
-    let particles: usize = sim
-        .world
-        .query::<&mpmice_engine::components::Particles>()
-        .iter(&sim.world)
-        .map(|p| p.len())
-        .sum();
+    let particles = sim.particle_count();
     let cells = sim
         .world
         .resource::<mpmice_engine::resources::GridRes>()

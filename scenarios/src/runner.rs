@@ -6,7 +6,7 @@ use crate::invariants::{self, MaterialTotals};
 use crate::output::FrameWriter;
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
-use mpmice_engine::components::{Particles, SharedCells};
+use mpmice_engine::components::SharedCells;
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::resources::{GridRes, SimClock};
 use mpmice_engine::scene::Scene;
@@ -129,12 +129,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
             .map_err(RunError::Restart)?;
     }
     let grid = sim.world.resource::<GridRes>().0.clone();
-    let particles: usize = sim
-        .world
-        .query::<&Particles>()
-        .iter(&sim.world)
-        .map(|p| p.len())
-        .sum();
+    let particles = sim.particle_count();
     let totals0 = invariants::totals(&mut sim.world);
     let mut writer = match (&opts.out_dir, scene.output.vtk) {
         (Some(dir), true) => Some(FrameWriter::new(dir)?),

@@ -241,29 +241,24 @@ impl Columns<'_> {
             .zip(stress)
             .enumerate()
             .map(|(c, (((((((x, v), f), vol), vol0), keys), l), stress))| {
-                let ch = ChunkMut {
+                let cols = Columns {
                     x,
                     v,
                     f,
                     vol,
                     vol0,
                     keys,
-                    l,
-                    stress,
                 };
+                let ch = ChunkMut { cols, l, stress };
                 gather_chunk::<D, N, H>(c, ch, ctx, keyer, hook)
             })
             .reduce(|| None, first_of)
     }
 }
 
+/// One chunk of the particle columns, with its optional L_p and σ_p rows.
 struct ChunkMut<'a> {
-    x: &'a mut [DVec3],
-    v: &'a mut [DVec3],
-    f: &'a mut [DMat3],
-    vol: &'a mut [f64],
-    vol0: &'a [f64],
-    keys: &'a mut [u64],
+    cols: Columns<'a>,
     l: Option<&'a mut [DMat3]>,
     stress: Option<&'a mut [DMat3]>,
 }
@@ -277,12 +272,15 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
     hook: &H,
 ) -> Option<(usize, Sick)> {
     let ChunkMut {
-        x,
-        v,
-        f,
-        vol,
-        vol0,
-        keys,
+        cols:
+            Columns {
+                x,
+                v,
+                f,
+                vol,
+                vol0,
+                keys,
+            },
         mut l,
         mut stress,
     } = ch;
