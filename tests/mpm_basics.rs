@@ -10,7 +10,7 @@ use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{BoundarySpec, ConstitutiveSpec, FaceBc, Scene, Shape, ShapeFunction};
 use mpmice_engine::schedule::Step;
 use mpmice_engine::sim::Simulation;
-use mpmice_scenarios::scenes::mpm::{bench_block_n, colliding_disks, elastic_drop};
+use mpmice_scenarios::scenes::mpm::{bench_block_n, colliding_disks, elastic_drop, vibrating_bar};
 
 /// A copy of a scene with one solid box region (used by the small tests below).
 fn box_scene(
@@ -271,6 +271,54 @@ fn periodic_boundaries_are_rejected_for_solids() {
         err.0.iter().any(|e| e.field == "domain.boundaries.x_lower"),
         "{err}"
     );
+}
+
+/// A 2D (plane strain) or 1D scene has no motion along its inactive axes: gravity, an initial
+/// solid velocity or a prescribed boundary velocity along one is rejected, naming the field;
+/// the same inputs with the inactive components zero are accepted.
+#[test]
+fn inactive_axis_gravity_and_velocities_are_rejected() {
+    let rejected_field = |s: &Scene| -> Option<Vec<String>> {
+        mpmice_systems::setup::build(s, 1)
+            .err()
+            .map(|e| e.0.iter().map(|e| e.field.clone()).collect())
+    };
+    let mut s = box_scene([0.3, 0.3], [0.6, 0.6], 2, [0.1, 0.2, 0.0], 100.0, 0.3);
+    s.effects.push(Effect::Gravity);
+    s.gravity = [0.0, -9.8, 0.0];
+    s.domain.boundaries.x_lower = FaceBc::Dirichlet {
+        pressure: None,
+        velocity: Some([0.0, 0.5, 0.0]),
+        temperature: None,
+        density: None,
+    };
+    assert_eq!(rejected_field(&s), None, "in-plane input must be accepted");
+    let mut g = s.clone();
+    g.gravity[2] = 1.0;
+    assert_eq!(rejected_field(&g), Some(vec!["gravity[2]".to_string()]));
+    let mut v = s.clone();
+    v.materials[0].regions[0].velocity[2] = -0.1;
+    assert_eq!(
+        rejected_field(&v),
+        Some(vec!["materials[0].regions[0].velocity".to_string()])
+    );
+    let mut b = s.clone();
+    b.domain.boundaries.x_lower = FaceBc::Dirichlet {
+        pressure: None,
+        velocity: Some([0.0, 0.5, 2.0]),
+        temperature: None,
+        density: None,
+    };
+    assert_eq!(
+        rejected_field(&b),
+        Some(vec!["domain.boundaries.x_lower.velocity".to_string()])
+    );
+    let mut bar = vibrating_bar();
+    bar.effects.push(Effect::Gravity);
+    bar.gravity = [-9.8, 0.0, 0.0];
+    assert_eq!(rejected_field(&bar), None, "1D gravity along x is accepted");
+    bar.gravity = [-9.8, 1.0, 0.0];
+    assert_eq!(rejected_field(&bar), Some(vec!["gravity[1]".to_string()]));
 }
 
 /// Every built-in MPM scene stays valid when the conventional knobs are overridden

@@ -684,6 +684,22 @@ impl Scene {
                 );
             }
         }
+        // A D-dimensional scene has no motion along its inactive axes (MPM sums only the
+        // active lanes), so gravity along one of them would be silently dropped.
+        if self.effects.contains(&Effect::Gravity) && (1..=3).contains(&self.dimension) {
+            for d in self.dimension..3 {
+                if self.gravity[d] != 0.0 {
+                    let axis = ["x", "y", "z"][d];
+                    bad(
+                        format!("gravity[{d}]"),
+                        format!(
+                            "must be 0 on the inactive {axis} axis of a {}D scene, got {} m/s²",
+                            self.dimension, self.gravity[d]
+                        ),
+                    );
+                }
+            }
+        }
         let faces = self.domain.boundaries.as_array();
         for d in 0..self.dimension.min(3) {
             let (lo, hi) = (&faces[2 * d], &faces[2 * d + 1]);

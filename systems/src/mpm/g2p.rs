@@ -296,8 +296,10 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
     for (k, ((((xp, vp), fp), volp), (vol0p, keyp))) in rows.enumerate() {
         let st = Stencil::<N>::new::<D>(*xp, ctx.geom);
         let origin = st.base[0] * s[0] + st.base[1] * s[1] + st.base[2] * s[2];
-        let (mut a_p, mut v_p) = (DVec3::ZERO, DVec3::ZERO);
-        let mut cols = [DVec3::ZERO; 3];
+        // Only the first D lanes are summed: on inactive axes the nodal a, v* and ∇S are zero
+        // (see the module doc), so those lanes of a_p, v_p and L would stay zero.
+        let (mut a_p, mut v_p) = ([0.0; 3], [0.0; 3]);
+        let mut cols = [[0.0; 3]; 3];
         let (wx, dwx) = (&st.w[0], &st.dw[0]);
         let (ny, nz) = Stencil::<N>::rows::<D>();
         for c in 0..nz {
@@ -310,28 +312,37 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
                     .expect("row of N nodes");
                 for a in 0..N {
                     let w = wx[a] * wyz;
-                    let vn = vels[a];
-                    a_p += w * accs[a];
-                    v_p += w * vn;
+                    let (an, vn) = (accs[a].to_array(), vels[a].to_array());
                     let grad = [dwx[a] * wyz, wx[a] * gy, wx[a] * gz];
-                    for (d, col) in cols.iter_mut().enumerate().take(D) {
-                        *col += vn * grad[d];
+                    for r in 0..D {
+                        a_p[r] += w * an[r];
+                        v_p[r] += w * vn[r];
+                    }
+                    for (col, g) in cols.iter_mut().zip(grad).take(D) {
+                        for r in 0..D {
+                            col[r] += vn[r] * g;
+                        }
                     }
                 }
             }
         }
-        let lv = DMat3::from_cols(cols[0], cols[1], cols[2]);
+        let lv = DMat3::from_cols_array_2d(&cols);
         let dt = ctx.dt;
-        *vp += dt * a_p;
-        *xp += dt * v_p;
-        // F ← (I + Δt L) F, using that only the first D columns of L are non-zero:
-        // column j of L F is Σ_{d<D} L_col_d · F_dj. The columns j ≥ D of F are e_j and stay
-        // so (F⁰ = I, and their first D entries, the only ones L F reads, are zero), so only
-        // the first D columns change.
+        for r in 0..D {
+            vp[r] += dt * a_p[r];
+            xp[r] += dt * v_p[r];
+        }
+        // F ← (I + Δt L) F, using that only the D×D block of L is non-zero: column j of L F
+        // is Σ_{d<D} L_col_d · F_dj. The columns j ≥ D of F are e_j and stay so (F⁰ = I, and
+        // their first D entries, the only ones L F reads, are zero), and so do the rows ≥ D of
+        // the first D columns, so only the D×D block changes.
         let step = |c: &mut DVec3| {
             let f = *c;
             for (d, col) in cols.iter().enumerate().take(D) {
-                *c += *col * (dt * f[d]);
+                let k = dt * f[d];
+                for r in 0..D {
+                    c[r] += col[r] * k;
+                }
             }
         };
         step(&mut fp.x_axis);

@@ -19,6 +19,15 @@
 //!
 //! Each system is monomorphised over the number of active axes `D` and the stencil width `N`
 //! (2 linear, 3 uGIMP), see [`shape`]. Scatters go through [`slabs`] (deterministic, no atomics).
+//!
+//! **Active lanes only.** Particles and nodes store 3-vectors and 3×3 tensors in every
+//! dimension, but a D-dimensional scene has no motion along its inactive axes (in 2D, plane
+//! strain: no out-of-plane velocity or force). The scene rejects gravity, initial solid
+//! velocities and prescribed boundary velocities along them, and ∇S_ip is zero along them, so
+//! the nodal m v, f_int, v, a and v* are zero on the inactive lanes. The transfers therefore
+//! do D-lane arithmetic only (the D×D blocks of σ_p, L_p and F_p): the inactive lanes of the
+//! stored vectors stay 0, F_p stays the identity outside its D×D block, and the results are
+//! bitwise those of full 3-lane arithmetic.
 
 pub mod forces;
 pub mod g2p;
@@ -116,7 +125,17 @@ pub fn node_constraints(
             FaceBc::Wall => NodeBc::ZeroAll,
             FaceBc::Dirichlet {
                 velocity: Some(v), ..
-            } => NodeBc::Value(DVec3::from_array(*v)),
+            } => {
+                if let Some(d) = (grid.dim..3).find(|&d| v[d] != 0.0) {
+                    return Err(inactive_velocity(
+                        format!("domain.boundaries.{}.velocity", face.name()),
+                        grid.dim,
+                        d,
+                        v[d],
+                    ));
+                }
+                NodeBc::Value(DVec3::from_array(*v))
+            }
             FaceBc::Dirichlet { velocity: None, .. } | FaceBc::ZeroGradient => continue,
             FaceBc::Periodic => {
                 return Err(SceneError::new(
@@ -132,6 +151,39 @@ pub fn node_constraints(
         });
     }
     Ok(out)
+}
+
+/// The error for a velocity with a non-zero component `v` on the inactive axis `d` of a
+/// `dim`-dimensional grid (the MPM transfers carry only the active lanes).
+fn inactive_velocity(field: String, dim: usize, d: usize, v: f64) -> SceneError {
+    SceneError::new(
+        field,
+        format!(
+            "component {d} must be 0 on the inactive {} axis of a {dim}D scene (solids move only in the active axes), got {v} m/s",
+            ["x", "y", "z"][d]
+        ),
+    )
+}
+
+/// Initial solid velocities with a non-zero component on an inactive axis of `grid`.
+fn inactive_region_velocities(scene: &Scene, grid: &Grid) -> Vec<SceneError> {
+    let mut errs = Vec::new();
+    for (i, m) in scene.materials.iter().enumerate() {
+        if m.model.is_none() {
+            continue;
+        }
+        for (j, r) in m.regions.iter().enumerate() {
+            if let Some(d) = (grid.dim..3).find(|&d| r.velocity[d] != 0.0) {
+                errs.push(inactive_velocity(
+                    format!("materials[{i}].regions[{j}].velocity"),
+                    grid.dim,
+                    d,
+                    r.velocity[d],
+                ));
+            }
+        }
+    }
+    errs
 }
 
 /// Calls `f(node, constraint)` for every node of every constrained plane.
@@ -211,7 +263,14 @@ impl ForcePath {
 pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<(), SceneErrors> {
     let grid = scene.grid();
     let faces = scene.domain.boundaries.as_array();
-    let constraints = node_constraints(&grid, &faces).map_err(|e| SceneErrors(vec![e]))?;
+    let mut errs = inactive_region_velocities(scene, &grid);
+    let constraints = node_constraints(&grid, &faces).unwrap_or_else(|e| {
+        errs.push(e);
+        Vec::new()
+    });
+    if !errs.is_empty() {
+        return Err(SceneErrors(errs));
+    }
     let width = match scene.shape_function {
         ShapeFunction::Linear => 2,
         ShapeFunction::Gimp => 3,
