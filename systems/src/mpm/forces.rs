@@ -11,9 +11,10 @@
 //! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]). The forces dropped there make Σ_i f_int,i
 //! differ from zero by the dropped part, so linear runs do not conserve momentum exactly.
 
+use super::shape::{mat_vec, scaled_block};
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 use mpmice_engine::components::{NodeFields, Particles};
 use mpmice_engine::resources::{GridRes, Physics, SimClock};
 use rayon::prelude::*;
@@ -31,32 +32,28 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
         let geom = scratch.geom;
         let (vol, stress, press) = (&p.vol, &p.stress, &p.pressure);
         let coupled = press.len() == p.len();
-        scratch.slabs.scatter::<D, N, 4, 3, DMat3>(
+        scratch.slabs.scatter::<D, N, 4, _>(
             &mut scratch.split_buffers,
             &geom,
             &p.x,
-            |i| {
-                let s = if coupled {
-                    stress[i] - DMat3::from_diagonal(DVec3::splat(press[i]))
-                } else {
-                    stress[i]
-                };
-                s * (-vol[i])
-            },
-            |vs, _, grad| {
-                let f = super::shape::mat_vec::<D>(vs, grad);
-                [f.x, f.y, f.z, 0.0]
+            |i| scaled_block::<D>(&stress[i], if coupled { press[i] } else { 0.0 }, -vol[i]),
+            |vs, _, grad, e| {
+                let f = mat_vec::<D>(vs, grad);
+                for d in 0..D {
+                    e[d] += f[d];
+                }
             },
         );
-        integrate_grid(&mut nodes, scratch, physics.gravity, physics.damping, dt);
+        integrate_grid::<D>(&mut nodes, scratch, physics.gravity, physics.damping, dt);
         constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
     }
 }
 
 /// Eq. 8 at one node: a_i = f_int,i/m_i + g − c v_i; a node lighter than `tiny` feels only
-/// gravity and damping, an empty node nothing.
+/// gravity and damping, an empty node nothing. Only the first `D` lanes are computed (the
+/// others are 0: see the `mpm` module doc).
 #[inline(always)]
-pub fn node_acceleration(
+pub fn node_acceleration<const D: usize>(
     m: f64,
     v: DVec3,
     f: DVec3,
@@ -64,13 +61,17 @@ pub fn node_acceleration(
     gravity: DVec3,
     damping: f64,
 ) -> DVec3 {
+    let mut a = DVec3::ZERO;
     if m > tiny {
-        f / m + gravity - damping * v
+        for d in 0..D {
+            a[d] = f[d] / m + gravity[d] - damping * v[d];
+        }
     } else if m > 0.0 {
-        gravity - damping * v
-    } else {
-        DVec3::ZERO
+        for d in 0..D {
+            a[d] = gravity[d] - damping * v[d];
+        }
     }
+    a
 }
 
 /// The velocity BCs on v*, then a = (v* − v)/Δt on the constrained node planes, so the FLIP
@@ -93,7 +94,7 @@ pub fn constrain_updated_velocity(
 }
 
 /// f_int from the slab buffers, then a_i and v*_i on every plane that holds mass.
-fn integrate_grid(
+fn integrate_grid<const D: usize>(
     nodes: &mut NodeFields,
     scratch: &MpmScratch,
     gravity: DVec3,
@@ -127,9 +128,9 @@ fn integrate_grid(
             // The same binning as the P2G: the sources cover exactly `range`.
             let src = slabs.sources(&scratch.split_buffers, k);
             src.for_each_node(|i, s| {
-                let fi = DVec3::new(s[0], s[1], s[2]);
+                let fi = super::p2g::lanes::<D>(&s[..3]);
                 f[i] = fi;
-                let ai = node_acceleration(m[i], v[i], fi, tiny, gravity, damping);
+                let ai = node_acceleration::<D>(m[i], v[i], fi, tiny, gravity, damping);
                 a[i] = ai;
                 vn[i] = v[i] + dt * ai;
             });

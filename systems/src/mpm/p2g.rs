@@ -7,11 +7,11 @@
 //! that forms v_i goes on to a_i and v*_i = v_i + Δt a_i (Eq. 8), as step 8 does otherwise.
 
 use super::forces::{constrain_updated_velocity, node_acceleration};
-use super::shape::mat_vec;
+use super::shape::{mat_vec, scaled_block};
 use super::slabs::PlaneSources;
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 use mpmice_engine::components::{NodeFields, Particles};
 use mpmice_engine::resources::{GridRes, Physics, SimClock};
 use rayon::prelude::*;
@@ -25,12 +25,17 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
         let scratch = &mut *scratch;
         bin_particles::<D, N>(p, scratch);
         let (mass, vel) = (&p.mass, &p.v);
-        scratch.slabs.scatter::<D, N, 4, 4, (f64, DVec3)>(
+        scratch.slabs.scatter::<D, N, 4, _>(
             &mut scratch.split_buffers,
             &scratch.geom,
             &p.x,
-            |i| (mass[i], mass[i] * vel[i]),
-            |&(m, mv), w, _| [w * m, w * mv.x, w * mv.y, w * mv.z],
+            |i| (mass[i], momentum::<D>(mass[i], vel[i])),
+            |(m, mv), w, _, e| {
+                e[0] += w * m;
+                for d in 0..D {
+                    e[1 + d] += w * mv[d];
+                }
+            },
         );
         let slabs = &scratch.slabs;
         let buffers = &scratch.split_buffers;
@@ -44,7 +49,7 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
                 let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
                 src.for_each_node(|i, s| {
                     m[i - lo] = s[0];
-                    v[i - lo] = velocity(&s);
+                    v[i - lo] = velocity::<D, 4>(&s);
                 });
                 src.range
             },
@@ -67,14 +72,21 @@ pub fn particles_to_grid_with_forces<const D: usize, const N: usize>(
         let scratch = &mut *scratch;
         bin_particles::<D, N>(p, scratch);
         let (mass, vel, vol, stress) = (&p.mass, &p.v, &p.vol, &p.stress);
-        scratch.slabs.scatter::<D, N, 8, 7, (f64, DVec3, DMat3)>(
+        scratch.slabs.scatter::<D, N, 8, _>(
             &mut scratch.fused_buffers,
             &scratch.geom,
             &p.x,
-            |i| (mass[i], mass[i] * vel[i], stress[i] * (-vol[i])),
-            |(m, mv, vs), w, grad| {
+            |i| {
+                let vs = scaled_block::<D>(&stress[i], 0.0, -vol[i]);
+                (mass[i], momentum::<D>(mass[i], vel[i]), vs)
+            },
+            |(m, mv, vs), w, grad, e| {
                 let f = mat_vec::<D>(vs, grad);
-                [w * m, w * mv.x, w * mv.y, w * mv.z, f.x, f.y, f.z, 0.0]
+                e[0] += w * m;
+                for d in 0..D {
+                    e[1 + d] += w * mv[d];
+                    e[4 + d] += f[d];
+                }
             },
         );
         let slabs = &scratch.slabs;
@@ -87,9 +99,9 @@ pub fn particles_to_grid_with_forces<const D: usize, const N: usize>(
             |k, n| {
                 let src: PlaneSources<'_, 8> = slabs.sources(buffers, k);
                 src.for_each_node(|i, s| {
-                    let (mi, vi) = (s[0], velocity(&s));
-                    let fi = DVec3::new(s[4], s[5], s[6]);
-                    let ai = node_acceleration(mi, vi, fi, tiny, gravity, damping);
+                    let (mi, vi) = (s[0], velocity::<D, 8>(&s));
+                    let fi = lanes::<D>(&s[4..7]);
+                    let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
                     n.m[i] = mi;
                     n.v[i] = vi;
                     n.f[i] = fi;
@@ -114,14 +126,37 @@ fn bin_particles<const D: usize, const N: usize>(p: &Particles, scratch: &mut Mp
     scratch.slabs.keys_valid = false;
 }
 
-/// v_i = (m v)_i / m_i from a slab sum `[m, (m v)_x, (m v)_y, (m v)_z, …]` (zero if empty).
+/// The first `D` lanes of m_p v_p (the others are 0: see the `mpm` module doc).
 #[inline(always)]
-fn velocity<const W: usize>(s: &[f64; W]) -> DVec3 {
-    if s[0] > 0.0 {
-        DVec3::new(s[1], s[2], s[3]) / s[0]
-    } else {
-        DVec3::ZERO
+fn momentum<const D: usize>(m: f64, v: DVec3) -> [f64; 3] {
+    let mut mv = [0.0; 3];
+    for d in 0..D {
+        mv[d] = m * v[d];
     }
+    mv
+}
+
+/// A vector from its first `D` lanes `s[..D]` (the others 0).
+#[inline(always)]
+pub(super) fn lanes<const D: usize>(s: &[f64]) -> DVec3 {
+    let mut v = DVec3::ZERO;
+    for d in 0..D {
+        v[d] = s[d];
+    }
+    v
+}
+
+/// v_i = (m v)_i / m_i from a slab sum `[m, (m v)_x, (m v)_y, (m v)_z, …]` (zero if empty), on
+/// the first `D` lanes (the others 0).
+#[inline(always)]
+fn velocity<const D: usize, const W: usize>(s: &[f64; W]) -> DVec3 {
+    let mut v = DVec3::ZERO;
+    if s[0] > 0.0 {
+        for d in 0..D {
+            v[d] = s[1 + d] / s[0];
+        }
+    }
+    v
 }
 
 /// One node plane of the node fields.

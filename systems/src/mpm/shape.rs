@@ -48,17 +48,36 @@ impl ShapeGeom {
     }
 }
 
-/// m·g using only the first `D` components of g (the others are zero in a D-dim grid).
+/// The first `D` lanes of m·g for a matrix given by columns, using only its D×D block and the
+/// first `D` components of g (in a D-dimensional grid ∇S is zero on the other axes, and the
+/// other lanes of a nodal force are zero, see the `mpm` module doc); the other lanes are 0.
 #[inline(always)]
-pub fn mat_vec<const D: usize>(m: &glam::DMat3, g: DVec3) -> DVec3 {
-    let mut r = m.x_axis * g.x;
-    if D >= 2 {
-        r += m.y_axis * g.y;
+pub fn mat_vec<const D: usize>(m: &[[f64; 3]; 3], g: DVec3) -> [f64; 3] {
+    let mut r = [0.0; 3];
+    for k in 0..D {
+        r[k] = m[0][k] * g.x;
     }
-    if D >= 3 {
-        r += m.z_axis * g.z;
+    for (col, gc) in m.iter().skip(1).zip([g.y, g.z]).take(D - 1) {
+        for k in 0..D {
+            r[k] += col[k] * gc;
+        }
     }
     r
+}
+
+/// The D×D block of σ·s as columns (the other entries are 0), for the scatters' −V_p σ_p,
+/// with `shift` subtracted from the diagonal first: (σ − shift·I)·s on the block.
+#[inline(always)]
+pub fn scaled_block<const D: usize>(m: &glam::DMat3, shift: f64, s: f64) -> [[f64; 3]; 3] {
+    let cols = m.to_cols_array_2d();
+    let mut out = [[0.0; 3]; 3];
+    for c in 0..D {
+        for k in 0..D {
+            let d = if c == k { shift } else { 0.0 };
+            out[c][k] = (cols[c][k] - d) * s;
+        }
+    }
+    out
 }
 
 /// Weights and gradients of one particle at its `N`^D stencil nodes, per axis.

@@ -165,17 +165,17 @@ impl Slabs {
         }
     }
 
-    /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers `local`
-    /// (from [`Slabs::buffer`]), all slabs in parallel. `prep` computes a particle's
-    /// per-particle factor once. Only the first `L` of the `W` values are accumulated (the
-    /// others stay zero).
-    pub fn scatter<const D: usize, const N: usize, const W: usize, const L: usize, P>(
+    /// Scatter every particle into the slab buffers `local` (from [`Slabs::buffer`]), all
+    /// slabs in parallel: `add(prep(p), S_ip, ∇S_ip, node)` adds particle p's contribution to
+    /// the `W` values of each of its stencil nodes. `prep` computes a particle's per-particle
+    /// factor once; `add` touches only the values it needs (the others stay zero).
+    pub fn scatter<const D: usize, const N: usize, const W: usize, P>(
         &self,
         local: &mut [[f64; W]],
         g: &ShapeGeom,
         x: &[DVec3],
         prep: impl Fn(usize) -> P + Sync,
-        value: impl Fn(&P, f64, DVec3) -> [f64; W] + Sync,
+        add: impl Fn(&P, f64, DVec3, &mut [f64; W]) + Sync,
     ) {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
@@ -219,10 +219,7 @@ impl Slabs {
                                     .expect("stencil row of N nodes");
                                 for (a, e) in cells.iter_mut().enumerate() {
                                     let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
-                                    let v = value(&pre, wx[a] * wyz, grad);
-                                    for (e, v) in e.iter_mut().zip(v).take(L) {
-                                        *e += v;
-                                    }
+                                    add(&pre, wx[a] * wyz, grad, e);
                                 }
                             }
                         }
