@@ -159,6 +159,17 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
     }
 }
 
+/// det F for an F that is the identity outside its D×D block (see `gather_chunk`): the D×D
+/// determinant, bitwise equal to the 3×3 one whenever that is non-zero and finite.
+#[inline(always)]
+fn det<const D: usize>(f: &DMat3) -> f64 {
+    match D {
+        1 => f.x_axis.x,
+        2 => f.x_axis.x * f.y_axis.y - f.y_axis.x * f.x_axis.y,
+        _ => f.determinant(),
+    }
+}
+
 struct Ctx<'a> {
     geom: &'a ShapeGeom,
     nodes: &'a NodeFields,
@@ -352,7 +363,7 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         if D >= 3 {
             step(&mut fp.z_axis);
         }
-        let j = fp.determinant();
+        let j = det::<D>(fp);
         *volp = *vol0p * j;
         if let Some(l) = l.as_deref_mut() {
             l[k] = lv;
@@ -365,9 +376,11 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         let xk = *xp;
         *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
-        let healthy = xk.is_finite() & vp.is_finite() & (j > 0.0) & j.is_finite() & inside;
+        // The inactive lanes of x_p and v_p never change (finite at setup).
+        let finite = (0..D).all(|d| xk[d].is_finite() & vp[d].is_finite());
+        let healthy = finite & (j > 0.0) & j.is_finite() & inside;
         if !healthy && first.is_none() {
-            let why = if !(xk.is_finite() && vp.is_finite()) {
+            let why = if !finite {
                 Sick::NonFinite
             } else if !(j > 0.0 && j.is_finite()) {
                 Sick::Inverted
