@@ -92,8 +92,9 @@ pub struct MpmScratch {
     /// Slab buffers of the split path: mass and momentum in step 1, then the internal force
     /// in step 8 (4 values per node).
     pub split_buffers: Vec<[f64; 4]>,
-    /// Slab buffers of the fused path: mass, momentum and internal force (8 values per node).
-    pub fused_buffers: Vec<[f64; 8]>,
+    /// Slab buffers of the fused path: mass, momentum and internal force, flat
+    /// ([`p2g::fused_width`] values per node: 1 + 2D, 8 in 3D).
+    pub fused_buffers: Vec<f64>,
     /// In-plane node range of plane k written by the last P2G (`None`: no mass; such planes
     /// and the nodes outside the range are zero and skipped).
     pub plane_range: Vec<Option<[usize; 2]>>,
@@ -311,7 +312,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
         let slabs = Slabs::new(&grid, width, n);
         let (split_buffers, fused_buffers) = match path {
             ForcePath::Split => (slabs.buffer(), Vec::new()),
-            ForcePath::Fused => (Vec::new(), slabs.buffer()),
+            ForcePath::Fused => (Vec::new(), slabs.flat_buffer(p2g::fused_width(grid.dim))),
         };
         let scratch = MpmScratch {
             geom: ShapeGeom::new(&grid, half_width),

@@ -66,54 +66,89 @@ pub fn particles_to_grid_with_forces<const D: usize, const N: usize>(
     physics: Res<Physics>,
     mut q: Query<(&Particles, &mut NodeFields, &mut MpmScratch)>,
 ) {
-    let dt = clock.dt;
-    let (gravity, damping) = (physics.gravity, physics.damping);
+    let ctx = FusedCtx {
+        grid: &grid.0,
+        dt: clock.dt,
+        gravity: physics.gravity,
+        damping: physics.damping,
+    };
     for (p, mut nodes, mut scratch) in &mut q {
-        let scratch = &mut *scratch;
-        bin_particles::<D, N>(p, scratch);
-        let (mass, vel, vol, stress) = (&p.mass, &p.v, &p.vol, &p.stress);
-        scratch.slabs.scatter::<D, N, 8, _>(
-            &mut scratch.fused_buffers,
-            &scratch.geom,
-            &p.x,
-            |i| {
-                let vs = scaled_block::<D>(&stress[i], 0.0, -vol[i]);
-                (mass[i], momentum::<D>(mass[i], vel[i]), vs)
-            },
-            |(m, mv, vs), w, grad, e| {
-                let f = mat_vec::<D>(vs, grad);
-                e[0] += w * m;
-                for d in 0..D {
-                    e[1 + d] += w * mv[d];
-                    e[4 + d] += f[d];
-                }
-            },
-        );
-        let slabs = &scratch.slabs;
-        let buffers = &scratch.fused_buffers;
-        let tiny = scratch.tiny_mass;
-        for_each_plane(
-            &mut nodes,
-            &mut scratch.plane_range,
-            slabs.plane_size,
-            |k, n| {
-                let src: PlaneSources<'_, 8> = slabs.sources(buffers, k);
-                src.for_each_node(|i, s| {
-                    let (mi, vi) = (s[0], velocity::<D, 8>(&s));
-                    let fi = lanes::<D>(&s[4..7]);
-                    let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
-                    n.m[i] = mi;
-                    n.v[i] = vi;
-                    n.f[i] = fi;
-                    n.a[i] = ai;
-                    n.vn[i] = vi + dt * ai;
-                });
-                src.range
-            },
-        );
-        apply_constraints(&grid.0, &scratch.constraints, &mut nodes.vel);
-        constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
+        // The slab buffers hold 1 + 2D values per node (m, m v, f_int), see `fused_width`.
+        match D {
+            1 => fused::<D, N, 3>(p, &mut nodes, &mut scratch, &ctx),
+            2 => fused::<D, N, 5>(p, &mut nodes, &mut scratch, &ctx),
+            _ => fused::<D, N, 8>(p, &mut nodes, &mut scratch, &ctx),
+        }
     }
+}
+
+/// Values per node of the fused path's slab buffers for `dim` active axes: mass, `dim`
+/// momentum and `dim` force components (3D pads to 8).
+pub fn fused_width(dim: usize) -> usize {
+    match dim {
+        1 => 3,
+        2 => 5,
+        _ => 8,
+    }
+}
+
+/// What the fused P2G needs besides the particles and nodes.
+struct FusedCtx<'a> {
+    grid: &'a mpmice_engine::grid::Grid,
+    dt: f64,
+    gravity: DVec3,
+    damping: f64,
+}
+
+/// One material's fused P2G with slab buffers of `W` = [`fused_width`]`(D)` values per node:
+/// `[m, (m v)_0..D, f_0..D]`.
+fn fused<const D: usize, const N: usize, const W: usize>(
+    p: &Particles,
+    nodes: &mut NodeFields,
+    scratch: &mut MpmScratch,
+    ctx: &FusedCtx,
+) {
+    debug_assert_eq!(W, fused_width(D));
+    bin_particles::<D, N>(p, scratch);
+    let (mass, vel, vol, stress) = (&p.mass, &p.v, &p.vol, &p.stress);
+    let (buffers, _) = scratch.fused_buffers.as_chunks_mut::<W>();
+    scratch.slabs.scatter::<D, N, W, _>(
+        buffers,
+        &scratch.geom,
+        &p.x,
+        |i| {
+            let vs = scaled_block::<D>(&stress[i], 0.0, -vol[i]);
+            (mass[i], momentum::<D>(mass[i], vel[i]), vs)
+        },
+        |(m, mv, vs), w, grad, e| {
+            let f = mat_vec::<D>(vs, grad);
+            e[0] += w * m;
+            for d in 0..D {
+                e[1 + d] += w * mv[d];
+                e[1 + D + d] += f[d];
+            }
+        },
+    );
+    let slabs = &scratch.slabs;
+    let buffers: &[[f64; W]] = buffers;
+    let tiny = scratch.tiny_mass;
+    let (dt, gravity, damping) = (ctx.dt, ctx.gravity, ctx.damping);
+    for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
+        let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
+        src.for_each_node(|i, s| {
+            let (mi, vi) = (s[0], velocity::<D, W>(&s));
+            let fi = lanes::<D>(&s[1 + D..]);
+            let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
+            n.m[i] = mi;
+            n.v[i] = vi;
+            n.f[i] = fi;
+            n.a[i] = ai;
+            n.vn[i] = vi + dt * ai;
+        });
+        src.range
+    });
+    apply_constraints(ctx.grid, &scratch.constraints, &mut nodes.vel);
+    constrain_updated_velocity(ctx.grid, &scratch.constraints, nodes, dt);
 }
 
 /// Bin the particles into slabs (keys from step 13, or recomputed if the positions changed

@@ -8,7 +8,8 @@
 //! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
 //! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
 //! slab buffers covering it, added in slab order. A buffer holds `W` values per node (4: mass
-//! and momentum, or a force; 8: mass, momentum and internal force in one scatter) and lives
+//! and momentum, or a force; 1 + 2D (8 in 3D): mass, momentum and internal force in one
+//! scatter) and lives
 //! beside the binning, which all buffers share. Neither the binning nor the sums depend on
 //! the thread count, so the result is bitwise identical for any number of threads. All
 //! buffers are allocated at setup (the particle count only changes if particles are added).
@@ -100,6 +101,12 @@ impl Slabs {
     /// A zeroed set of slab-local node buffers of `W` values per node (allocated at setup).
     pub fn buffer<const W: usize>(&self) -> Vec<[f64; W]> {
         vec![[0.0; W]; self.n_slabs * self.slab_len()]
+    }
+
+    /// [`Slabs::buffer`] with `w` values per node as one flat column (viewed as `[f64; w]`
+    /// nodes with `as_chunks_mut`).
+    pub fn flat_buffer(&self, w: usize) -> Vec<f64> {
+        vec![0.0; self.n_slabs * self.slab_len() * w]
     }
 
     /// What computes a particle's slab (copyable, so it can be used while `keys` is borrowed).
