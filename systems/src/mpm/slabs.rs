@@ -313,21 +313,51 @@ fn sort_chunk(
 ) {
     start.fill(0);
     extent.fill([usize::MAX, 0]);
+    // Consecutive particles are mostly in the same slab: a run of one slab is counted in
+    // registers and written once (no load-store chain through `start`/`extent` per particle).
+    const NONE: usize = usize::MAX;
+    let flush = |start: &mut [u32], extent: &mut [[usize; 2]], s: usize, n: u32, lo, hi| {
+        start[s + 1] += n;
+        let e = &mut extent[s];
+        e[0] = e[0].min(lo);
+        e[1] = e[1].max(hi);
+    };
+    let (mut run, mut n, mut lo, mut hi) = (NONE, 0, NONE, 0);
     for &k in keys {
         let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-        start[s + 1] += 1;
-        let e = &mut extent[s];
-        e[0] = e[0].min(o);
-        e[1] = e[1].max(o);
+        if s != run {
+            if run != NONE {
+                flush(start, extent, run, n, lo, hi);
+            }
+            (run, n, lo, hi) = (s, 0, NONE, 0);
+        }
+        n += 1;
+        lo = lo.min(o);
+        hi = hi.max(o);
+    }
+    if run != NONE {
+        flush(start, extent, run, n, lo, hi);
     }
     for s in 1..start.len() {
         start[s] += start[s - 1];
     }
-    // `start[s]` is used as the insertion cursor, then restored.
+    // `start[s]` is used as the insertion cursor (kept in a register along a run), then
+    // restored.
+    let (mut run, mut cursor) = (NONE, 0);
     for (k, &key) in keys.iter().enumerate() {
-        let c = &mut start[(key >> 32) as usize];
-        order[*c as usize] = (first + k) as u32;
-        *c += 1;
+        let s = (key >> 32) as usize;
+        if s != run {
+            if run != NONE {
+                start[run] = cursor;
+            }
+            run = s;
+            cursor = start[s];
+        }
+        order[cursor as usize] = (first + k) as u32;
+        cursor += 1;
+    }
+    if run != NONE {
+        start[run] = cursor;
     }
     for s in (1..start.len()).rev() {
         start[s] = start[s - 1];
