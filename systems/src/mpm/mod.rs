@@ -22,9 +22,10 @@
 //!
 //! **Active lanes only.** Particles and nodes store 3-vectors and 3×3 tensors in every
 //! dimension, but a D-dimensional scene has no motion along its inactive axes (in 2D, plane
-//! strain: no out-of-plane velocity or force). The scene rejects gravity, initial solid
-//! velocities and prescribed boundary velocities along them, and ∇S_ip is zero along them, so
-//! the nodal m v, f_int, v, a and v* are zero on the inactive lanes. The transfers therefore
+//! strain: no out-of-plane velocity or force). Gravity (`Scene::validate`), initial solid
+//! velocities and prescribed boundary velocities ([`schedule`]) along them are rejected, and
+//! ∇S_ip is zero along them, so the nodal m v, f_int, v, a and v* are zero on the inactive
+//! lanes. The transfers therefore
 //! do D-lane arithmetic only (the D×D blocks of σ_p, L_p and F_p): the inactive lanes of the
 //! stored vectors stay 0, F_p stays the identity outside its D×D block, and the results are
 //! bitwise those of full 3-lane arithmetic.
