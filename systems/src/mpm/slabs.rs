@@ -8,7 +8,8 @@
 //! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
 //! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
 //! slab buffers covering it, added in slab order. A buffer holds `W` values per node (4: mass
-//! and momentum, or a force; 8: mass, momentum and internal force in one scatter) and lives
+//! and momentum, or a force; 1 + 2D (8 in 3D): mass, momentum and internal force in one
+//! scatter) and lives
 //! beside the binning, which all buffers share. Neither the binning nor the sums depend on
 //! the thread count, so the result is bitwise identical for any number of threads. All
 //! buffers are allocated at setup (the particle count only changes if particles are added).
@@ -102,6 +103,12 @@ impl Slabs {
         vec![[0.0; W]; self.n_slabs * self.slab_len()]
     }
 
+    /// [`Slabs::buffer`] with `w` values per node as one flat column (viewed as `[f64; w]`
+    /// nodes with `as_chunks_mut`).
+    pub fn flat_buffer(&self, w: usize) -> Vec<f64> {
+        vec![0.0; self.n_slabs * self.slab_len() * w]
+    }
+
     /// What computes a particle's slab (copyable, so it can be used while `keys` is borrowed).
     pub fn keyer(&self) -> Keyer {
         Keyer {
@@ -165,17 +172,17 @@ impl Slabs {
         }
     }
 
-    /// Scatter `value(prep(p), S_ip, ∇S_ip)` of every particle into the slab buffers `local`
-    /// (from [`Slabs::buffer`]), all slabs in parallel. `prep` computes a particle's
-    /// per-particle factor once. Only the first `L` of the `W` values are accumulated (the
-    /// others stay zero).
-    pub fn scatter<const D: usize, const N: usize, const W: usize, const L: usize, P>(
+    /// Scatter every particle into the slab buffers `local` (from [`Slabs::buffer`]), all
+    /// slabs in parallel: `add(prep(p), S_ip, ∇S_ip, node)` adds particle p's contribution to
+    /// the `W` values of each of its stencil nodes. `prep` computes a particle's per-particle
+    /// factor once; `add` touches only the values it needs (the others stay zero).
+    pub fn scatter<const D: usize, const N: usize, const W: usize, P>(
         &self,
         local: &mut [[f64; W]],
         g: &ShapeGeom,
         x: &[DVec3],
         prep: impl Fn(usize) -> P + Sync,
-        value: impl Fn(&P, f64, DVec3) -> [f64; W] + Sync,
+        add: impl Fn(&P, f64, DVec3, &mut [f64; W]) + Sync,
     ) {
         let slab_len = self.slab_len();
         let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
@@ -219,10 +226,7 @@ impl Slabs {
                                     .expect("stencil row of N nodes");
                                 for (a, e) in cells.iter_mut().enumerate() {
                                     let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
-                                    let v = value(&pre, wx[a] * wyz, grad);
-                                    for (e, v) in e.iter_mut().zip(v).take(L) {
-                                        *e += v;
-                                    }
+                                    add(&pre, wx[a] * wyz, grad, e);
                                 }
                             }
                         }
@@ -309,21 +313,51 @@ fn sort_chunk(
 ) {
     start.fill(0);
     extent.fill([usize::MAX, 0]);
+    // Consecutive particles are mostly in the same slab: a run of one slab is counted in
+    // registers and written once (no load-store chain through `start`/`extent` per particle).
+    const NONE: usize = usize::MAX;
+    let flush = |start: &mut [u32], extent: &mut [[usize; 2]], s: usize, n: u32, lo, hi| {
+        start[s + 1] += n;
+        let e = &mut extent[s];
+        e[0] = e[0].min(lo);
+        e[1] = e[1].max(hi);
+    };
+    let (mut run, mut n, mut lo, mut hi) = (NONE, 0, NONE, 0);
     for &k in keys {
         let (s, o) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
-        start[s + 1] += 1;
-        let e = &mut extent[s];
-        e[0] = e[0].min(o);
-        e[1] = e[1].max(o);
+        if s != run {
+            if run != NONE {
+                flush(start, extent, run, n, lo, hi);
+            }
+            (run, n, lo, hi) = (s, 0, NONE, 0);
+        }
+        n += 1;
+        lo = lo.min(o);
+        hi = hi.max(o);
+    }
+    if run != NONE {
+        flush(start, extent, run, n, lo, hi);
     }
     for s in 1..start.len() {
         start[s] += start[s - 1];
     }
-    // `start[s]` is used as the insertion cursor, then restored.
+    // `start[s]` is used as the insertion cursor (kept in a register along a run), then
+    // restored.
+    let (mut run, mut cursor) = (NONE, 0);
     for (k, &key) in keys.iter().enumerate() {
-        let c = &mut start[(key >> 32) as usize];
-        order[*c as usize] = (first + k) as u32;
-        *c += 1;
+        let s = (key >> 32) as usize;
+        if s != run {
+            if run != NONE {
+                start[run] = cursor;
+            }
+            run = s;
+            cursor = start[s];
+        }
+        order[cursor as usize] = (first + k) as u32;
+        cursor += 1;
+    }
+    if run != NONE {
+        start[run] = cursor;
     }
     for s in (1..start.len()).rev() {
         start[s] = start[s - 1];
