@@ -362,3 +362,31 @@ fn transverse_velocity_of_a_1d_tube_is_carried_not_dropped() {
     // the tube did move: the normal velocity is non-zero somewhere
     assert!(grid.interior_cells().any(|c| cf.vel[c].x.abs() > 1.0));
 }
+
+#[test]
+fn cfl_all_axes_limits_the_step_by_the_slab_thickness() {
+    // A 1D tube 1 mm thick: the acoustic CFL over the resolved axis alone gives
+    // Δt = CFL·Δx/c; counting the inactive axes (the reference's rule) gives CFL·1 mm/c.
+    let first_dt = |all_axes: bool| {
+        let mut scene = sod(100, 2);
+        scene.domain.upper = [1.0, 1e-3, 1e-3];
+        scene.cfl_all_axes = all_axes;
+        let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
+        sim.step().unwrap();
+        sim.world
+            .resource::<mpmice_engine::resources::SimClock>()
+            .dt
+    };
+    // the fastest signal at t = 0 is the left state's sound speed, at rest
+    let c_left = (1.4f64 * 1e5 / 1.0).sqrt();
+    let cfl = sod(100, 2).cfl;
+    let (dt_x, dt_all) = (first_dt(false), first_dt(true));
+    assert!(
+        (dt_x / (cfl * 0.01 / c_left) - 1.0).abs() < 1e-9,
+        "Δt = {dt_x:e}"
+    );
+    assert!(
+        (dt_all / (cfl * 1e-3 / c_left) - 1.0).abs() < 1e-9,
+        "Δt = {dt_all:e}"
+    );
+}

@@ -122,7 +122,7 @@ fn sod_si_matches_the_reference_table() {
     const UINTAH: [f64; 4] = [1.09e-2, 6.36e-3, 4.15e-3, 2.88e-3];
     let mut rho = vec![];
     eprintln!(
-        "sod-si (second order, CFL 0.25):\n  cells   L1(rho) kg/m3   Uintah      ratio   wall s"
+        "sod-si (second order, CFL 0.25 over all axes of the 1 m × 1 mm × 1 mm tube):\n  cells   L1(rho) kg/m3   Uintah      ratio   wall s"
     );
     for (i, n) in RESOLUTIONS.into_iter().enumerate() {
         let t0 = Instant::now();
@@ -143,10 +143,10 @@ fn sod_si_matches_the_reference_table() {
     );
     assert_falls("sod-si L1(ρ)", &rho);
     assert!(order >= 0.6, "sod-si fitted L1(ρ) order {order:.3} < 0.6");
-    // Never much worse than the reference at any resolution (a regression guard; the issue's
-    // target, strictly below the reference everywhere, is reported in docs/README.md).
+    // Same grid and time-step rule as the reference (the scene's `cfl_all_axes`): a lower
+    // L1(ρ) than the reference at every resolution.
     for (e, r) in rho.iter().zip(UINTAH) {
-        assert!(e / r < 1.25, "L1(ρ) {e:.4e} vs reference {r:.4e}");
+        assert!(e < &r, "L1(ρ) {e:.4e} is not below the reference's {r:.4e}");
     }
 }
 

@@ -34,6 +34,9 @@ pub struct TimeStepControl {
     pub fixed: Option<f64>,
     /// Upper bound on the time step (s).
     pub max: f64,
+    /// Does the fluid CFL count the inactive axes too (see `Scene::cfl_all_axes`)?
+    #[serde(default)]
+    pub all_axes: bool,
     /// Smallest stable step proposed this step (s); reset to +∞ before the proposals.
     pub proposal: f64,
     /// Who proposed `proposal` (for diagnostics).

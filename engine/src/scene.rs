@@ -59,6 +59,13 @@ pub struct Scene {
     /// Upper bound on the time step (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_dt: Option<f64>,
+    /// Let the fluid (acoustic) CFL also count the inactive axes of a 1D or 2D scene, with
+    /// their slab thickness as the cell size: Δt ≤ CFL·Δx_d/(c + |u_d|) for all three axes d.
+    /// This is the reference implementation's rule, whose 1D and 2D problems are 3D grids one
+    /// cell thick; a scene set up to be compared with it step for step turns it on. Off by
+    /// default (no wave crosses an unresolved axis).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub cfl_all_axes: bool,
     /// The physical effects simulated; only their systems are scheduled.
     pub effects: Vec<Effect>,
     /// Gravity (m/s²); used only with the `gravity` effect.
@@ -518,6 +525,7 @@ impl Scene {
             fixed_dt: None,
             fixed_dt_resolution: None,
             max_dt: None,
+            cfl_all_axes: false,
             effects,
             gravity: [0.0; 3],
             damping: 0.0,

@@ -66,6 +66,7 @@ pub fn build_builder_on(
         cfl: scene.cfl,
         fixed: scene.effective_fixed_dt(),
         max: scene.max_dt.unwrap_or(f64::INFINITY),
+        all_axes: scene.cfl_all_axes,
         proposal: f64::INFINITY,
         limited_by: String::new(),
     });

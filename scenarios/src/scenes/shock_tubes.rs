@@ -138,7 +138,11 @@ pub fn sod() -> Scene {
     s
 }
 
-/// The reference's dimensional Sod tube: air at 300 K, 1 atm | 0.1 atm, t = 5e-4 s, CFL 0.25.
+/// Width and height of the reference's dimensional tube (m): one cell across.
+const SI_TUBE_WIDTH: f64 = 1e-3;
+
+/// The reference's dimensional Sod tube: air at 300 K, 1 atm | 0.1 atm, t = 5e-4 s, CFL 0.25
+/// over all axes of its 1 m × 1 mm × 1 mm tube (`cfl_all_axes`).
 pub fn sod_si() -> Scene {
     let (gamma, x0) = (1.4, 0.5);
     let [(rl, pl), (rr, pr)] = SI_TUBE;
@@ -149,6 +153,11 @@ pub fn sod_si() -> Scene {
         5e-4,
     );
     s.cfl = 0.25;
+    // The reference's tube is a 3D grid of N×1×1 cells, 1 m × 1 mm × 1 mm, whose CFL runs over
+    // all three axes, so its Δt is set by the 1 mm cells across (a fixed ≈ 690 steps at every
+    // N ≤ 1000): the same cross-section and rule give the same steps.
+    s.domain.upper = [1.0, SI_TUBE_WIDTH, SI_TUBE_WIDTH];
+    s.cfl_all_axes = true;
     s.materials = vec![gas(
         "air",
         gamma,

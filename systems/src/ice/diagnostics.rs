@@ -2,7 +2,9 @@
 //! step 13).
 //!
 //! Δt = CFL · min over interior cells, materials and active axes of Δx_d/(c + |u_d|), and with
-//! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²).
+//! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²). With `cfl_all_axes` the acoustic
+//! bound also runs over the inactive axes, their slab thickness taken as Δx_d (the reference
+//! implementation's rule on its one-cell-thick grids).
 
 use super::fields::{FaceVelocity, HealthFlag, IceConfig, Layout};
 use bevy_ecs::prelude::*;
@@ -21,6 +23,7 @@ pub fn ice_time_step(
     let l = Layout::new(&grid.0);
     let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);
     let sum_inv_dx2: f64 = (0..l.dim).map(|d| inv_dx[d] * inv_dx[d]).sum();
+    let cfl_axes = if ctl.all_axes { 3 } else { l.dim };
     let mut rate: f64 = 0.0;
     for (mat, cf) in q.iter() {
         let mu = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
@@ -51,7 +54,7 @@ pub fn ice_time_step(
                     }
                 }
                 let mut r: f64 = 0.0;
-                for d in 0..l.dim {
+                for d in 0..cfl_axes {
                     r = r.max(w[d] * inv_dx[d]);
                 }
                 if mu > 0.0 {
