@@ -38,31 +38,26 @@ const ADVECTION_PIECES: usize = 32;
 /// Cells of a row whose sums the flux pass forms before converting them to primitives.
 const TILE: usize = 32;
 
-/// All quantities of cell `c`: [M, T, v, k = ½|u|², u_x, u_y, u_z] (the velocity last, so
-/// that the active quantities are a prefix when transverse components are skipped).
+/// The first `Q` quantities of cell `c`: [M, T, v, k = ½|u|², u_x, u_y, u_z] (the
+/// velocity last, so that the carried quantities are a prefix when velocity components along
+/// unresolved axes are not carried). k is always the full ½|u|².
 #[inline(always)]
-fn load(lag: &LagrangianCells, c: usize) -> [f64; NQ] {
+fn load<const Q: usize>(lag: &LagrangianCells, c: usize) -> [f64; Q] {
     let u = lag.vel[c];
-    [
+    let mut p = [0.0; Q];
+    p[..VEL].copy_from_slice(&[
         lag.mass[c],
         lag.temp[c],
         lag.sp_vol[c],
         0.5 * u.length_squared(),
-        u.x,
-        u.y,
-        u.z,
-    ]
+    ]);
+    let u = u.to_array();
+    p[VEL..].copy_from_slice(&u[..Q - VEL]);
+    p
 }
 
 /// Index of u_x in the packed quantities.
 const VEL: usize = 4;
-
-/// One past the last quantity whose slope is limited for `na` active quantities: the
-/// quantities 1..end are an even number (rounded up, at most [`NQ`]).
-const fn lanes_end(na: usize) -> usize {
-    let end = 1 + 2 * (na / 2);
-    if end < NQ { end } else { NQ }
-}
 
 /// Limited slope of a cell (increment per cell width) from its neighbours along the axis.
 /// The face extrapolations q_c + g/(2a) (upper face) and q_c − g/(2b) (lower face) must stay
@@ -93,21 +88,29 @@ fn limited_unit(qm: f64, qc: f64, qp: f64) -> f64 {
     min(max(g, -h), h)
 }
 
-/// [`limited`] for the packed quantities 1..[`lanes_end`]`(NA)` at once with the weights of
-/// the cell: the same branch-free arithmetic on every lane, which LLVM vectorises
-/// (`minpd`/`maxpd`, two lanes each; the mass in lane 0 is limited on its own first).
+/// [`limited`] for the packed quantities at once with the weights of the cell: the same
+/// branch-free arithmetic on an even number of lanes, which LLVM vectorises (`minpd`/`maxpd`,
+/// two lanes each). The mass slope `gm` is limited on its own first, since the weights
+/// depend on it; it is lane 0 of the result for an odd Q (lanes 1..Q are even), while for
+/// an even Q lane 0 goes through the lane arithmetic too, with unit weights (2, −2): that
+/// is [`limited_unit`] up to the sign of a zero slope, which the flux M_D + g_M s does not
+/// see (M_D > 0).
 #[inline(always)]
-fn limited_all<const NA: usize>(
-    qm: &[f64; NQ],
-    qc: &[f64; NQ],
-    qp: &[f64; NQ],
+fn limited_all<const Q: usize>(
+    qm: &[f64; Q],
+    qc: &[f64; Q],
+    qp: &[f64; Q],
     a2: f64,
     nb2: f64,
-    g: &mut [f64; NQ],
-) {
-    for q in 1..lanes_end(NA) {
+    gm: f64,
+) -> [f64; Q] {
+    let mut g = [0.0; Q];
+    g[0] = gm;
+    for q in Q % 2..Q {
+        let (a2, nb2) = if q == 0 { (2.0, -2.0) } else { (a2, nb2) };
         g[q] = limited(qm[q], qc[q], qp[q], a2, nb2);
     }
+    g
 }
 
 /// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
@@ -123,22 +126,25 @@ fn min(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 
-/// Pack the primitive quantities of every storage cell (ghosts included); returns whether
-/// any cell has a velocity component along an axis the grid does not resolve.
-fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) -> bool {
+/// Pack the first `Q` primitive quantities of every storage cell (ghosts included) into
+/// `prim` (viewed as `[f64; Q]` per cell); returns whether any cell has a velocity
+/// component past the packed ones (along an axis the grid does not resolve) that is not
+/// zero.
+fn pack_primitives<const Q: usize>(l: &Layout, lag: &LagrangianCells, prim: &mut [f64]) -> bool {
     let transverse = HealthFlag::default();
-    let first = VEL + l.dim;
+    let prim = &mut prim.as_chunks_mut::<Q>().0[..l.len()];
     par_rows(
         prim,
         l.len(),
         l.row(),
         MIN_LEN,
-        &|off, out: &mut [[f64; NQ]]| {
+        &|off, out: &mut [[f64; Q]]| {
             let mut any = false;
             for (r, p) in out.iter_mut().enumerate() {
-                *p = load(lag, off + r);
-                for q in first..NQ {
-                    any |= p[q] != 0.0;
+                *p = load::<Q>(lag, off + r);
+                let u = lag.vel[off + r].to_array();
+                for x in &u[Q - VEL..] {
+                    any |= *x != 0.0;
                 }
             }
             if any {
@@ -151,15 +157,15 @@ fn pack_primitives(l: &Layout, lag: &LagrangianCells, prim: &mut [[f64; NQ]]) ->
 
 /// Limited gradients of all quantities on interior cells, all axes in one pass (second
 /// order only).
-fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f64; NQ]>; 3]) {
+fn gradients<const Q: usize>(l: &Layout, prim: &[[f64; Q]], grad: [&mut [[f64; Q]]; 3]) {
     let [g0, g1, g2] = grad;
     par_rows(
-        (&mut g0[..], &mut g1[..], &mut g2[..]),
+        (g0, g1, g2),
         l.len(),
         l.row(),
         MIN_LEN,
         &|off, (o0, o1, o2)| {
-            let mut out: [&mut [[f64; NQ]]; 3] = [o0, o1, o2];
+            let mut out: [&mut [[f64; Q]]; 3] = [o0, o1, o2];
             let len = out[0].len();
             l.rows(off, len, |start, j, k| {
                 if !l.interior_row(j, k) {
@@ -177,12 +183,7 @@ fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f
                         // M_face/M_c on the upper and lower faces
                         let a = 1.0 + 0.5 * gm * inv_mc;
                         let b = 1.0 - 0.5 * gm * inv_mc;
-                        let mut g = [0.0; NQ];
-                        g[0] = gm;
-                        // an even number of lanes: one past NA is a (zero) velocity component
-                        // whose slope no flux reads
-                        limited_all::<NA>(&qm, &qc, &qp, 2.0 * a, -(2.0 * b), &mut g);
-                        out[d][c - off] = g;
+                        out[d][c - off] = limited_all::<Q>(&qm, &qc, &qp, 2.0 * a, -(2.0 * b), gm);
                     }
                 }
             });
@@ -190,32 +191,31 @@ fn gradients<const NA: usize>(l: &Layout, prim: &[[f64; NQ]], grad: &mut [Vec<[f
     );
 }
 
-/// Fluxes (mass, then mass-weighted q for q = 1..NA; the rest 0) through the face from
-/// `lo` to `hi`.
+/// Fluxes (mass, then mass-weighted q for q = 1..Q) through the face from `lo` to `hi`.
 /// `SECOND`: second order, with the limited gradients `grad` of the axis (first order
 /// reads none).
 #[inline(always)]
-fn face_flux<const NA: usize, const SECOND: bool>(
-    prim: &[[f64; NQ]],
-    grad: &[[f64; NQ]],
+fn face_flux<const Q: usize, const SECOND: bool>(
+    prim: &[[f64; Q]],
+    grad: &[[f64; Q]],
     f: f64,
     lo: usize,
     hi: usize,
-) -> [f64; NA] {
+) -> [f64; Q] {
     let (donor, s) = if f >= 0.0 {
         (lo, 0.5 * (1.0 - f))
     } else {
         (hi, -0.5 * (1.0 + f))
     };
     let q = prim[donor];
-    let g = if SECOND { grad[donor] } else { [0.0; NQ] };
+    let g = if SECOND { grad[donor] } else { [0.0; Q] };
     let md = q[0];
     let ms = md + g[0] * s;
-    let mut out = [0.0; NA];
+    let mut out = [0.0; Q];
     // F_q = f (M_s q_D + M_D g_q s) with the two weights formed once per face
     let (w_q, w_g) = (f * ms, f * md * s);
     out[0] = w_q;
-    for k in 1..NA {
+    for k in 1..Q {
         out[k] = w_q * q[k] + w_g * g[k];
     }
     out
@@ -263,55 +263,94 @@ pub fn advect_fluids(
                 },
             );
         }
-        let AdvectionScratch {
-            grad,
-            flux_up,
-            prim,
-        } = &mut *scratch;
-        let transverse = pack_primitives(&l, &lag, prim);
-        let prim = &prim[..];
-        // velocity components along unresolved axes that are zero in every cell (the usual
-        // 1D/2D case) get no flux and stay exactly zero: they are not advected
-        let second = cfg.order == 2 && !grad[0].is_empty();
-        let pass = match (transverse, l.dim, second) {
-            (false, 1, true) => advect_material::<{ VEL + 1 }, true>,
-            (false, 2, true) => advect_material::<{ VEL + 2 }, true>,
-            (_, _, true) => advect_material::<NQ, true>,
-            (false, 1, false) => advect_material::<{ VEL + 1 }, false>,
-            (false, 2, false) => advect_material::<{ VEL + 2 }, false>,
-            (_, _, false) => advect_material::<NQ, false>,
+        let second = cfg.order == 2 && !scratch.grad[0].is_empty();
+        let scratch = &mut *scratch;
+        let ctx = MaterialPass {
+            l: &l,
+            bcs: &bcs.0,
+            courant,
+            inv_cv,
+            flag,
+            fvel: &fv.vel,
         };
-        pass(
-            &l, &bcs.0, courant, inv_cv, flag, &fv.vel, prim, grad, flux_up, &mut cf,
-        );
+        // 4 + D quantities: velocity components along unresolved axes that are zero in every
+        // cell (the usual 1D/2D case) are neither packed nor advected and stay exactly zero;
+        // if one is not zero anywhere (detected while packing), all 7 are carried
+        let carried = match l.dim {
+            1 if !pack_primitives::<{ VEL + 1 }>(&l, &lag, &mut scratch.prim) => VEL + 1,
+            2 if !pack_primitives::<{ VEL + 2 }>(&l, &lag, &mut scratch.prim) => VEL + 2,
+            _ => {
+                pack_primitives::<NQ>(&l, &lag, &mut scratch.prim);
+                NQ
+            }
+        };
+        match (carried, second) {
+            (5, true) => advect_material::<5, true>(&ctx, scratch, &mut cf),
+            (6, true) => advect_material::<6, true>(&ctx, scratch, &mut cf),
+            (_, true) => advect_material::<NQ, true>(&ctx, scratch, &mut cf),
+            (5, false) => advect_material::<5, false>(&ctx, scratch, &mut cf),
+            (6, false) => advect_material::<6, false>(&ctx, scratch, &mut cf),
+            (_, false) => advect_material::<NQ, false>(&ctx, scratch, &mut cf),
+        }
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
     }
 }
 
-/// Step 12 for one material with the first `NA` packed quantities advected (the others are
-/// velocity components along unresolved axes, zero in every cell: no flux moves them, so
-/// they stay zero).
-fn advect_material<const NA: usize, const SECOND: bool>(
-    l: &Layout,
-    bcs: &[FaceBc; 6],
+/// What the advection of one material reads besides its packed quantities.
+struct MaterialPass<'a> {
+    l: &'a Layout,
+    bcs: &'a [FaceBc; 6],
+    /// Δt/Δx per axis.
     courant: [f64; 3],
     inv_cv: f64,
-    flag: &HealthFlag,
-    fvel: &[Vec<f64>; 3],
-    prim: &[[f64; NQ]],
-    grad: &mut [Vec<[f64; NQ]>; 3],
-    flux_up: &mut [Vec<[f64; NQ]>; 3],
+    flag: &'a HealthFlag,
+    /// Face velocities per axis.
+    fvel: &'a [Vec<f64>; 3],
+}
+
+/// Step 12 for one material with the first `Q` quantities packed in `scratch.prim` (the
+/// others are velocity components along unresolved axes, zero in every cell: no flux moves
+/// them, and they are set to zero).
+fn advect_material<const Q: usize, const SECOND: bool>(
+    ctx: &MaterialPass,
+    scratch: &mut AdvectionScratch,
     cf: &mut CellFields,
-) {
+) where
+    [f64; Q]: Default,
+{
+    let MaterialPass {
+        l,
+        bcs,
+        courant,
+        inv_cv,
+        flag,
+        fvel,
+    } = *ctx;
+    let n_cells = l.len();
+    let AdvectionScratch {
+        grad,
+        flux_up,
+        prim,
+    } = scratch;
+    let prim = &prim.as_chunks::<Q>().0[..n_cells];
+    // the packed arrays of an axis (empty if the axis has none)
+    fn view<const Q: usize>(a: &mut [f64], n: usize) -> &mut [[f64; Q]] {
+        let v = a.as_chunks_mut::<Q>().0;
+        let n = n.min(v.len());
+        &mut v[..n]
+    }
+    let [g0, g1, g2] = grad;
+    let mut grad = [view::<Q>(g0, n_cells), view(g1, n_cells), view(g2, n_cells)];
     if SECOND {
-        gradients::<NA>(l, prim, grad);
-        for d in 0..l.dim {
-            fill_gradient_ghosts(l, bcs, &mut grad[d]);
+        let [a, b, c] = &mut grad;
+        gradients::<Q>(l, prim, [&mut **a, &mut **b, &mut **c]);
+        for g in grad.iter_mut().take(l.dim) {
+            fill_gradient_ghosts(l, bcs, g);
         }
     }
-    let grad: [&[[f64; NQ]]; 3] = [0, 1, 2].map(|d| &grad[d][..]);
+    let grad: [&[[f64; Q]]; 3] = grad.map(|g| -> &[[f64; Q]] { g });
     let [_, flux_1, flux_2] = flux_up;
-    let (flux_1, flux_2) = (&mut flux_1[..], &mut flux_2[..]);
+    let (flux_1, flux_2) = (view::<Q>(flux_1, n_cells), view::<Q>(flux_2, n_cells));
     // pieces of many rows, so that most y (z) face fluxes are reused from the previous
     // row (plane) of the same piece rather than computed again where a piece starts
     let band = (l.len() / ADVECTION_PIECES).max(MIN_LEN);
@@ -336,9 +375,9 @@ fn advect_material<const NA: usize, const SECOND: bool>(
             l.row(),
             band,
             &|off, (mo, uo, to, vo, f1, f2)| {
-                let mut flux_up: [&mut [[f64; NQ]]; 2] = [f1, f2];
+                let mut flux_up: [&mut [[f64; Q]]; 2] = [f1, f2];
                 // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
-                let mut sums = [[0.0; NA]; TILE];
+                let mut sums = [[0.0; Q]; TILE];
                 let mut outflow = [0.0; TILE];
                 l.rows(off, mo.len(), |start, j, k| {
                     if !l.interior_row(j, k) {
@@ -358,8 +397,7 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                     let first = start + range.start;
                     // Courant number of the lower x face
                     let mut cx_lo = fvel[0][first] * courant[0];
-                    let mut f_x_lo =
-                        face_flux::<NA, SECOND>(prim, grad[0], cx_lo, first - 1, first);
+                    let mut f_x_lo = face_flux::<Q, SECOND>(prim, grad[0], cx_lo, first - 1, first);
                     // tiles of the row: the fluxes and sums of a tile first, then the
                     // conversions to primitives, whose divisions then overlap
                     let mut t0 = range.start;
@@ -370,17 +408,17 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                             let c = base + i;
                             let r = c - off;
                             let qc = prim[c];
-                            let mut acc = [0.0; NA];
+                            let mut acc = [0.0; Q];
                             acc[0] = qc[0];
-                            for q in 1..NA {
+                            for q in 1..Q {
                                 acc[q] = qc[0] * qc[q];
                             }
                             let cx_hi = fvel[0][c + 1] * courant[0];
-                            let f_x_hi = face_flux::<NA, SECOND>(prim, grad[0], cx_hi, c, c + 1);
+                            let f_x_hi = face_flux::<Q, SECOND>(prim, grad[0], cx_hi, c, c + 1);
                             // outflow Courant number of the cell (the health check's CFL test)
                             let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
                             cx_lo = cx_hi;
-                            for q in 0..NA {
+                            for q in 0..Q {
                                 acc[q] += f_x_lo[q] - f_x_hi[q];
                             }
                             f_x_lo = f_x_hi;
@@ -391,38 +429,41 @@ fn advect_material<const NA: usize, const SECOND: bool>(
                                     (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
                                 out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
                                 let f_lo = if reuse[d - 1] {
-                                    let mut f = [0.0; NA];
-                                    f.copy_from_slice(&buf[r - s][..NA]);
-                                    f
+                                    buf[r - s]
                                 } else {
-                                    face_flux::<NA, SECOND>(prim, grad[d], c_lo, c - s, c)
+                                    face_flux::<Q, SECOND>(prim, grad[d], c_lo, c - s, c)
                                 };
-                                let f_hi = face_flux::<NA, SECOND>(prim, grad[d], c_hi, c, c + s);
+                                let f_hi = face_flux::<Q, SECOND>(prim, grad[d], c_hi, c, c + s);
                                 if !buf.is_empty() {
-                                    buf[r][..NA].copy_from_slice(&f_hi);
+                                    buf[r] = f_hi;
                                 }
-                                for q in 0..NA {
+                                for q in 0..Q {
                                     acc[q] += f_lo[q] - f_hi[q];
                                 }
                             }
                             (sums[i], outflow[i]) = (acc, out_c);
                         }
                         let mut ok_all = true;
-                        for i in 0..n {
-                            let r = base + i - off;
-                            let (acc, out_c) = (&sums[i], outflow[i]);
+                        let r0 = base - off;
+                        let tile = sums[..n].iter().zip(&outflow[..n]);
+                        let outs = mo[r0..r0 + n]
+                            .iter_mut()
+                            .zip(&mut uo[r0..r0 + n])
+                            .zip(&mut to[r0..r0 + n])
+                            .zip(&mut vo[r0..r0 + n]);
+                        for ((acc, &out_c), (((mo, uo), to), vo)) in tile.zip(outs) {
                             let m = acc[0];
                             let inv = 1.0 / m;
-                            // skipped transverse components stay exactly zero
+                            // components not carried are set to exactly zero
                             let mut mom = [0.0; 3];
-                            mom[..NA - VEL].copy_from_slice(&acc[VEL..NA]);
+                            mom[..Q - VEL].copy_from_slice(&acc[VEL..Q]);
                             let u = DVec3::from_array(mom) * inv;
                             let u2 = u.length_squared();
                             // Kinetic energy the momentum remap dissipates, returned as heat:
                             // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
                             let dissipated = acc[3] - 0.5 * m * u2;
                             let t = (acc[1] + dissipated * inv_cv) * inv;
-                            (mo[r], uo[r], to[r], vo[r]) = (m, u, t, acc[2] * inv);
+                            (*mo, *uo, *to, *vo) = (m, u, t, acc[2] * inv);
                             // the health check scans only if something looks wrong (|u|² is
                             // not finite if u is not, or if it overflows: then it scans too)
                             let ok = (m > 0.0)

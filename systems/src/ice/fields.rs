@@ -34,23 +34,28 @@ pub struct LagrangianCells {
     pub sp_vol: Vec<f64>,
 }
 
-/// Number of advected primitive quantities: M, T, v, k = ½|u|², u_x, u_y, u_z.
+/// Largest number of advected primitive quantities: M, T, v, k = ½|u|², u_x, u_y, u_z.
+/// A step on a D-dimensional grid packs and advects only the first 4 + D of them (the
+/// velocity components along unresolved axes are zero in every cell) unless one of those
+/// components is not zero somewhere; then all 7.
 pub const NQ: usize = 7;
 
-/// Work arrays of the advection (step 12) of one fluid material.
+/// Work arrays of the advection (step 12) of one fluid material. Each holds room for
+/// [`NQ`] quantities per storage cell and is used as `[f64; Q]` per cell for the Q
+/// quantities of the step (cell `c` at `Q c..Q (c + 1)`).
 #[derive(Component, Clone, Debug, Default)]
 pub struct AdvectionScratch {
     /// Limited gradients per active axis and quantity, as increments per cell width:
-    /// `grad[d][c][q]` (one array of packed quantities per axis: one memory stream). Empty
-    /// with `advection_order = 1`.
-    pub grad: [Vec<[f64; NQ]>; 3],
-    /// `flux_up[d][c]`: the fluxes through the upper face of interior cell `c` along axis
+    /// `grad[d]` holds `[g_0, …, g_{Q−1}]` of cell `c` (one array of packed quantities per
+    /// axis: one memory stream). Empty with `advection_order = 1`.
+    pub grad: [Vec<f64>; 3],
+    /// `flux_up[d]`: the Q fluxes through the upper face of interior cell `c` along axis
     /// `d ≥ 1`, kept so the next row (plane) along `d` reuses them as its lower-face fluxes
     /// (each face flux is computed once). Empty for `d = 0` and inactive axes.
-    pub flux_up: [Vec<[f64; NQ]>; 3],
+    pub flux_up: [Vec<f64>; 3],
     /// The advected primitive quantities of every storage cell, packed once per step
-    /// ([M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
-    pub prim: Vec<[f64; NQ]>,
+    /// (the first Q of [M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
+    pub prim: Vec<f64>,
 }
 
 /// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.

@@ -33,8 +33,9 @@
 //! pass over cells; the hot kernels are specialised on the material count (2) and, for
 //! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll; the
 //! health check only scans the state when a fused pass raised the [`fields::HealthFlag`].
-//! Advection packs the primitives once per step, skips velocity components along
-//! unresolved axes when they are zero everywhere, limits the slopes of all axes in one pass
+//! Advection packs the primitives once per step, 4 + D quantities per cell on a D-dimensional
+//! grid (velocity components along unresolved axes are neither packed nor advected when they
+//! are zero everywhere, and stay zero), limits the slopes of all axes in one pass
 //! with a branch-free limiter and evaluates every face flux once (pieces of many rows, so
 //! the y/z fluxes are reused from the previous row); the two-material exchange solve is
 //! inlined into the cell and face loops.
@@ -367,7 +368,7 @@ pub fn spawn_fluid(
     let per_axis = |on: &dyn Fn(usize) -> bool| {
         [0, 1, 2].map(|d| {
             if grid.active(d) && on(d) {
-                vec![[0.0; fields::NQ]; n]
+                vec![0.0; fields::NQ * n]
             } else {
                 Vec::new()
             }
@@ -376,7 +377,7 @@ pub fn spawn_fluid(
     e.insert(AdvectionScratch {
         grad: per_axis(&|_| scene.advection_order == 2),
         flux_up: per_axis(&|d| d > 0),
-        prim: vec![[0.0; fields::NQ]; n],
+        prim: vec![0.0; fields::NQ * n],
     });
     if scene.effects.contains(&Effect::Viscosity) && spec.viscosity > 0.0 {
         e.insert(ViscousSource {
