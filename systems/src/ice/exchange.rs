@@ -25,10 +25,78 @@
 #![allow(clippy::needless_range_loop)] // dense matrix code reads best with indices
 
 use super::eos::MAX_MATERIALS;
-use glam::DVec3;
-use std::ops::{Add, Mul};
+use glam::{DVec2, DVec3};
+use std::ops::{Add, Mul, Sub};
 
 const M: usize = MAX_MATERIALS;
+
+/// A velocity with as many lanes as a kernel needs: `f64` (1D), [`DVec2`] (2D) or [`DVec3`],
+/// the components along the first axes of a [`DVec3`].
+pub trait Lanes:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<f64, Output = Self> + Send + Sync
+{
+    /// All lanes zero.
+    const ZERO: Self;
+    /// Number of lanes.
+    const LANES: usize;
+    /// The first [`Self::LANES`] components.
+    fn from_vec3(v: DVec3) -> Self;
+    /// As a [`DVec3`], zero past the lanes.
+    fn to_vec3(self) -> DVec3;
+    /// Scalar product.
+    fn dot(self, other: Self) -> f64;
+}
+
+impl Lanes for f64 {
+    const ZERO: Self = 0.0;
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn from_vec3(v: DVec3) -> Self {
+        v.x
+    }
+    #[inline(always)]
+    fn to_vec3(self) -> DVec3 {
+        DVec3::new(self, 0.0, 0.0)
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        self * other
+    }
+}
+
+impl Lanes for DVec2 {
+    const ZERO: Self = DVec2::ZERO;
+    const LANES: usize = 2;
+    #[inline(always)]
+    fn from_vec3(v: DVec3) -> Self {
+        v.truncate()
+    }
+    #[inline(always)]
+    fn to_vec3(self) -> DVec3 {
+        self.extend(0.0)
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        DVec2::dot(self, other)
+    }
+}
+
+impl Lanes for DVec3 {
+    const ZERO: Self = DVec3::ZERO;
+    const LANES: usize = 3;
+    #[inline(always)]
+    fn from_vec3(v: DVec3) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_vec3(self) -> DVec3 {
+        self
+    }
+    #[inline(always)]
+    fn dot(self, other: Self) -> f64 {
+        DVec3::dot(self, other)
+    }
+}
 
 /// Largest exchange coefficient used (an infinite K is clamped to this; the K → ∞ limit is
 /// already reached to round-off far below it).
@@ -250,15 +318,15 @@ pub fn exchange_scalar(
     exchange_any(n, k, sp_vol, vol_frac, Some(scale), dt, q);
 }
 
-/// Same matrix for the three components of a velocity (factorise once).
+/// Same matrix for the components of a velocity (factorise once).
 #[inline]
-pub fn exchange_vec3(
+pub fn exchange_vec3<V: Lanes>(
     n: usize,
     k: &[f64],
     sp_vol: &[f64],
     vol_frac: &[f64],
     dt: f64,
-    u: &mut [DVec3],
+    u: &mut [V],
 ) {
     if n < 2 {
         return;
@@ -279,36 +347,44 @@ pub fn exchange_vec3(
 ///
 /// Σ_r F_r = 0, so Σ_r Q_r = −Σ_r ΔK_r: internal plus kinetic energy is unchanged. For two
 /// materials both shares are ≥ 0 (u'_r lies between u_r and u_I, so F_r points from ū_r to u_I).
+/// `inv_cv` holds 1/c_v,r. One division per cell: u_I takes weights proportional to ρ̄_r
+/// (for two materials θ_r v_s = ρ̄_r v_0 v_1, without dividing), and ΔT_r has ρ̄_r cancelled.
 #[inline]
-pub fn frictional_heating(
+pub fn frictional_heating<V: Lanes>(
     n: usize,
     sp_vol: &[f64],
     vol_frac: &[f64],
-    specific_heat: &[f64],
-    u_old: &[DVec3],
-    u_new: &[DVec3],
+    inv_cv: &[f64],
+    u_old: &[V],
+    u_new: &[V],
     temp: &mut [f64],
 ) {
-    let mut rho_bar = [0.0; M];
-    let (mut mass, mut momentum) = (0.0, DVec3::ZERO);
+    // w_r ∝ ρ̄_r with a positive factor common to the cell
+    let mut w = [0.0; M];
+    if n == 2 {
+        (w[0], w[1]) = (vol_frac[0] * sp_vol[1], vol_frac[1] * sp_vol[0]);
+    } else {
+        for r in 0..n {
+            w[r] = vol_frac[r] / sp_vol[r];
+        }
+    }
+    let (mut mass, mut momentum) = (0.0, V::ZERO);
     for r in 0..n {
-        rho_bar[r] = vol_frac[r] / sp_vol[r];
-        mass += rho_bar[r];
-        momentum += rho_bar[r] * u_old[r];
+        mass += w[r];
+        momentum = momentum + u_old[r] * w[r];
     }
     if mass <= 0.0 {
         return;
     }
-    let u_mix = momentum / mass;
+    let u_mix = momentum * (1.0 / mass);
     for r in 0..n {
-        if rho_bar[r] <= 0.0 {
+        if w[r] <= 0.0 {
             continue;
         }
         // Q_r/(ρ̄_r c_v,r) with ρ̄_r cancelled: (u'_r − u_r)·(u_I − (u_r + u'_r)/2)/c_v,r
-        // (one division fewer on the dependency chain of every cell)
         let du = u_new[r] - u_old[r];
-        let heat = du.dot(u_mix - 0.5 * (u_old[r] + u_new[r]));
-        temp[r] += heat / specific_heat[r];
+        let heat = du.dot(u_mix - (u_old[r] + u_new[r]) * 0.5);
+        temp[r] += heat * inv_cv[r];
     }
 }
 
@@ -389,7 +465,8 @@ mod tests {
             let mut u = u0;
             exchange_vec3(n, &k, &sp_vol[..n], &vol_frac[..n], 1e-3, &mut u[..n]);
             let mut temp = temp0;
-            frictional_heating(n, &sp_vol, &vol_frac, &cv, &u0, &u, &mut temp);
+            let inv_cv = cv.map(|c| 1.0 / c);
+            frictional_heating(n, &sp_vol, &vol_frac, &inv_cv, &u0, &u, &mut temp);
             let energy = |u: &[DVec3; 3], t: &[f64; 3]| {
                 (0..n)
                     .map(|r| {

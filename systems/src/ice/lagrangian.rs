@@ -16,13 +16,13 @@
 //! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ.
 
 use super::eos::{MAX_MATERIALS, MaterialEos};
-use super::exchange::{exchange_scalar, exchange_vec3, frictional_heating};
+use super::exchange::{Lanes, exchange_scalar, exchange_vec3, frictional_heating};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::par::MIN_LEN;
 use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
@@ -81,6 +81,10 @@ pub fn viscous_stress(
 ///   exchange dissipates returns as heat ([`frictional_heating`]).
 /// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt.
 ///
+/// On a D < 3 grid a row whose velocity components along the unresolved axes are zero for
+/// every material (and nothing sources them: no gravity along those axes, no viscosity) does
+/// the velocity arithmetic with D lanes only (`f64`, [`DVec2`]); those components stay zero.
+///
 /// Scheduled as [`sources_exchange_and_specific_volume`] when a cell exchange is on (N > 1
 /// with `momentum_exchange` or `heat_exchange`), else as [`sources_and_specific_volume`];
 /// the exchange runs only for the non-empty K, H of [`IceConfig`].
@@ -138,10 +142,8 @@ fn lagrangian_pass(p: LagrangianPass) {
     let del_press = &shared.del_press;
     let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
     let mut inv_cv = [0.0; MAX_MATERIALS];
-    let mut cv = [0.0; MAX_MATERIALS];
     for m in 0..n {
         inv_cv[m] = 1.0 / cfg.cv[m];
-        cv[m] = cfg.cv[m];
     }
     let bad = &HealthFlag::default();
     let inv_dt = 1.0 / dt;
@@ -187,7 +189,6 @@ fn lagrangian_pass(p: LagrangianPass) {
         k_mom,
         k_heat,
         inv_cv,
-        cv,
         fields,
         visc,
         visc_any,
@@ -199,22 +200,35 @@ fn lagrangian_pass(p: LagrangianPass) {
     let ctx = &ctx;
     // the material count and the dimension as constants for the common cases (fully
     // unrolled loops over materials and axes); 0 = read at run time
-    let rows = match (n, l.dim) {
-        (1, 1) => pass_rows::<1, 1>,
-        (1, 2) => pass_rows::<1, 2>,
-        (1, 3) => pass_rows::<1, 3>,
-        (2, 1) => pass_rows::<2, 1>,
-        (2, 2) => pass_rows::<2, 2>,
-        (2, 3) => pass_rows::<2, 3>,
-        _ => pass_rows::<0, 0>,
+    // (all three velocity components, only the D resolved ones)
+    let (rows, rows_d): (RowFn, RowFn) = match (n, l.dim) {
+        (1, 1) => (pass_rows::<1, 1, DVec3>, pass_rows::<1, 1, f64>),
+        (1, 2) => (pass_rows::<1, 2, DVec3>, pass_rows::<1, 2, DVec2>),
+        (1, 3) => (pass_rows::<1, 3, DVec3>, pass_rows::<1, 3, DVec3>),
+        (2, 1) => (pass_rows::<2, 1, DVec3>, pass_rows::<2, 1, f64>),
+        (2, 2) => (pass_rows::<2, 2, DVec3>, pass_rows::<2, 2, DVec2>),
+        (2, 3) => (pass_rows::<2, 3, DVec3>, pass_rows::<2, 3, DVec3>),
+        (_, 1) => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, f64>),
+        (_, 2) => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, DVec2>),
+        _ => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, DVec3>),
     };
+    // Only the D velocity components along resolved axes need arithmetic in a row where
+    // the others are zero for every material and nothing sources them (gravity along an
+    // unresolved axis, viscosity: then every row takes all three): they stay zero.
+    let unresolved_sources = visc_any || (l.dim..3).any(|d| grav[d] != 0.0);
+    let reduced = l.dim < 3 && !unresolved_sources;
     par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
                                                    mut o: PerMat<
         LagrangianRows,
     >| {
         let len = o.get(0).0.len();
         l.rows(off, len, |start, j, k| {
-            if l.interior_row(j, k) {
+            if !l.interior_row(j, k) {
+                return;
+            }
+            if reduced && unresolved_zero(ctx, start) {
+                rows_d(ctx, off, start, &mut o);
+            } else {
                 rows(ctx, off, start, &mut o);
             }
         });
@@ -238,6 +252,29 @@ fn lagrangian_pass(p: LagrangianPass) {
     }
 }
 
+/// The rows of the fused pass, specialised on the material count, dimension and velocity
+/// lanes.
+type RowFn = fn(&PassCtx, usize, usize, &mut PerMat<LagrangianRows>);
+
+/// Are the velocity components along unresolved axes zero in every interior cell of the row
+/// starting at `start`, for every material?
+fn unresolved_zero(ctx: &PassCtx, start: usize) -> bool {
+    let l = &ctx.l;
+    let range = l.interior_i();
+    let (lo, hi) = (start + range.start, start + range.end);
+    // the bits of every such component but the sign, or-ed (zero iff all are ±0)
+    let mut bits = 0u64;
+    for vel in &ctx.fields.vel[..ctx.n] {
+        for u in &vel[lo..hi] {
+            bits |= u.z.to_bits();
+            if l.dim == 1 {
+                bits |= u.y.to_bits();
+            }
+        }
+    }
+    bits << 1 == 0
+}
+
 /// Cells of a row that each loop of the fused pass covers before the next loop starts.
 const TILE: usize = 32;
 
@@ -256,7 +293,6 @@ struct PassCtx<'a> {
     k_mom: &'a [f64],
     k_heat: &'a [f64],
     inv_cv: [f64; MAX_MATERIALS],
-    cv: [f64; MAX_MATERIALS],
     fields: CellSlices<'a>,
     visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
     visc_any: bool,
@@ -267,9 +303,10 @@ struct PassCtx<'a> {
 }
 
 /// Steps 8–11 on the interior cells of the row starting at `start` (piece offset `off`);
-/// `N` materials and `DIM` axes when non-zero, else taken from `ctx`.
+/// `N` materials and `DIM` axes when non-zero, else taken from `ctx`; velocities with the
+/// lanes of `V` (the components past them are zero and stay zero).
 #[inline(never)]
-fn pass_rows<const N: usize, const DIM: usize>(
+fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     ctx: &PassCtx,
     off: usize,
     start: usize,
@@ -287,7 +324,6 @@ fn pass_rows<const N: usize, const DIM: usize>(
         k_mom,
         k_heat,
         inv_cv,
-        cv,
         fields,
         visc,
         visc_any,
@@ -347,15 +383,16 @@ fn pass_rows<const N: usize, const DIM: usize>(
             // steps 8 + 9 per material
             for m in 0..nm {
                 let (mass, th) = (mass[m][c], vol_frac[m][c]);
-                let (u0, t0, ka) = (vel[m][c], temp[m][c], kappa[m][c]);
+                let (u0, t0, ka) = (V::from_vec3(vel[m][c]), temp[m][c], kappa[m][c]);
                 inv_mass[m] = 1.0 / mass;
-                let mut press_force = DVec3::ZERO;
+                let mut press_force = [0.0; 3];
                 for d in 0..dim {
                     press_force[d] -= th * dpf[d];
                 }
-                let mut force = mass * grav + press_force;
+                let press_force = V::from_vec3(DVec3::from_array(press_force));
+                let mut force = V::from_vec3(grav) * mass + press_force;
                 if visc_any && let Some(vs) = visc[m] {
-                    force += vs[c];
+                    force = force + V::from_vec3(vs[c]);
                 }
                 let u1 = u0 + force * (dt * inv_mass[m]);
                 // The material's share f_θ = θκ/Σθκ of the pressure work, less the
@@ -365,7 +402,7 @@ fn pass_rows<const N: usize, const DIM: usize>(
                 let q_work = f_theta * press_work - 0.5 * (u0 + u1).dot(press_force) * dt;
                 let (ml, ul, tl, _) = o.get(m);
                 ml[r] = mass;
-                ul[r] = u1;
+                ul[r] = u1.to_vec3();
                 tl[r] = t0 + q_work * inv_mass[m] * inv_cv[m];
             }
         }
@@ -379,7 +416,7 @@ fn pass_rows<const N: usize, const DIM: usize>(
             let mut v = [0.0; MAX_MATERIALS];
             let mut f = [0.0; MAX_MATERIALS];
             let mut ka = [0.0; MAX_MATERIALS];
-            let mut u = [DVec3::ZERO; MAX_MATERIALS];
+            let mut u = [V::ZERO; MAX_MATERIALS];
             let mut t = [0.0; MAX_MATERIALS];
             for m in 0..nm {
                 m_c[m] = mass[m][c];
@@ -388,13 +425,13 @@ fn pass_rows<const N: usize, const DIM: usize>(
                 f[m] = vol_frac[m][c];
                 ka[m] = kappa[m][c];
                 let (_, ul, tl, _) = o.get(m);
-                (u[m], t[m]) = (ul[r], tl[r]);
+                (u[m], t[m]) = (V::from_vec3(ul[r]), tl[r]);
             }
             // step 10
             if !k_mom.is_empty() {
                 let u_old = u;
                 exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
-                frictional_heating(nm, &v, &f, cv, &u_old, &u, &mut t);
+                frictional_heating(nm, &v, &f, inv_cv, &u_old, &u, &mut t);
             }
             if !k_heat.is_empty() {
                 exchange_scalar(
@@ -431,7 +468,7 @@ fn pass_rows<const N: usize, const DIM: usize>(
                     bad.raise();
                 }
                 let (_, ul, tl, svl) = o.get(m);
-                ul[r] = u[m];
+                ul[r] = u[m].to_vec3();
                 tl[r] = t[m];
                 svl[r] = sv;
             }

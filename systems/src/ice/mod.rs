@@ -31,7 +31,8 @@
 //! (p = Σ M_m R_m T_m / Σ M_m v_m, then v, θ, c, κ = 1/(γp) without per-material division);
 //! the face velocities and the face exchange are one pass over faces, and steps 8–11 one
 //! pass over cells; the hot kernels are specialised on the material count (2) and, for
-//! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll; the
+//! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll (steps
+//! 8–11 with D velocity lanes where the other components are zero); the
 //! health check only scans the state when a fused pass raised the [`fields::HealthFlag`].
 //! Advection packs the primitives once per step, 4 + D quantities per cell on a D-dimensional
 //! grid (velocity components along unresolved axes are neither packed nor advected when they
