@@ -139,17 +139,21 @@ pub fn face_velocities_and_exchange(
                     end: start + range.end,
                     off,
                     stride: l.stride[d],
-                    axis: d,
                     kdx: dt / l.dx[d],
                     g: dt * grav[d],
                     dt,
                 };
-                // two materials (the common mixture) with the loops over materials unrolled
-                if n == 2 {
-                    exchange_faces::<2>(&row, n, &cells, k_mom, &mut arr);
-                } else {
-                    exchange_faces::<0>(&row, n, &cells, k_mom, &mut arr);
-                }
+                // two materials (the common mixture) with the loops over materials unrolled,
+                // the axis a constant
+                let faces = match (n, d) {
+                    (2, 0) => exchange_faces::<2, 0>,
+                    (2, 1) => exchange_faces::<2, 1>,
+                    (2, _) => exchange_faces::<2, 2>,
+                    (_, 0) => exchange_faces::<0, 0>,
+                    (_, 1) => exchange_faces::<0, 1>,
+                    _ => exchange_faces::<0, 2>,
+                };
+                faces(&row, n, &cells, k_mom, &mut arr);
             }
         });
     });
@@ -163,7 +167,6 @@ struct FaceRow {
     /// Flat index of the piece's first cell (output offset).
     off: usize,
     stride: usize,
-    axis: usize,
     /// Δt/Δx and Δt g along the axis.
     kdx: f64,
     g: f64,
@@ -179,10 +182,11 @@ struct FaceCells<'a> {
     vol_frac: [&'a [f64]; MAX_MATERIALS],
 }
 
-/// u*_f of every material on a row of faces, then their exchange; `N` materials if
-/// non-zero (unrolled), else `n`.
+/// u*_f of every material on a row of faces along axis `AXIS`, then their exchange; `N`
+/// materials if non-zero (unrolled), else `n`. Every array is cut to the faces of the row
+/// first (lower- and upper-side cells), so the loop runs without bounds checks.
 #[inline(never)]
-fn exchange_faces<const N: usize>(
+fn exchange_faces<const N: usize, const AXIS: usize>(
     row: &FaceRow,
     n: usize,
     cells: &FaceCells,
@@ -197,20 +201,43 @@ fn exchange_faces<const N: usize>(
         sp_vol: sv,
         vol_frac: th,
     } = *cells;
-    let (s, d, kdx, g, dt) = (row.stride, row.axis, row.kdx, row.g, row.dt);
+    let (s, kdx, g, dt) = (row.stride, row.kdx, row.g, row.dt);
+    let len = row.end - row.first;
+    let (hi0, lo0) = (row.first, row.first - s);
+    // the row's faces: lower-side cells lo0.., upper-side cells hi0..
+    fn sides(a: &[f64], lo0: usize, hi0: usize, len: usize) -> (&[f64], &[f64]) {
+        (&a[lo0..lo0 + len], &a[hi0..hi0 + len])
+    }
+    let side = |a| sides(a, lo0, hi0, len);
+    let (p_lo, p_hi) = side(p);
+    let mut m_lo: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut m_hi = m_lo;
+    let (mut v_lo, mut v_hi, mut t_lo, mut t_hi) = (m_lo, m_lo, m_lo, m_lo);
+    let mut u_lo: [&[glam::DVec3]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut u_hi = u_lo;
+    for m in 0..nm {
+        (m_lo[m], m_hi[m]) = side(mass[m]);
+        (v_lo[m], v_hi[m]) = side(sv[m]);
+        (t_lo[m], t_hi[m]) = side(th[m]);
+        (u_lo[m], u_hi[m]) = (&vel[m][lo0..lo0 + len], &vel[m][hi0..hi0 + len]);
+    }
+    let first_out = hi0 - row.off;
+    let mut out: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    for (o, a) in out.iter_mut().zip(arr.iter_mut()).take(nm) {
+        *o = &mut a[first_out..first_out + len];
+    }
     let ones = [1.0; MAX_MATERIALS];
-    for hi in row.first..row.end {
-        let lo = hi - s;
-        let dp = p[hi] - p[lo];
+    for i in 0..len {
+        let dp = p_hi[i] - p_lo[i];
         let mut u = [0.0; MAX_MATERIALS];
         let mut vh = [0.0; MAX_MATERIALS];
         let mut tf = [0.0; MAX_MATERIALS];
         for m in 0..nm {
-            let (ml, mr) = (mass[m][lo], mass[m][hi]);
-            let adv = (ml * vel[m][lo][d] + mr * vel[m][hi][d]) / (ml + mr + 1e-100);
-            vh[m] = harmonic(sv[m][lo], sv[m][hi]);
+            let (ml, mr) = (m_lo[m][i], m_hi[m][i]);
+            let adv = (ml * u_lo[m][i][AXIS] + mr * u_hi[m][i][AXIS]) / (ml + mr + 1e-100);
+            vh[m] = harmonic(v_lo[m][i], v_hi[m][i]);
             u[m] = adv - kdx * vh[m] * dp + g;
-            tf[m] = 0.5 * (th[m][lo] + th[m][hi]);
+            tf[m] = 0.5 * (t_lo[m][i] + t_hi[m][i]);
         }
         exchange_scalar(
             nm,
@@ -222,7 +249,7 @@ fn exchange_faces<const N: usize>(
             &mut u[..nm],
         );
         for m in 0..nm {
-            arr[m][hi - row.off] = u[m];
+            out[m][i] = u[m];
         }
     }
 }
