@@ -158,6 +158,20 @@ fn pack_primitives<const Q: usize>(l: &Layout, lag: &LagrangianCells, prim: &mut
 /// Limited gradients of all quantities on interior cells, all axes in one pass (second
 /// order only).
 fn gradients<const Q: usize>(l: &Layout, prim: &[[f64; Q]], grad: [&mut [[f64; Q]]; 3]) {
+    match l.dim {
+        1 => gradients_dim::<Q, 1>(l, prim, grad),
+        2 => gradients_dim::<Q, 2>(l, prim, grad),
+        _ => gradients_dim::<Q, 3>(l, prim, grad),
+    }
+}
+
+/// [`gradients`] on a `DIM`-dimensional grid: per row, the cells and their neighbours along
+/// each axis as slices of the row's length (no bounds checks in the loop).
+fn gradients_dim<const Q: usize, const DIM: usize>(
+    l: &Layout,
+    prim: &[[f64; Q]],
+    grad: [&mut [[f64; Q]]; 3],
+) {
     let [g0, g1, g2] = grad;
     par_rows(
         (g0, g1, g2),
@@ -171,20 +185,36 @@ fn gradients<const Q: usize>(l: &Layout, prim: &[[f64; Q]], grad: [&mut [[f64; Q
                 if !l.interior_row(j, k) {
                     return;
                 }
-                for i in l.interior_i() {
-                    let c = start + i;
-                    let qc = prim[c];
-                    // M_face/M_c weights use 1/M_c
-                    let inv_mc = 1.0 / qc[0];
-                    for d in 0..l.dim {
-                        let s = l.stride[d];
-                        let (qm, qp) = (prim[c - s], prim[c + s]);
-                        let gm = limited_unit(qm[0], qc[0], qp[0]);
-                        // M_face/M_c on the upper and lower faces
-                        let a = 1.0 + 0.5 * gm * inv_mc;
-                        let b = 1.0 - 0.5 * gm * inv_mc;
-                        out[d][c - off] = limited_all::<Q>(&qm, &qc, &qp, 2.0 * a, -(2.0 * b), gm);
+                let range = l.interior_i();
+                let (a, n) = (start + range.start, range.len());
+                // tiles of the row: 1/M_c of the tile's cells (the divisions overlap), then
+                // the slopes along each axis, with the cells, their neighbours and the
+                // slopes as zipped slices (no bounds checks)
+                let mut inv_m = [0.0; TILE];
+                let mut t0 = 0;
+                while t0 < n {
+                    let nt = TILE.min(n - t0);
+                    let c0 = a + t0;
+                    let qc_tile = &prim[c0..c0 + nt];
+                    for (inv, qc) in inv_m.iter_mut().zip(qc_tile) {
+                        *inv = 1.0 / qc[0];
                     }
+                    for (d, o) in out.iter_mut().enumerate().take(DIM) {
+                        let s = l.stride[d];
+                        let cells = qc_tile.iter().zip(&inv_m[..nt]);
+                        let nbrs = prim[c0 - s..c0 - s + nt]
+                            .iter()
+                            .zip(&prim[c0 + s..c0 + s + nt]);
+                        let g = &mut o[c0 - off..c0 - off + nt];
+                        for (g, ((qc, &inv_mc), (qm, qp))) in g.iter_mut().zip(cells.zip(nbrs)) {
+                            let gm = limited_unit(qm[0], qc[0], qp[0]);
+                            // M_face/M_c on the upper and lower faces
+                            let a = 1.0 + 0.5 * gm * inv_mc;
+                            let b = 1.0 - 0.5 * gm * inv_mc;
+                            *g = limited_all::<Q>(qm, qc, qp, 2.0 * a, -(2.0 * b), gm);
+                        }
+                    }
+                    t0 += nt;
                 }
             });
         },
