@@ -14,7 +14,7 @@ $bin study vibrating-bar --metric velocity_error --resolutions 8,16,32 --set sha
 # ICE: Sod (non-dimensional), first vs second order advection.
 $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
 # ICE: the reference implementation's own tube, grid for grid with its published L1 numbers.
-$bin study sod-si --metric l1_density --resolutions 100,200,400,800 --threads 1 --out "$out/sod-si"
+$bin study sod-si --metric l1_density --resolutions 100,200,400,800 --vary cfl_all_axes=true,false --threads 1 --out "$out/sod-si"
 # ICE: smooth advection, first vs second order.
 $bin study advect --metric l1_error_vol_frac --resolutions 32,64,128,256 --vary advection_order=1,2 --threads 1 --out "$out/advect"
 # Throughput (2 threads).

@@ -148,7 +148,7 @@ pub fn sod_si() -> Scene {
     let [(rl, pl), (rr, pr)] = SI_TUBE;
     let mut s = base(
         "sod-si",
-        "dimensional Sod tube of the reference (air, 300 K, p ratio 10)",
+        "dimensional Sod tube of the reference (air, 300 K, p ratio 10; its 1 mm cross-section and CFL rule)",
         100,
         5e-4,
     );
