@@ -109,8 +109,6 @@ pub struct IceWork {
     pub sum_kappa: Vec<f64>,
     /// Σ_m ρ̄_m = Σ_m M_m/V (kg/m³), step 2.
     pub sum_rho: Vec<f64>,
-    /// Face pressure P_f per axis (Pa), step 6; indexed like [`FaceVelocity`].
-    pub press_face: [Vec<f64>; 3],
 }
 
 /// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value

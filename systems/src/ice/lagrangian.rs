@@ -2,6 +2,9 @@
 //! pass over the cells ([`sources_exchange_and_specific_volume`]) the momentum and energy
 //! sources (step 8), the Lagrangian values (step 9), the cell-centred exchange (step 10,
 //! only N > 1 with an exchange effect) and the Lagrangian specific volume (step 11).
+//! The face pressures of step 6 are formed in this pass too, per tile of cells from P and
+//! Σρ̄ ([`super::pressure::face_pressure`]): it is their only consumer, and a pass of their
+//! own cost a write and a re-read of D face arrays per step.
 //!
 //! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]; the energy source is the
 //!   material's share f_θ = θκ/Σθκ of the flux-form pressure work W = −Δt Σ_faces ±P_f U_f A
@@ -20,6 +23,7 @@ use super::exchange::{Lanes, exchange_scalar, exchange_vec3, frictional_heating}
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
+use super::pressure::face_pressures;
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use glam::{DVec2, DVec3};
@@ -66,9 +70,11 @@ pub fn viscous_stress(
 /// once: the sources (step 8) with the flux-form pressure work, the Lagrangian values (9),
 /// the cell-centred exchange (10, only N > 1 with an exchange effect) and the Lagrangian
 /// specific volume (11). Every one of these is pointwise in the cell once the face
-/// quantities of steps 3–6 exist, so doing them cell by cell gives the values of four
-/// separate sweeps while reading each cell's state once (the four sweeps cost ~20 % of a
-/// step, mostly memory traffic). A non-positive (Mv)_L fails the run (step 11's label).
+/// velocities of steps 3–4 and the pressure of step 5 exist, so doing them cell by cell gives
+/// the values of four separate sweeps while reading each cell's state once (the four sweeps
+/// cost ~20 % of a step, mostly memory traffic). The face pressures of step 6 are formed
+/// here per tile of cells, the same values a separate step-6 pass would store.
+/// A non-positive (Mv)_L fails the run (step 11's label).
 ///
 /// * Step 8, energy: the work the face pressures do on the mixture's volume flux through the
 ///   faces of the cell, W_c = −Δt Σ_faces ±P_f U_f A with U_f = Σ_m θ_m,up u_m,f (θ upwind,
@@ -138,7 +144,8 @@ fn lagrangian_pass(p: LagrangianPass) {
     let grav = cfg.gravity;
     let vol = l.vol;
     let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
-    let (pf, sum_kappa) = (&work.press_face, &work.sum_kappa);
+    let (sum_rho, sum_kappa) = (&work.sum_rho[..], &work.sum_kappa[..]);
+    let press = &shared.press[..];
     let del_press = &shared.del_press;
     let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
     let mut inv_cv = [0.0; MAX_MATERIALS];
@@ -172,11 +179,7 @@ fn lagrangian_pass(p: LagrangianPass) {
     // every array as a plain slice, copied into each task (no Vec headers re-read per cell)
     let fields = CellSlices::of(&cfs, &uf);
     let visc_any = visc[..n].iter().any(|v| v.is_some());
-    let (pf, sum_kappa, del_press) = (
-        [0, 1, 2].map(|d| &pf[d][..]),
-        &sum_kappa[..],
-        &del_press[..],
-    );
+    let del_press = &del_press[..];
     let ctx = PassCtx {
         l,
         n,
@@ -192,7 +195,8 @@ fn lagrangian_pass(p: LagrangianPass) {
         fields,
         visc,
         visc_any,
-        pf,
+        press,
+        sum_rho,
         sum_kappa,
         del_press,
         bad,
@@ -296,7 +300,8 @@ struct PassCtx<'a> {
     fields: CellSlices<'a>,
     visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
     visc_any: bool,
-    pf: [&'a [f64]; 3],
+    press: &'a [f64],
+    sum_rho: &'a [f64],
     sum_kappa: &'a [f64],
     del_press: &'a [f64],
     bad: &'a HealthFlag,
@@ -327,13 +332,15 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
         fields,
         visc,
         visc_any,
-        pf,
+        press,
+        sum_rho,
         sum_kappa,
         del_press,
         bad,
     } = ctx;
     let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
+    let (press, sum_rho) = (*press, *sum_rho);
     let nm = if N > 0 { N } else { *n };
     let dim = if DIM > 0 { DIM } else { l.dim };
     let stride = l.stride;
@@ -356,10 +363,45 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     while t_start < range.end {
         let n_t = TILE.min(range.end - t_start);
         let base = start + t_start;
+        // step 6: the face pressures of the tile's cells, x faces shared by neighbours
+        // (pf_x[ti], pf_x[ti + 1] bound cell ti), the other axes' lower and upper faces
+        let mut pf_x = [0.0; TILE + 1];
+        let mut pf_lo = [[0.0; TILE]; 3];
+        let mut pf_hi = [[0.0; TILE]; 3];
+        face_pressures(
+            &mut pf_x[..n_t + 1],
+            &press[base - 1..base + n_t],
+            &press[base..base + n_t + 1],
+            &sum_rho[base - 1..base + n_t],
+            &sum_rho[base..base + n_t + 1],
+        );
+        for d in 1..dim {
+            let s = stride[d];
+            let (lo, mid, hi) = (base - s, base, base + s);
+            face_pressures(
+                &mut pf_lo[d][..n_t],
+                &press[lo..lo + n_t],
+                &press[mid..mid + n_t],
+                &sum_rho[lo..lo + n_t],
+                &sum_rho[mid..mid + n_t],
+            );
+            face_pressures(
+                &mut pf_hi[d][..n_t],
+                &press[mid..mid + n_t],
+                &press[hi..hi + n_t],
+                &sum_rho[mid..mid + n_t],
+                &sum_rho[hi..hi + n_t],
+            );
+        }
         for ti in 0..n_t {
             let c = base + ti;
             let r = c - off;
             // step 8: pressure work of the face pressures on the mixture's volume flux
+            let mut pf = [(0.0, 0.0); 3];
+            pf[0] = (pf_x[ti], pf_x[ti + 1]);
+            for d in 1..dim {
+                pf[d] = (pf_lo[d][ti], pf_hi[d][ti]);
+            }
             let mut acc = 0.0;
             for d in 0..dim {
                 let s = stride[d];
@@ -370,13 +412,13 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
                     u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
                 }
-                acc -= area[d] * (pf[d][c + s] * u_hi - pf[d][c] * u_lo);
+                acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
             }
             let press_work = dt * acc;
             let inv_sum_kappa = 1.0 / sum_kappa[c];
             let mut dpf = [0.0; 3];
             for d in 0..dim {
-                dpf[d] = (pf[d][c + stride[d]] - pf[d][c]) * area[d];
+                dpf[d] = (pf[d].1 - pf[d].0) * area[d];
             }
             inv_sk[ti] = inv_sum_kappa;
             let inv_mass = &mut inv_m[ti];

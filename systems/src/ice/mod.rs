@@ -156,19 +156,9 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             .collect(),
     };
     let n = grid.num_cells();
-    let face_arrays = || {
-        [0, 1, 2].map(|d| {
-            if grid.active(d) {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            }
-        })
-    };
     b.world.insert_resource(IceWork {
         sum_kappa: vec![0.0; n],
         sum_rho: vec![0.0; n],
-        press_face: face_arrays(),
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());
@@ -190,7 +180,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     }
     b.add(Step::FaceVelocities, face::face_velocity_boundaries);
     b.add(Step::PressureIncrement, pressure::pressure_increment);
-    b.add(Step::FacePressure, pressure::face_pressure);
+    // step 6 (face pressure) has no pass of its own: the fused pass of steps 8–11 forms P_f
     if viscous {
         b.add(Step::MaterialStresses, lagrangian::viscous_stress);
     }

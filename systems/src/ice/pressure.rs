@@ -1,5 +1,6 @@
 //! The pressure of the ICE step: equilibration (step 2, paper Eq. 4), the pressure increment
-//! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6).
+//! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6,
+//! formed inside the fused pass of steps 8–11, its only consumer: see [`face_pressure`]).
 
 use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
@@ -399,38 +400,20 @@ fn outflow<const N: usize, const DIM: usize>(v: &VolumeFluxes, c: usize) -> f64 
     outflow
 }
 
-/// Step 6: P_f = (P_L Σρ̄_R + P_R Σρ̄_L)/(Σρ̄_L + Σρ̄_R) on every face.
-pub fn face_pressure(grid: Res<GridRes>, shared: Res<SharedCells>, mut work: ResMut<IceWork>) {
-    let l = Layout::new(&grid.0);
-    let IceWork {
-        sum_rho,
-        press_face,
-        ..
-    } = &mut *work;
-    let sum_rho = &*sum_rho;
-    let press = &shared.press;
-    let [a, b, c] = press_face;
-    par_rows(
-        (&mut a[..], &mut b[..], &mut c[..]),
-        l.len(),
-        l.row(),
-        MIN_LEN,
-        &|off, (f0, f1, f2)| {
-            let mut out: [&mut [f64]; 3] = [f0, f1, f2];
-            l.rows(off, out[0].len(), |start, j, k| {
-                for (d, o) in out.iter_mut().enumerate().take(l.dim) {
-                    let Some(range) = l.face_i(d, j, k) else {
-                        continue;
-                    };
-                    let s = l.stride[d];
-                    for i in range {
-                        let hi = start + i;
-                        let lo = hi - s;
-                        let (rl, rr) = (sum_rho[lo], sum_rho[hi]);
-                        o[hi - off] = (press[lo] * rr + press[hi] * rl) / (rl + rr + 1e-100);
-                    }
-                }
-            });
-        },
-    );
+/// Step 6: the pressure of the face between cells `lo` and `hi`,
+/// P_f = (P_L Σρ̄_R + P_R Σρ̄_L)/(Σρ̄_L + Σρ̄_R). It has no pass of its own: the fused pass of
+/// steps 8–11 (its only consumer) forms the face pressures of each tile of cells it works on
+/// from P (step 5) and Σρ̄ (step 2), so P_f is never stored.
+#[inline(always)]
+pub fn face_pressure(p_lo: f64, p_hi: f64, rho_lo: f64, rho_hi: f64) -> f64 {
+    (p_lo * rho_hi + p_hi * rho_lo) / (rho_lo + rho_hi + 1e-100)
+}
+
+/// [`face_pressure`] of consecutive faces: `out[i]` of the face between the cells of
+/// `p_lo[i]`, `rho_lo[i]` and `p_hi[i]`, `rho_hi[i]`.
+#[inline(always)]
+pub fn face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64], rho_lo: &[f64], rho_hi: &[f64]) {
+    for ((((o, &a), &b), &ra), &rb) in out.iter_mut().zip(p_lo).zip(p_hi).zip(rho_lo).zip(rho_hi) {
+        *o = face_pressure(a, b, ra, rb);
+    }
 }
