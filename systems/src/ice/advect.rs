@@ -23,7 +23,7 @@ use super::eos::FluidEos;
 use super::fields::{
     AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout, NQ,
 };
-use super::split::par_rows;
+use super::split::{PerRow, par_rows};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::CellFields;
@@ -323,6 +323,8 @@ pub fn advect_fluids(
             (_, false) => advect_material::<NQ, false>(&ctx, scratch, &mut cf),
         }
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
+        // the tick the writes above gave the cell fields (this system's run)
+        scratch.speed_tick = Some(cf.last_changed());
     }
 }
 
@@ -361,6 +363,8 @@ fn advect_material<const Q: usize, const SECOND: bool>(
         grad,
         flux_up,
         prim,
+        row_speed,
+        ..
     } = scratch;
     let prim = &prim.as_chunks::<Q>().0[..n_cells];
     // the packed arrays of an axis (empty if the axis has none)
@@ -390,8 +394,10 @@ fn advect_material<const Q: usize, const SECOND: bool>(
             vel,
             temp,
             sp_vol,
+            sound_speed,
             ..
         } = cf;
+        let sound_speed = &sound_speed[..];
         par_rows(
             (
                 &mut mass[..],
@@ -400,11 +406,15 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                 &mut sp_vol[..],
                 flux_1,
                 flux_2,
+                PerRow {
+                    rows: &mut row_speed[..],
+                    row: l.row(),
+                },
             ),
             l.len(),
             l.row(),
             band,
-            &|off, (mo, uo, to, vo, f1, f2)| {
+            &|off, (mo, uo, to, vo, f1, f2, speeds)| {
                 let mut flux_up: [&mut [[f64; Q]]; 2] = [f1, f2];
                 // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
                 let mut sums = [[0.0; Q]; TILE];
@@ -423,6 +433,8 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                             && l.inside(d, jk[d - 1] - 1)
                     });
                     let range = l.interior_i();
+                    // the row's largest c + |u_d| per axis (NaN skipped, as by the time step)
+                    let mut w = [0.0f64; 3];
                     // x fluxes: the upper face of one cell is the lower face of the next
                     let first = start + range.start;
                     // Courant number of the lower x face
@@ -480,8 +492,9 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                             .iter_mut()
                             .zip(&mut uo[r0..r0 + n])
                             .zip(&mut to[r0..r0 + n])
-                            .zip(&mut vo[r0..r0 + n]);
-                        for ((acc, &out_c), (((mo, uo), to), vo)) in tile.zip(outs) {
+                            .zip(&mut vo[r0..r0 + n])
+                            .zip(&sound_speed[base..base + n]);
+                        for ((acc, &out_c), ((((mo, uo), to), vo), &cs)) in tile.zip(outs) {
                             let m = acc[0];
                             let inv = 1.0 / m;
                             // components not carried are set to exactly zero
@@ -494,6 +507,12 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                             let dissipated = acc[3] - 0.5 * m * u2;
                             let t = (acc[1] + dissipated * inv_cv) * inv;
                             (*mo, *uo, *to, *vo) = (m, u, t, acc[2] * inv);
+                            for d in 0..3 {
+                                let x = cs + u[d].abs();
+                                if x > w[d] {
+                                    w[d] = x;
+                                }
+                            }
                             // the health check scans only if something looks wrong (|u|² is
                             // not finite if u is not, or if it overflows: then it scans too)
                             let ok = (m > 0.0)
@@ -508,6 +527,7 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                         }
                         t0 += n;
                     }
+                    speeds.rows[(start - off) / l.row()] = w;
                 });
             },
         );

@@ -4,9 +4,11 @@
 //! Δt = CFL · min over interior cells, materials and active axes of Δx_d/(c + |u_d|), and with
 //! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²). With `cfl_all_axes` the acoustic
 //! bound also runs over the inactive axes, their slab thickness taken as Δx_d (the reference
-//! implementation's rule on its one-cell-thick grids).
+//! implementation's rule on its one-cell-thick grids). Without viscosity the per-row maxima
+//! of c + |u_d| come from the advection of the previous step (step 12 writes u and reads c
+//! anyway) unless something changed the cell fields since; else one pass over the cells.
 
-use super::fields::{FaceVelocity, HealthFlag, IceConfig, Layout};
+use super::fields::{AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, Layout};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::resources::{GridRes, RunStatus, SimClock, TimeStepControl};
@@ -18,16 +20,37 @@ pub fn ice_time_step(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     mut ctl: ResMut<TimeStepControl>,
-    q: Query<(&Material, &CellFields)>,
+    q: Query<(&Material, Ref<CellFields>, Option<&AdvectionScratch>)>,
 ) {
     let l = Layout::new(&grid.0);
     let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);
     let sum_inv_dx2: f64 = (0..l.dim).map(|d| inv_dx[d] * inv_dx[d]).sum();
     let cfl_axes = if ctl.all_axes { 3 } else { l.dim };
     let mut rate: f64 = 0.0;
-    for (mat, cf) in q.iter() {
+    let rows = l.len() / l.row();
+    for (mat, cf, scratch) in q.iter() {
         let mu = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
-        let r = (0..l.len() / l.row())
+        // the row maxima of c + |u_d| the advection formed from these very fields (not
+        // changed since): the same values, so the same maximum
+        let fresh = scratch.filter(|s| {
+            mu == 0.0 && s.speed_tick == Some(cf.last_changed()) && s.row_speed.len() == rows
+        });
+        if let Some(s) = fresh {
+            let r = s
+                .row_speed
+                .iter()
+                .map(|w| {
+                    let mut r: f64 = 0.0;
+                    for d in 0..cfl_axes {
+                        r = r.max(w[d] * inv_dx[d]);
+                    }
+                    r
+                })
+                .fold(0.0, f64::max);
+            rate = rate.max(r);
+            continue;
+        }
+        let r = (0..rows)
             .into_par_iter()
             .map(|row| {
                 let start = row * l.row();
@@ -147,5 +170,97 @@ pub fn ice_health_check(
             label,
             format!("cell {:?}: pressure {:e} Pa", grid.0.cell_ijk(c), p[c]),
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy_ecs::change_detection::DetectChangesMut;
+    use mpmice_engine::scene::Scene;
+
+    /// Two gases in a periodic box with a fast, dense blob: the wave speeds change from step
+    /// to step, so a stale or wrong row maximum would change Δt.
+    const SCENE: &str = r#"
+format_version = 1
+name = "time-step-rows"
+dimension = 2
+resolution = 12
+end_time = 1.0
+effects = ["fluid_flow", "momentum_exchange", "heat_exchange"]
+[domain]
+lower = [0.0, 0.0, 0.0]
+upper = [1.0, 1.0, 0.0]
+[domain.boundaries]
+x_lower = { type = "periodic" }
+x_upper = { type = "periodic" }
+y_lower = { type = "periodic" }
+y_upper = { type = "periodic" }
+[exchange]
+momentum = [1e5]
+heat = [1e5]
+[[materials]]
+name = "air"
+density = 1.18
+specific_heat = 716.0
+eos = { type = "ideal_gas", gamma = 1.4 }
+regions = [
+  { shape = { type = "everywhere" }, velocity = [50.0, 30.0, 0.0], temperature = 300.0, pressure = 101325.0, volume_fraction = 0.5 },
+  { shape = { type = "sphere", center = [0.3, 0.3, 0.0], radius = 0.2 }, velocity = [-80.0, 10.0, 0.0], temperature = 300.0, pressure = 202650.0, volume_fraction = 0.5 },
+]
+[[materials]]
+name = "helium"
+density = 0.16
+specific_heat = 3116.0
+eos = { type = "ideal_gas", gamma = 1.6666666666666667 }
+regions = [
+  { shape = { type = "everywhere" }, velocity = [50.0, 30.0, 0.0], temperature = 300.0, pressure = 101325.0, volume_fraction = 0.5 },
+]
+"#;
+
+    /// The time steps from the advection's row maxima are those of a full pass over the
+    /// cells: a run whose cell fields are marked changed before every step (so each time
+    /// step scans) takes bitwise the same steps and ends in the same state.
+    #[test]
+    fn time_step_from_advection_rows_equals_full_scan() {
+        let scene = Scene::from_toml(SCENE).unwrap();
+        let mut cached = crate::setup::build(&scene, 1).unwrap();
+        let mut scanned = crate::setup::build(&scene, 1).unwrap();
+        for step in 0..30 {
+            for mut cf in scanned
+                .world
+                .query::<&mut CellFields>()
+                .iter_mut(&mut scanned.world)
+            {
+                cf.set_changed();
+            }
+            cached.step().unwrap();
+            scanned.step().unwrap();
+            // the next time step of `cached` will use the row maxima
+            let mut q = cached.world.query::<(Ref<CellFields>, &AdvectionScratch)>();
+            for (cf, s) in q.iter(&cached.world) {
+                assert_eq!(s.speed_tick, Some(cf.last_changed()), "step {step}");
+            }
+            let (a, b) = (cached.clock(), scanned.clock());
+            assert_eq!(a.dt.to_bits(), b.dt.to_bits(), "step {step}: dt");
+            assert_eq!(a.time.to_bits(), b.time.to_bits(), "step {step}: time");
+        }
+        let state = |sim: &mut mpmice_engine::sim::Simulation| -> Vec<u64> {
+            let mut q = sim.world.query::<(&Material, &CellFields)>();
+            let mut items: Vec<_> = q.iter(&sim.world).collect();
+            items.sort_by_key(|(m, _)| m.index);
+            items
+                .iter()
+                .flat_map(|(_, cf)| {
+                    cf.vel
+                        .iter()
+                        .flat_map(|u| u.to_array())
+                        .chain(cf.temp.iter().copied())
+                        .map(f64::to_bits)
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        assert_eq!(state(&mut cached), state(&mut scanned));
     }
 }

@@ -56,6 +56,14 @@ pub struct AdvectionScratch {
     /// The advected primitive quantities of every storage cell, packed once per step
     /// (the first Q of [M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
     pub prim: Vec<f64>,
+    /// Per x-row of storage cells, the largest c + |u_d| (m/s) per axis d over the row's
+    /// interior cells, formed by the advection from the velocity it writes and the sound
+    /// speed of step 2 (0 on rows that are not interior): the next stable time step then
+    /// needs no pass over the cells (see `diagnostics::ice_time_step`).
+    pub row_speed: Vec<[f64; 3]>,
+    /// The change tick of the material's `CellFields` when `row_speed` was formed; the time
+    /// step uses `row_speed` only if the cell fields have not been changed since.
+    pub speed_tick: Option<bevy_ecs::change_detection::Tick>,
 }
 
 /// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.

@@ -369,6 +369,8 @@ pub fn spawn_fluid(
         grad: per_axis(&|_| scene.advection_order == 2),
         flux_up: per_axis(&|d| d > 0),
         prim: vec![0.0; fields::NQ * n],
+        row_speed: vec![[0.0; 3]; n / Layout::new(grid).row()],
+        speed_tick: None,
     });
     if scene.effects.contains(&Effect::Viscosity) && spec.viscosity > 0.0 {
         e.insert(ViscousSource {

@@ -57,6 +57,24 @@ tuple_split!(A 0, B 1, C 2);
 tuple_split!(A 0, B 1, C 2, D 3);
 tuple_split!(A 0, B 1, C 2, D 3, E 4);
 tuple_split!(A 0, B 1, C 2, D 3, E 4, F 5);
+tuple_split!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);
+
+/// One value per x-row of a bundle cut at flat cell indices (`row` cells per row).
+pub struct PerRow<'a, T> {
+    /// The values, one per row.
+    pub rows: &'a mut [T],
+    /// Cells per row.
+    pub row: usize,
+}
+
+impl<T: Send> Split for PerRow<'_, T> {
+    #[inline]
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let row = self.row;
+        let (a, b) = Split::split_at(self.rows, mid / row);
+        (PerRow { rows: a, row }, PerRow { rows: b, row })
+    }
+}
 
 /// One bundle per material (slot = material index; `None` past the last material).
 pub struct PerMat<T>(pub [Option<T>; MAX_MATERIALS]);
