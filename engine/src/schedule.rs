@@ -21,13 +21,17 @@
 //!   fluids (no pressure to add) scatters the internal force together with mass and momentum
 //!   in step 1 and forms v* there (the MPM module's `ForcePath`); coupled scenes keep the
 //!   internal force and grid acceleration in step 8.
-//! * **Steps 8–11 of the fluids, one pass.** Once the face quantities of steps 3–6 exist
-//!   (face velocities, ΔP, face pressures), the fluid sources (8), Lagrangian values (9),
-//!   cell exchange (10) and Lagrangian specific volume (11) are pointwise in each cell: step
-//!   9 reads only step 8's values of the same cell, 10 only 9's, 11 only 10's. ICE therefore
-//!   runs them as one system in step 8 that does the four steps cell by cell (same values as
-//!   four sweeps, one read of each cell's state); steps 9–11 hold no fluid system. MPM work
-//!   of these steps, which is not pointwise per cell, keeps its own systems in its steps.
+//! * **Steps 8–11 of the fluids, one pass.** Once the face quantities of steps 3–5 exist
+//!   (face velocities, ΔP), the fluid sources (8), Lagrangian values (9), cell exchange (10)
+//!   and Lagrangian specific volume (11) are pointwise in each cell: step 9 reads only step
+//!   8's values of the same cell, 10 only 9's, 11 only 10's. ICE therefore runs them as one
+//!   system in step 8 that does the four steps cell by cell (same values as four sweeps, one
+//!   read of each cell's state); steps 9–11 hold no fluid system. Step 6 (face pressure) has
+//!   one consumer, step 8's −∇p and p dV terms, so that pass forms each face pressure from
+//!   the cell pressures P = p_eq + ΔP and Σρ̄ on both sides where it needs it (the same
+//!   formula and values; no face-pressure arrays and no pass of its own): step 6 holds no
+//!   fluid system either. MPM work of these steps, which is not pointwise per cell, keeps its
+//!   own systems in its steps.
 //! * **Steps 12 and 13.** Uintah runs 13 (particles) before 12 (fluid advection); the two are
 //!   independent (different materials, different fields), so the paper's order is kept.
 //!
