@@ -25,10 +25,11 @@
 //! strain: no out-of-plane velocity or force). Gravity (`Scene::validate`), initial solid
 //! velocities and prescribed boundary velocities ([`schedule`]) along them are rejected, and
 //! ∇S_ip is zero along them, so the nodal m v, f_int, v, a and v* are zero on the inactive
-//! lanes. The transfers therefore
-//! do D-lane arithmetic only (the D×D blocks of σ_p, L_p and F_p): the inactive lanes of the
-//! stored vectors stay 0, F_p stays the identity outside its D×D block, and the results are
-//! bitwise those of full 3-lane arithmetic.
+//! lanes. The transfers therefore do D-lane arithmetic only (the D×D blocks of σ_p, L_p and
+//! F_p): the inactive lanes of the stored vectors stay 0, F_p stays the identity outside its
+//! D×D block, and the results are bitwise those of full 3-lane arithmetic. A constitutive
+//! model's out-of-plane shear stresses (σ_xz, σ_yz in 2D) therefore exert no force: zero for
+//! the isotropic models under plane strain, and the plane-strain assumption for any other.
 
 pub mod forces;
 pub mod g2p;
