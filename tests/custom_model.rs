@@ -148,9 +148,11 @@ fn custom_model_parameter_errors_name_the_field() {
     assert!(err.0[0].message.contains("kelvin_voigt"), "{err}");
 }
 
-/// Bits of the particle state (x, v, F, σ) after `steps` steps of `scene`.
-fn state_bits(scene: &Scene, models: &ModelRegistry, steps: usize) -> Vec<u64> {
+/// Bits of the particle state (x, v, F, σ) after `steps` steps of `scene`, and the names of
+/// the scheduled systems.
+fn state_bits(scene: &Scene, models: &ModelRegistry, steps: usize) -> (Vec<u64>, Vec<String>) {
     let mut sim = mpmice_systems::setup::build_with(scene, models, 2).expect("scene builds");
+    let names = sim.listing.iter().map(|e| e.name.clone()).collect();
     for _ in 0..steps {
         sim.step().expect("step");
     }
@@ -162,7 +164,7 @@ fn state_bits(scene: &Scene, models: &ModelRegistry, steps: usize) -> Vec<u64> {
         .iter()
         .chain(p.stress.iter())
         .flat_map(|m| m.to_cols_array());
-    vecs.chain(mats).map(f64::to_bits).collect()
+    (vecs.chain(mats).map(f64::to_bits).collect(), names)
 }
 
 /// A pointwise model (`register_pointwise`: σ evaluated inside the particle update) and the
@@ -216,8 +218,15 @@ fn pointwise_and_own_pass_stress_updates_agree_bitwise() {
         (bar, "linear_elastic_own_pass", 200),
         (drop, "neo_hookean_own_pass", 300),
     ] {
-        let fused = state_bits(&scene, &r, steps);
-        let separate = state_bits(&own_pass(&scene, name), &r, steps);
+        let (fused, fused_systems) = state_bits(&scene, &r, steps);
+        let (separate, separate_systems) = state_bits(&own_pass(&scene, name), &r, steps);
+        // the two routes really are different schedules: the own pass is a stress system
+        let own = |names: &[String]| names.iter().any(|n| n.starts_with("update_stress<"));
+        assert!(
+            !own(&fused_systems) && own(&separate_systems),
+            "{}: {fused_systems:?} vs {separate_systems:?}",
+            scene.name
+        );
         assert!(
             fused == separate,
             "{}: the two stress updates differ",

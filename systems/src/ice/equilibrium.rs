@@ -8,10 +8,11 @@
 //! ([`SolidEos`](crate::models::SolidEos)) take part, in any mix.
 //!
 //! A guess that already satisfies the tolerance is returned as is. For cells of ideal gases
-//! only, Σθ = Σ_m ρ̂_m (γ_m − 1) c_v,m T_m / p and p_eq is explicit. Otherwise the root of r(p) = Σθ(p) − 1 is found by Newton's method on R(s) = ln Σθ(e^s) in s = ln p
-//! (exact in one step for ideal gases, where Σθ ∝ 1/p), safeguarded by a bracket that every
-//! evaluation narrows and by bisection in ln p whenever the Newton step leaves the bracket or
-//! does not shrink fast enough. Pressures are kept in [`PRESS_MIN`, `PRESS_MAX`].
+//! only, Σθ = Σ_m ρ̂_m (γ_m − 1) c_v,m T_m / p and p_eq is explicit. Otherwise the root of
+//! r(p) = Σθ(p) − 1 is found by Newton's method on R(s) = ln Σθ(e^s) in s = ln p (exact in
+//! one step for ideal gases, where Σθ ∝ 1/p), safeguarded by a bracket that every evaluation
+//! narrows and by bisection in ln p whenever the Newton step leaves the bracket or does not
+//! shrink fast enough. Pressures are kept in [`PRESS_MIN`, `PRESS_MAX`].
 
 use super::eos::{FluidEos, MAX_MATERIALS, MaterialEos};
 

@@ -37,9 +37,7 @@ pub trait Lanes:
 {
     /// All lanes zero.
     const ZERO: Self;
-    /// Number of lanes.
-    const LANES: usize;
-    /// The first [`Self::LANES`] components.
+    /// The first components (as many as the type has lanes).
     fn from_vec3(v: DVec3) -> Self;
     /// As a [`DVec3`], zero past the lanes.
     fn to_vec3(self) -> DVec3;
@@ -49,7 +47,6 @@ pub trait Lanes:
 
 impl Lanes for f64 {
     const ZERO: Self = 0.0;
-    const LANES: usize = 1;
     #[inline(always)]
     fn from_vec3(v: DVec3) -> Self {
         v.x
@@ -66,7 +63,6 @@ impl Lanes for f64 {
 
 impl Lanes for DVec2 {
     const ZERO: Self = DVec2::ZERO;
-    const LANES: usize = 2;
     #[inline(always)]
     fn from_vec3(v: DVec3) -> Self {
         v.truncate()
@@ -83,7 +79,6 @@ impl Lanes for DVec2 {
 
 impl Lanes for DVec3 {
     const ZERO: Self = DVec3::ZERO;
-    const LANES: usize = 3;
     #[inline(always)]
     fn from_vec3(v: DVec3) -> Self {
         v

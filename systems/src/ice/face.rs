@@ -21,6 +21,24 @@ pub fn harmonic(a: f64, b: f64) -> f64 {
     2.0 * a * b / (a + b)
 }
 
+/// u*_f of one material on one face from its lower (`l`) and upper (`r`) cell: masses, normal
+/// velocities, v̂_f (already formed, [`harmonic`]) and p_eq,R − p_eq,L; `kdx` = Δt/Δx and
+/// `g` = Δt g along the axis.
+#[inline(always)]
+fn predicted_face_velocity(
+    m_l: f64,
+    m_r: f64,
+    u_l: f64,
+    u_r: f64,
+    sp_vol_f: f64,
+    dp: f64,
+    kdx: f64,
+    g: f64,
+) -> f64 {
+    let adv = (m_l * u_l + m_r * u_r) / (m_l + m_r + 1e-100);
+    adv - kdx * sp_vol_f * dp + g
+}
+
 /// Predicted face velocities u*_f of every material (step 3).
 pub fn face_velocities(
     cfg: Res<IceConfig>,
@@ -54,10 +72,16 @@ pub fn face_velocities(
                         for i in range {
                             let hi = start + i;
                             let lo = hi - s;
-                            let (ml, mr) = (mass[lo], mass[hi]);
-                            let adv = (ml * vel[lo][d] + mr * vel[hi][d]) / (ml + mr + 1e-100);
-                            o[hi - off] =
-                                adv - kdx * harmonic(sv[lo], sv[hi]) * (p[hi] - p[lo]) + g;
+                            o[hi - off] = predicted_face_velocity(
+                                mass[lo],
+                                mass[hi],
+                                vel[lo][d],
+                                vel[hi][d],
+                                harmonic(sv[lo], sv[hi]),
+                                p[hi] - p[lo],
+                                kdx,
+                                g,
+                            );
                         }
                     }
                 });
@@ -233,10 +257,17 @@ fn exchange_faces<const N: usize, const AXIS: usize>(
         let mut vh = [0.0; MAX_MATERIALS];
         let mut tf = [0.0; MAX_MATERIALS];
         for m in 0..nm {
-            let (ml, mr) = (m_lo[m][i], m_hi[m][i]);
-            let adv = (ml * u_lo[m][i][AXIS] + mr * u_hi[m][i][AXIS]) / (ml + mr + 1e-100);
             vh[m] = harmonic(v_lo[m][i], v_hi[m][i]);
-            u[m] = adv - kdx * vh[m] * dp + g;
+            u[m] = predicted_face_velocity(
+                m_lo[m][i],
+                m_hi[m][i],
+                u_lo[m][i][AXIS],
+                u_hi[m][i][AXIS],
+                vh[m],
+                dp,
+                kdx,
+                g,
+            );
             tf[m] = 0.5 * (t_lo[m][i] + t_hi[m][i]);
         }
         exchange_scalar(

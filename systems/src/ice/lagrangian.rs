@@ -23,8 +23,8 @@ use super::exchange::{Lanes, exchange_scalar, exchange_vec3, frictional_heating}
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
-use super::pressure::face_pressures;
-use super::split::{PerMat, by_index, par_rows};
+use super::pressure::{face_pressures, upwind};
+use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use glam::{DVec2, DVec3};
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -282,8 +282,6 @@ fn unresolved_zero(ctx: &PassCtx, start: usize) -> bool {
 /// Cells of a row that each loop of the fused pass covers before the next loop starts.
 const TILE: usize = 32;
 
-static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-
 /// What every row of the fused pass reads.
 struct PassCtx<'a> {
     l: Layout,
@@ -409,8 +407,8 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 for m in 0..nm {
                     let th = vol_frac[m];
                     let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
-                    u_hi += a * if a >= 0.0 { th[c] } else { th[c + s] };
-                    u_lo += b * if b >= 0.0 { th[c - s] } else { th[c] };
+                    u_hi += upwind(a, th, c, c + s);
+                    u_lo += upwind(b, th, c - s, c);
                 }
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
             }

@@ -6,7 +6,7 @@ use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
 use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout};
-use super::split::{PerMat, by_index, par_rows};
+use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::par::MIN_LEN;
@@ -209,8 +209,9 @@ struct IdealPiece<'a> {
 }
 
 /// Step 2 for mixtures of ideal gases only, on one piece: Σθ(p) = Σ ρ̂_m R_m T_m / p, so
-/// Σθ = 1 in closed form, and every derived quantity follows from p without division per
-/// material: v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp). `N` materials if non-zero
+/// Σθ = 1 in closed form, and the derived quantities follow from p with the two reciprocals
+/// 1/p and 1/TMV of the cell: v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp) (only
+/// ρ = p/(RT) divides per material). `N` materials if non-zero
 /// (unrolled loops), else `n`.
 #[inline(never)]
 fn ideal_gas_piece<const N: usize>(
@@ -285,9 +286,10 @@ fn ideal_gas_piece<const N: usize>(
     }
 }
 
-/// Upwind θ of the face between `lo` and `hi` with Courant number `f` (> 0: flow to `hi`).
-#[inline]
-fn upwind(f: f64, theta: &[f64], lo: usize, hi: usize) -> f64 {
+/// θ_up f: the volume-fraction flux through the face between `lo` and `hi`, with θ of the
+/// upwind cell, for a face velocity or Courant number `f` (≥ 0: flow to `hi`).
+#[inline(always)]
+pub fn upwind(f: f64, theta: &[f64], lo: usize, hi: usize) -> f64 {
     if f >= 0.0 {
         theta[lo] * f
     } else {
@@ -368,8 +370,6 @@ pub fn pressure_increment(
     );
     pressure_ghosts(&l, &bcs.0, press_eq, press, del_press);
 }
-
-static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
 
 /// The face velocities and volume fractions of step 5.
 struct VolumeFluxes<'a> {

@@ -9,6 +9,9 @@
 
 use super::eos::MAX_MATERIALS;
 
+/// Three empty per-axis arrays: the face velocities of a material slot that is not filled.
+pub static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+
 /// A bundle of mutable slices that can be cut at one flat index.
 pub trait Split: Sized + Send {
     /// Cut at `mid`: the first part holds indices `..mid`.

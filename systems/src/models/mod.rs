@@ -3,10 +3,11 @@
 //! A model is a component on the material entity (its parameters and any per-particle history
 //! it keeps) plus one system that updates the Cauchy stress of that material's particles. The
 //! system runs in [`Step::AdvectSolids`], right after the particle update (update stress
-//! last, as the reference does: see `mpmice_engine::schedule`), and once at setup for σ(F⁰). Implement [`ConstitutiveModel`] and register it by name with
-//! [`ModelRegistry::register`]; a scene then selects it with
-//! `model = { type = "custom", name = "...", params = { ... } }`. Nothing in `engine` or
-//! `systems` has to change (the test `tests/custom_model.rs` does exactly this).
+//! last, as the reference does: see `mpmice_engine::schedule`), and once at setup for σ(F⁰).
+//! Implement [`ConstitutiveModel`] and register it by name with [`ModelRegistry::register`];
+//! a scene then selects it with `model = { type = "custom", name = "...", params = { ... } }`.
+//! Nothing in `engine` or `systems` has to change (the test `tests/custom_model.rs` does
+//! exactly this).
 //!
 //! A model must also answer the two questions the fluid–structure coupling asks in the
 //! equilibrium-pressure step (paper step 2): the pressure and dp/dρ at a given density, and the

@@ -3,15 +3,15 @@
 //!
 //! Particles are binned every step into slabs of `h` node planes along the last active axis
 //! (a stable counting sort of particle indices by the first stencil plane, done in parallel
-//! over fixed chunks of [`SORT_CHUNK`] particles: each chunk sorts its own indices by slab, and
-//! slab s visits the chunks' slab-s runs in chunk order, i.e. its particles in ascending index). Every slab
-//! scatters into its own local buffer covering its `h` planes plus the `N − 1` planes of
-//! stencil overlap, all slabs in parallel. A node plane is then the sum of the (at most two)
-//! slab buffers covering it, added in slab order. A buffer holds `W` values per node (4: mass
-//! and momentum, or a force; 1 + 2D (8 in 3D): mass, momentum and internal force in one
-//! scatter) and lives
-//! beside the binning, which all buffers share. Neither the binning nor the sums depend on
-//! the thread count, so the result is bitwise identical for any number of threads. All
+//! over fixed chunks of [`SORT_CHUNK`] particles: each chunk sorts its own indices by slab,
+//! and slab s visits the chunks' slab-s runs in chunk order, i.e. its particles in ascending
+//! index). Every slab scatters into its own local buffer covering its `h` planes plus the
+//! `N − 1` planes of stencil overlap, all slabs in parallel. A node plane is then the sum of
+//! the (at most two) slab buffers covering it, added in slab order. A buffer holds `W` values
+//! per node (4: mass and momentum, or a force; 1 + 2D (8 in 3D): mass, momentum and internal
+//! force in one scatter) and lives beside the binning, which all buffers share. Neither the
+//! binning nor the sums depend on the thread count, so the result is bitwise identical for
+//! any number of threads. All
 //! buffers are allocated at setup (the particle count only changes if particles are added).
 
 use super::shape::{ShapeGeom, Stencil, base_index};
