@@ -35,10 +35,26 @@
 //! * **Steps 12 and 13.** Uintah runs 13 (particles) before 12 (fluid advection); the two are
 //!   independent (different materials, different fields), so the paper's order is kept.
 //!
-//! Each system joins the schedule through [`SimBuilder::add`], which puts it in its step and
-//! chains it after the systems already added to that step. The whole schedule is therefore one
-//! total order (no ambiguity), the listing printed by `mpmice schedule` is the run order, and
-//! the single-threaded executor runs it. Data parallelism lives inside systems (rayon).
+//! # Order inside a step
+//!
+//! Inside a step the order is declared, not implied by call order: each system joins the
+//! schedule through [`SimBuilder::add`] with its step and its [`Part`] of the method, and the
+//! parts of every step run in the order `Setup → Solid → Coupling → Fluid → Finish`. The
+//! coupled step needs exactly this order wherever two parts meet:
+//!
+//! * step 1: the solids' particle → node scatter, then the coupling's node → cell transfer;
+//! * step 7: the coupling interpolates the cell pressure to the particles;
+//! * step 8: the solids' internal force and grid velocity v*, then the coupling's Lagrangian
+//!   cell momentum of the solids from v*, then the fluid pass of steps 8–11, which exchanges
+//!   momentum among all materials of a cell;
+//! * step 10: the coupling returns the solids' exchange increment from the cells to the nodes;
+//! * step 0: the time-step proposals of solids and fluids between `Setup` (reset) and
+//!   `Finish` (the minimum).
+//!
+//! Systems of the same step and part run in the order they were added (a model's systems
+//! after the particle update that feeds them, say). The whole schedule is therefore one total
+//! order (no ambiguity), the listing printed by `mpmice schedule` is the run order, and the
+//! single-threaded executor runs it. Data parallelism lives inside systems (rayon).
 
 use crate::effects::Effects;
 use bevy_ecs::prelude::*;
@@ -130,6 +146,36 @@ impl Step {
     }
 }
 
+/// Which part of the method a system belongs to; inside every step the parts run in this
+/// order (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Part {
+    /// Bookkeeping that opens a step (e.g. resetting the time-step proposals).
+    Setup,
+    /// MPM: particles and the solids' nodal fields.
+    Solid,
+    /// MPM–ICE coupling: transfers between the solids' nodes and the common cells.
+    Coupling,
+    /// ICE: the cell-centred fields of all materials (steps 2–11) and fluid advection.
+    Fluid,
+    /// Bookkeeping that closes a step (e.g. the time-step minimum, the clock).
+    Finish,
+}
+
+impl Part {
+    /// Name shown in the schedule listing.
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Setup => "setup",
+            Part::Solid => "solid",
+            Part::Coupling => "coupling",
+            Part::Fluid => "fluid",
+            Part::Finish => "finish",
+        }
+    }
+}
+
 /// One system's place in the total order.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 struct Slot(usize);
@@ -179,6 +225,8 @@ fn mark_system(n: usize) -> impl FnMut(ResMut<StepTimings>) {
 pub struct ScheduledSystem {
     /// The step set.
     pub step: Step,
+    /// The part of the method inside the step.
+    pub part: Part,
     /// Short system name.
     pub name: String,
 }
@@ -192,7 +240,7 @@ pub struct SimBuilder {
     schedule: Schedule,
     initial: Schedule,
     initial_count: usize,
-    systems: Vec<(Step, usize, String)>,
+    systems: Vec<(Step, Part, usize, String)>,
     registered: std::collections::BTreeSet<String>,
 }
 
@@ -217,16 +265,18 @@ impl SimBuilder {
         }
     }
 
-    /// Add `system` to `step`, after every system already added to that step.
+    /// Add `system` to `part` of `step`, after every system already added to that part of
+    /// that step (parts run in the order of [`Part`]).
     pub fn add<M>(
         &mut self,
         step: Step,
+        part: Part,
         system: impl IntoScheduleConfigs<ScheduleSystem, M> + 'static,
     ) {
         let name = short_name(std::any::type_name_of_val(&system));
         let slot = self.systems.len();
         self.schedule.add_systems(system.in_set(Slot(slot)));
-        self.systems.push((step, slot, name));
+        self.systems.push((step, part, slot, name));
     }
 
     /// Add `system` to the systems run once, in insertion order, when the simulation is built
@@ -263,21 +313,21 @@ impl SimBuilder {
     /// The systems in run order, grouped by step.
     pub fn listing(&self) -> Vec<ScheduledSystem> {
         let mut v: Vec<_> = self.systems.clone();
-        v.sort_by_key(|(s, slot, _)| (s.position(), *slot));
+        v.sort_by_key(|(s, part, slot, _)| (s.position(), *part, *slot));
         v.into_iter()
-            .map(|(step, _, name)| ScheduledSystem { step, name })
+            .map(|(step, part, _, name)| ScheduledSystem { step, part, name })
             .collect()
     }
 
     /// Fix the total order and initialise the schedule.
     pub fn build(mut self) -> (World, Schedule, Vec<ScheduledSystem>) {
         let listing = self.listing();
-        let mut order: Vec<(Step, usize)> = self
+        let mut order: Vec<(Step, Part, usize)> = self
             .systems
             .iter()
-            .map(|(s, slot, _)| (*s, *slot))
+            .map(|(s, part, slot, _)| (*s, *part, *slot))
             .collect();
-        order.sort_by_key(|(s, slot)| (s.position(), *slot));
+        order.sort_by_key(|(s, part, slot)| (s.position(), *part, *slot));
         // Chain: Mark(0), slots of set 0, Mark(1), slots of set 1, ..., Mark(15).
         for n in 0..=15 {
             self.schedule.add_systems(mark_system(n).in_set(Mark(n)));
@@ -285,7 +335,7 @@ impl SimBuilder {
         let mut seq: Vec<Node> = Vec::new();
         for n in 0..15 {
             seq.push(Node::Mark(n));
-            for (s, slot) in &order {
+            for (s, _, slot) in &order {
                 if s.position() == n {
                     seq.push(Node::Slot(*slot));
                 }
@@ -362,19 +412,27 @@ mod tests {
     fn c(mut l: ResMut<Log>) {
         l.0.push("c");
     }
+    fn d(mut l: ResMut<Log>) {
+        l.0.push("d");
+    }
+    fn e(mut l: ResMut<Log>) {
+        l.0.push("e");
+    }
 
     #[test]
-    fn systems_run_in_step_order_then_insertion_order() {
+    fn systems_run_in_step_then_part_then_insertion_order() {
         let mut sb = SimBuilder::new(Effects::default());
         sb.world.init_resource::<Log>();
-        sb.add(Step::AdvectSolids, c);
-        sb.add(Step::ParticlesToGrid, a);
-        sb.add(Step::AdvectSolids, b);
+        sb.add(Step::AdvectSolids, Part::Fluid, c);
+        sb.add(Step::ParticlesToGrid, Part::Coupling, a);
+        sb.add(Step::AdvectSolids, Part::Solid, b);
+        sb.add(Step::ParticlesToGrid, Part::Solid, d);
+        sb.add(Step::AdvectSolids, Part::Solid, e);
         let (mut world, mut schedule, listing) = sb.build();
         schedule.run(&mut world);
-        assert_eq!(world.resource::<Log>().0, vec!["a", "c", "b"]);
+        assert_eq!(world.resource::<Log>().0, vec!["d", "a", "b", "e", "c"]);
         let names: Vec<_> = listing.iter().map(|s| s.name.as_str()).collect();
-        assert_eq!(names, vec!["a", "c", "b"]);
+        assert_eq!(names, vec!["d", "a", "b", "e", "c"]);
         let t = world.resource::<StepTimings>();
         assert!(t.seconds.iter().all(|s| *s >= 0.0));
     }

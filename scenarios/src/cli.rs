@@ -167,13 +167,19 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                         s.name,
                         s.effect_set().names().join(", ")
                     );
-                    let mut current = None;
-                    for item in b.listing() {
-                        if current != Some(item.step) {
-                            println!("{}", item.step.label());
-                            current = Some(item.step);
+                    // every step of the chain, each system under its part (solid, coupling,
+                    // fluid) in run order; a step with no system says so
+                    let listing = b.listing();
+                    for step in mpmice_engine::schedule::Step::ALL {
+                        println!("{}", step.label());
+                        let mut any = false;
+                        for item in listing.iter().filter(|i| i.step == step) {
+                            println!("    {:<9} {}", item.part.name(), item.name);
+                            any = true;
                         }
-                        println!("    {}", item.name);
+                        if !any {
+                            println!("    (nothing in this scene)");
+                        }
                     }
                     0
                 }

@@ -13,7 +13,7 @@ use mpmice_engine::resources::{
     Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl,
 };
 use mpmice_engine::scene::{Scene, Shape};
-use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use mpmice_engine::sim::Simulation;
 
 /// Build a simulation with the built-in models.
@@ -78,7 +78,11 @@ pub fn build_builder_on(
     b.world
         .insert_resource(Boundaries(scene.domain.boundaries.as_array()));
     b.world.init_resource::<RunStatus>();
-    b.add(Step::TimeStep, crate::core::reset_time_step_proposal);
+    b.add(
+        Step::TimeStep,
+        Part::Setup,
+        crate::core::reset_time_step_proposal,
+    );
 
     let mut errors = Vec::new();
     let mut installers = Vec::new();
@@ -121,8 +125,8 @@ pub fn build_builder_on(
     if effects.has(Effect::FluidFlow) {
         crate::ice::schedule(&mut b, scene);
     }
-    b.add(Step::TimeStep, crate::core::choose_time_step);
-    b.add(Step::Diagnostics, crate::core::advance_clock);
+    b.add(Step::TimeStep, Part::Finish, crate::core::choose_time_step);
+    b.add(Step::Diagnostics, Part::Finish, crate::core::advance_clock);
     Ok(b)
 }
 

@@ -73,7 +73,7 @@ use mpmice_engine::effects::Effect;
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
 use mpmice_engine::scene::{FaceBc, Scene};
-use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::schedule::{Part, SimBuilder, Step};
 
 /// Volume fractions of a cell must sum to one within this tolerance at setup.
 pub const VOL_FRAC_TOL: f64 = 1e-10;
@@ -171,33 +171,59 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         shared.press_eq = p;
     }
 
-    b.add(Step::TimeStep, diagnostics::ice_time_step);
-    b.add(Step::EquilibriumPressure, pressure::equilibrium_pressure);
+    b.add(Step::TimeStep, Part::Fluid, diagnostics::ice_time_step);
+    b.add(
+        Step::EquilibriumPressure,
+        Part::Fluid,
+        pressure::equilibrium_pressure,
+    );
     if momentum {
-        b.add(Step::FaceVelocities, face::face_velocities_and_exchange);
+        b.add(
+            Step::FaceVelocities,
+            Part::Fluid,
+            face::face_velocities_and_exchange,
+        );
     } else {
-        b.add(Step::FaceVelocities, face::face_velocities);
+        b.add(Step::FaceVelocities, Part::Fluid, face::face_velocities);
     }
-    b.add(Step::FaceVelocities, face::face_velocity_boundaries);
-    b.add(Step::PressureIncrement, pressure::pressure_increment);
+    b.add(
+        Step::FaceVelocities,
+        Part::Fluid,
+        face::face_velocity_boundaries,
+    );
+    b.add(
+        Step::PressureIncrement,
+        Part::Fluid,
+        pressure::pressure_increment,
+    );
     // step 6 (face pressure) has no pass of its own: the fused pass of steps 8–11 forms P_f
     if viscous {
-        b.add(Step::MaterialStresses, lagrangian::viscous_stress);
+        b.add(
+            Step::MaterialStresses,
+            Part::Fluid,
+            lagrangian::viscous_stress,
+        );
     }
     // steps 8–11 are pointwise per cell: one fused pass (see the system's doc)
     if momentum || heat {
         b.add(
             Step::AccumulateSources,
+            Part::Fluid,
             lagrangian::sources_exchange_and_specific_volume,
         );
     } else {
         b.add(
             Step::AccumulateSources,
+            Part::Fluid,
             lagrangian::sources_and_specific_volume,
         );
     }
-    b.add(Step::AdvectFluids, advect::advect_fluids);
-    b.add(Step::Diagnostics, diagnostics::ice_health_check);
+    b.add(Step::AdvectFluids, Part::Fluid, advect::advect_fluids);
+    b.add(
+        Step::Diagnostics,
+        Part::Fluid,
+        diagnostics::ice_health_check,
+    );
 }
 
 /// Initial (ρ, T) of a region: `pressure` and `density` fix T; `pressure` alone fixes ρ(p, T);

@@ -20,7 +20,7 @@ use mpmice_engine::components::Particles;
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::{SimClock, TimeStepControl};
 use mpmice_engine::scene::{ConstitutiveSpec, MaterialSpec};
-use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -292,7 +292,7 @@ impl ModelRegistry {
         make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
     ) {
         self.register_with(name, make, false, |b| {
-            b.add(Step::AdvectSolids, update_stress::<M>)
+            b.add(Step::AdvectSolids, Part::Solid, update_stress::<M>)
         });
     }
 
@@ -329,7 +329,7 @@ impl ModelRegistry {
                         StrainEnergyProbe(strain_energy_of::<M>),
                     ));
                     b.once(std::any::type_name::<M>(), |b| {
-                        b.add(Step::TimeStep, propose_time_step::<M>);
+                        b.add(Step::TimeStep, Part::Solid, propose_time_step::<M>);
                         add_stress_update(b);
                         b.add_initial(update_stress::<M>);
                     });

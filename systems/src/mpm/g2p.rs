@@ -16,7 +16,7 @@ use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, NodeFields, Particles};
 use mpmice_engine::resources::{RunStatus, SimClock};
-use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
 
 /// Particles per parallel work item.
@@ -73,12 +73,36 @@ pub fn advect_particles_with_stress<const D: usize, const N: usize, M: Pointwise
 pub fn add_with_stress<M: PointwiseStress>(b: &mut SimBuilder) {
     let MpmStencil { dim, width } = *b.world.resource::<MpmStencil>();
     match (dim, width) {
-        (1, 2) => b.add(Step::AdvectSolids, advect_particles_with_stress::<1, 2, M>),
-        (1, _) => b.add(Step::AdvectSolids, advect_particles_with_stress::<1, 3, M>),
-        (2, 2) => b.add(Step::AdvectSolids, advect_particles_with_stress::<2, 2, M>),
-        (2, _) => b.add(Step::AdvectSolids, advect_particles_with_stress::<2, 3, M>),
-        (_, 2) => b.add(Step::AdvectSolids, advect_particles_with_stress::<3, 2, M>),
-        _ => b.add(Step::AdvectSolids, advect_particles_with_stress::<3, 3, M>),
+        (1, 2) => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<1, 2, M>,
+        ),
+        (1, _) => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<1, 3, M>,
+        ),
+        (2, 2) => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<2, 2, M>,
+        ),
+        (2, _) => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<2, 3, M>,
+        ),
+        (_, 2) => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<3, 2, M>,
+        ),
+        _ => b.add(
+            Step::AdvectSolids,
+            Part::Solid,
+            advect_particles_with_stress::<3, 3, M>,
+        ),
     }
 }
 

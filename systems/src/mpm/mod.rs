@@ -43,7 +43,7 @@ use mpmice_engine::components::{Material, NodeFields, ParticleLayout, Particles}
 use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::{Face, Grid, Side};
 use mpmice_engine::scene::{FaceBc, Scene, ShapeFunction};
-use mpmice_engine::schedule::{SimBuilder, Step};
+use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use shape::ShapeGeom;
 use slabs::Slabs;
 
@@ -334,18 +334,31 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
         ($d:literal, $n:literal) => {{
             match path {
                 ForcePath::Split => {
-                    b.add(Step::ParticlesToGrid, p2g::particles_to_grid::<$d, $n>);
-                    b.add(Step::AccumulateSources, forces::grid_acceleration::<$d, $n>);
+                    b.add(
+                        Step::ParticlesToGrid,
+                        Part::Solid,
+                        p2g::particles_to_grid::<$d, $n>,
+                    );
+                    b.add(
+                        Step::AccumulateSources,
+                        Part::Solid,
+                        forces::grid_acceleration::<$d, $n>,
+                    );
                 }
                 ForcePath::Fused => {
                     b.add(
                         Step::ParticlesToGrid,
+                        Part::Solid,
                         p2g::particles_to_grid_with_forces::<$d, $n>,
                     );
                 }
             }
             if plain_update {
-                b.add(Step::AdvectSolids, g2p::advect_particles::<$d, $n>);
+                b.add(
+                    Step::AdvectSolids,
+                    Part::Solid,
+                    g2p::advect_particles::<$d, $n>,
+                );
             }
         }};
     }
