@@ -65,19 +65,20 @@ fn list_prints_name_tab_description() {
 }
 
 #[test]
-fn mixing_solids_and_fluids_is_refused_until_the_coupling_exists() {
-    let mut scene = (builtin::find("colliding-disks").unwrap().make)();
-    let sod = (builtin::find("sod").unwrap().make)();
-    scene.materials.push(sod.materials[0].clone());
-    scene
-        .effects
-        .push(mpmice_engine::effects::Effect::FluidFlow);
+fn a_coupled_scene_must_fill_every_cell_exactly_once() {
+    // a fluid fills what the solids leave of its regions; without the air's `everywhere`
+    // region nothing fills the cells around the disk (Σθ = 0 there)
+    let mut scene = (builtin::find("steel-disk-in-air").unwrap().make)();
+    scene.materials[1].regions.remove(0);
     let err = mpmice_systems::setup::build(&scene, 1)
         .err()
         .expect("refused")
         .to_string();
     assert!(
-        err.contains("materials") && err.contains("coupling"),
+        err.contains("materials[*].regions") && err.contains("Σθ = 1"),
         "{err}"
     );
+    // as built in, the regions fill every cell exactly
+    let scene = (builtin::find("steel-disk-in-air").unwrap().make)();
+    assert!(mpmice_systems::setup::build(&scene, 1).is_ok());
 }

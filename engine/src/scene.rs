@@ -85,6 +85,9 @@ pub struct Scene {
     /// Inter-material exchange coefficients.
     #[serde(default)]
     pub exchange: ExchangeSpec,
+    /// Specific power added to one fluid (the `heat_source` effect).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heat_source: Option<HeatSourceSpec>,
     /// Output cadence.
     #[serde(default)]
     pub output: OutputSpec,
@@ -478,6 +481,31 @@ pub struct ExchangeSpec {
     pub heat: Vec<f64>,
 }
 
+/// A specified specific power q (W/kg) put into the internal energy of one fluid material in
+/// every cell where its volume fraction exceeds `min_volume_fraction`, for t in [start, end)
+/// (step 8: E_L += q Δt M). The reference implementation's "add heat" source, which the
+/// pressurized cylinder uses to raise the pressure of its inner gas.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HeatSourceSpec {
+    /// Index of the heated fluid material.
+    pub material: usize,
+    /// Specific power q (W/kg), ≥ 0.
+    pub power: f64,
+    /// Start time (s), ≥ 0.
+    #[serde(default)]
+    pub start: f64,
+    /// End time (s), > start.
+    pub end: f64,
+    /// Cells with the material's θ above this are heated (default 1e-3, as the reference).
+    #[serde(default = "heat_source_min_theta")]
+    pub min_volume_fraction: f64,
+}
+
+fn heat_source_min_theta() -> f64 {
+    1e-3
+}
+
 /// Output cadence.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -533,6 +561,7 @@ impl Scene {
             domain,
             materials: Vec::new(),
             exchange: ExchangeSpec::default(),
+            heat_source: None,
             output: OutputSpec::default(),
             analysis: toml::Table::new(),
         }
@@ -888,11 +917,52 @@ impl Scene {
                 }
             }
         }
-        if has(Effect::HeatSource) {
-            bad(
-                "effects".into(),
-                "\"heat_source\" is not implemented yet (it comes with the pressurized cylinder); remove it".into(),
-            );
+        match (&self.heat_source, has(Effect::HeatSource)) {
+            (None, true) => bad(
+                "heat_source".into(),
+                "the heat_source effect needs a [heat_source] table (material, power, end)".into(),
+            ),
+            (Some(h), _) => {
+                match self.materials.get(h.material) {
+                    None => bad(
+                        "heat_source.material".into(),
+                        format!("must be a material index in [0, {}), got {}", n, h.material),
+                    ),
+                    Some(m) if m.eos.is_none() => bad(
+                        "heat_source.material".into(),
+                        format!(
+                            "material {} (`{}`) is not a fluid; only fluids are heated",
+                            h.material, m.name
+                        ),
+                    ),
+                    _ => {}
+                }
+                if !(h.power >= 0.0 && h.power.is_finite()) {
+                    bad(
+                        "heat_source.power".into(),
+                        format!("must be a finite specific power ≥ 0 W/kg, got {}", h.power),
+                    );
+                }
+                if !(h.start >= 0.0 && h.start.is_finite()) {
+                    bad(
+                        "heat_source.start".into(),
+                        format!("must be a finite time ≥ 0 s, got {}", h.start),
+                    );
+                }
+                if !(h.end > h.start && h.end.is_finite()) {
+                    bad(
+                        "heat_source.end".into(),
+                        format!("must be finite and > start = {} s, got {}", h.start, h.end),
+                    );
+                }
+                if !(h.min_volume_fraction >= 0.0 && h.min_volume_fraction < 1.0) {
+                    bad(
+                        "heat_source.min_volume_fraction".into(),
+                        format!("must be in [0, 1), got {}", h.min_volume_fraction),
+                    );
+                }
+            }
+            (None, false) => {}
         }
         if has(Effect::MomentumExchange) && n > 1 && self.exchange.momentum.len() != pairs {
             bad(

@@ -18,6 +18,16 @@ pub struct Builtin {
 pub fn all() -> Vec<Builtin> {
     vec![
         Builtin {
+            name: "cylinder",
+            description: "the paper's pressurized thick steel cylinder in air (MPM–ICE), Lamé solution",
+            make: scenes::coupled::cylinder,
+        },
+        Builtin {
+            name: "steel-disk-in-air",
+            description: "hard-case: steel disk at rest in air (density ratio 7500), must stay at rest",
+            make: scenes::coupled::steel_disk_in_air,
+        },
+        Builtin {
             name: "vibrating-bar",
             description: "1D fixed-free elastic bar, exact solution",
             make: scenes::mpm::vibrating_bar,

@@ -7,11 +7,14 @@
 //!   step 13: update stress last) and how to plug one in.
 //! * [`mpm`]: the material point method (steps 1, 8 and 13; Eqs. 5–8 all in step 1 without fluids).
 //! * [`ice`]: the multi-material ICE method (steps 2–12).
+//! * [`coupling`]: the MPM–ICE coupling (node ↔ cell ↔ particle transfers of steps 1, 7, 8
+//!   and 10; the equilibration's EOS table of fluids and solids).
 //! * [`core`]: time step and clock.
 //! * [`setup`]: building a simulation from a scene.
 #![warn(missing_docs)]
 
 pub mod core;
+pub mod coupling;
 pub mod ice;
 pub mod models;
 pub mod mpm;

@@ -2,8 +2,9 @@
 //! (particles seeded on a lattice for solids, cell fields for fluids), and a schedule holding
 //! only the systems of the scene's effects.
 
-use crate::models::ModelRegistry;
+use crate::models::{ModelRegistry, SolidEos};
 use crate::mpm::ForcePath;
+use bevy_ecs::prelude::{Entity, With};
 use glam::DVec3;
 use mpmice_engine::components::{Material, ParticleLayout, Particles, Phase};
 use mpmice_engine::effects::Effect;
@@ -12,7 +13,7 @@ use mpmice_engine::grid::Grid;
 use mpmice_engine::resources::{
     Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl,
 };
-use mpmice_engine::scene::{Scene, Shape};
+use mpmice_engine::scene::{FaceBc, Scene, Shape};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use mpmice_engine::sim::Simulation;
 
@@ -34,14 +35,7 @@ pub fn build_builder_on(
     force_path: ForcePath,
 ) -> Result<SimBuilder, SceneErrors> {
     scene.validate()?;
-    let has_solid = scene.materials.iter().any(|m| m.model.is_some());
-    let has_fluid = scene.materials.iter().any(|m| m.eos.is_some());
-    if has_solid && has_fluid {
-        return Err(SceneErrors(vec![SceneError::new(
-            "materials",
-            "a scene mixing solids (model) and fluids (eos) needs the MPM–ICE coupling, which is not implemented yet",
-        )]));
-    }
+    let coupled = crate::coupling::is_coupled(scene);
     let grid = scene.grid();
     let effects = scene.effect_set();
     let mut b = SimBuilder::new(effects.clone());
@@ -78,6 +72,7 @@ pub fn build_builder_on(
     b.world
         .insert_resource(Boundaries(scene.domain.boundaries.as_array()));
     b.world.init_resource::<RunStatus>();
+    crate::coupling::ensure_shared_cells(&mut b.world, &grid, scene.reference_pressure);
     b.add(
         Step::TimeStep,
         Part::Setup,
@@ -115,6 +110,18 @@ pub fn build_builder_on(
     if !errors.is_empty() {
         return Err(SceneErrors(errors));
     }
+    if coupled {
+        // solids join the common grid: their cell fields from their particles, then Σθ = 1
+        let bcs = scene.domain.boundaries.as_array();
+        let mut q = b
+            .world
+            .query_filtered::<Entity, (With<Particles>, With<SolidEos>)>();
+        let solids: Vec<Entity> = q.iter(&b.world).collect();
+        for e in solids {
+            crate::coupling::spawn_solid_cells(&mut b.world, &grid, &bcs, e);
+        }
+        crate::coupling::check_volume_fractions(&mut b.world, scene, &grid)?;
+    }
     if effects.has(Effect::SolidMechanics) {
         crate::mpm::schedule(&mut b, scene, force_path)?;
     }
@@ -124,6 +131,9 @@ pub fn build_builder_on(
     }
     if effects.has(Effect::FluidFlow) {
         crate::ice::schedule(&mut b, scene);
+    }
+    if coupled {
+        crate::coupling::schedule(&mut b, scene);
     }
     b.add(Step::TimeStep, Part::Finish, crate::core::choose_time_step);
     b.add(Step::Diagnostics, Part::Finish, crate::core::advance_clock);
@@ -172,7 +182,9 @@ fn spawn_solid(
         half_width,
         store_vel_grad: installed.needs_velocity_gradient,
     };
-    b.world.entity_mut(entity).insert((particles, layout));
+    b.world
+        .entity_mut(entity)
+        .insert((particles, layout, installed.eos));
     if installed.pointwise {
         b.world
             .entity_mut(entity)
@@ -204,13 +216,17 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
             ),
             Shape::Everywhere => (grid.lower, upper),
         };
+        // a body may extend past a symmetry plane (the domain holds its mirror half)
+        let faces = scene.domain.boundaries.as_array();
         for d in 0..dim {
             let tol = 1e-12 * (upper[d] - grid.lower[d]);
-            if lo[d] < grid.lower[d] - tol || hi[d] > upper[d] + tol {
+            let below = lo[d] < grid.lower[d] - tol && faces[2 * d] != FaceBc::Symmetry;
+            let above = hi[d] > upper[d] + tol && faces[2 * d + 1] != FaceBc::Symmetry;
+            if below || above {
                 return Err(SceneError::new(
                     format!("materials[{i}].regions[{j}].shape"),
                     format!(
-                        "extends outside the domain on axis {d}: [{}, {}] not within [{}, {}]; particles must lie inside the grid",
+                        "extends outside the domain on axis {d}: [{}, {}] not within [{}, {}]; particles must lie inside the grid (only a symmetry face may cut a body)",
                         lo[d], hi[d], grid.lower[d], upper[d]
                     ),
                 ));

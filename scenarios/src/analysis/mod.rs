@@ -2,6 +2,7 @@
 //! An analysis is called at the start and after every step, and at the end returns the
 //! scene's metrics for `summary.json`.
 
+pub mod coupled;
 pub mod ice;
 
 use bevy_ecs::world::World;
@@ -37,6 +38,8 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         "advect" => Ok(Some(Box::new(ice::Advect::new(scene)))),
         "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
+        "cylinder" => Ok(Some(Box::new(coupled::Cylinder::new(scene)?))),
+        "coupled_health" => Ok(Some(Box::<coupled::CoupledHealth>::default())),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

@@ -237,15 +237,16 @@ struct Previous {
     rho_bar: Vec<[f64; 2]>,
 }
 
-/// The temperature rise of both materials from the drag heat of one step (as the cell exchange
-/// computes it: `mpmice_systems::ice::exchange::frictional_heating`), for velocities u → u'.
+/// The temperature rise of both materials from the drag heat of one step, for velocities
+/// u → u': the kinetic energy the two lose per unit volume, ½Σ ρ̄_r (u_r² − u_r'²), shared
+/// by mass fraction (as the cell's fused pass shares what is left of the pressure work and
+/// kinetic energy), so both rise by that energy over (Σ ρ̄) c_v,r.
 fn drag_heating(rho_bar: [f64; 2], cv: [f64; 2], u: [f64; 2], u_new: [f64; 2]) -> [f64; 2] {
-    let u_mix = (rho_bar[0] * u[0] + rho_bar[1] * u[1]) / (rho_bar[0] + rho_bar[1]);
-    std::array::from_fn(|r| {
-        let exchanged = rho_bar[r] * (u_new[r] - u[r]);
-        let heat = exchanged * u_mix - exchanged * 0.5 * (u[r] + u_new[r]);
-        heat / (rho_bar[r] * cv[r])
-    })
+    let lost: f64 = (0..2)
+        .map(|r| 0.5 * rho_bar[r] * (u[r] * u[r] - u_new[r] * u_new[r]))
+        .sum();
+    let per_mass = lost / (rho_bar[0] + rho_bar[1]);
+    std::array::from_fn(|r| per_mass / cv[r])
 }
 
 /// Uniform two-material relaxation by the implicit exchange.

@@ -1,5 +1,6 @@
 //! Constructors of the built-in scenes, one module per area.
 
+pub mod coupled;
 pub mod ice;
 pub mod mpm;
 pub mod shock_tubes;

@@ -60,7 +60,7 @@ impl<'a> StateMut<'a> {
 
 /// Calls `f(ghost, adjacent_interior, second_interior, periodic_partner)` for every ghost
 /// cell of face (axis `d`, upper side if `upper`), over the full extent of the other axes.
-fn for_face(l: &Layout, d: usize, upper: bool, mut f: impl FnMut(usize, usize, usize, usize)) {
+pub fn for_face(l: &Layout, d: usize, upper: bool, mut f: impl FnMut(usize, usize, usize, usize)) {
     let n = l.n[d];
     let (ghost, adj, second, partner) = if upper {
         (n + 1, n, n.saturating_sub(1).max(1), 1)

@@ -1,13 +1,15 @@
 //! The ICE stable time step (before step 1) and the health check of the fluid state (after
 //! step 13).
 //!
-//! Δt = CFL · min over interior cells, materials and active axes of Δx_d/(c + |u_d|), and with
+//! Δt = CFL · min over interior cells, fluid materials (solids propose their own step from
+//! their wave speed) and active axes of Δx_d/(c + |u_d|), and with
 //! the `viscosity` effect also CFL · ½ / (μ v Σ_d Δx_d⁻²). With `cfl_all_axes` the acoustic
 //! bound also runs over the inactive axes, their slab thickness taken as Δx_d (the reference
 //! implementation's rule on its one-cell-thick grids). Without viscosity the per-row maxima
 //! of c + |u_d| come from the advection of the previous step (step 12 writes u and reads c
 //! anyway) unless something changed the cell fields since; else one pass over the cells.
 
+use super::eos::FluidEos;
 use super::fields::{AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, Layout};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -20,7 +22,7 @@ pub fn ice_time_step(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     mut ctl: ResMut<TimeStepControl>,
-    q: Query<(&Material, Ref<CellFields>, Option<&AdvectionScratch>)>,
+    q: Query<(&Material, Ref<CellFields>, Option<&AdvectionScratch>), With<FluidEos>>,
 ) {
     let l = Layout::new(&grid.0);
     let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);

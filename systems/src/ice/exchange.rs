@@ -330,59 +330,6 @@ pub fn exchange_vec3<V: Lanes>(
     exchange_any(n, k, sp_vol, vol_frac, None, dt, u);
 }
 
-/// The kinetic energy a cell's momentum exchange dissipated, returned to the materials as heat
-/// (the drag work between the materials; not in the paper's energy equation, see the README's
-/// departures). Per unit volume, with ρ̄_r = θ_r/v_r, the exchanged momentum
-/// F_r = ρ̄_r (u'_r − u_r), its kinetic-energy change ΔK_r = F_r·(u_r + u'_r)/2 and the mixture
-/// velocity u_I = Σ ρ̄ u / Σ ρ̄ (which the exchange conserves), material r receives
-///
-/// ```text
-///   Q_r = F_r·u_I − ΔK_r,   ΔT_r = Q_r / (ρ̄_r c_v,r).
-/// ```
-///
-/// Σ_r F_r = 0, so Σ_r Q_r = −Σ_r ΔK_r: internal plus kinetic energy is unchanged. For two
-/// materials both shares are ≥ 0 (u'_r lies between u_r and u_I, so F_r points from ū_r to u_I).
-/// `inv_cv` holds 1/c_v,r. One division per cell: u_I takes weights proportional to ρ̄_r
-/// (for two materials θ_r v_s = ρ̄_r v_0 v_1, without dividing), and ΔT_r has ρ̄_r cancelled.
-#[inline]
-pub fn frictional_heating<V: Lanes>(
-    n: usize,
-    sp_vol: &[f64],
-    vol_frac: &[f64],
-    inv_cv: &[f64],
-    u_old: &[V],
-    u_new: &[V],
-    temp: &mut [f64],
-) {
-    // w_r ∝ ρ̄_r with a positive factor common to the cell
-    let mut w = [0.0; M];
-    if n == 2 {
-        (w[0], w[1]) = (vol_frac[0] * sp_vol[1], vol_frac[1] * sp_vol[0]);
-    } else {
-        for r in 0..n {
-            w[r] = vol_frac[r] / sp_vol[r];
-        }
-    }
-    let (mut mass, mut momentum) = (0.0, V::ZERO);
-    for r in 0..n {
-        mass += w[r];
-        momentum = momentum + u_old[r] * w[r];
-    }
-    if mass <= 0.0 {
-        return;
-    }
-    let u_mix = momentum * (1.0 / mass);
-    for r in 0..n {
-        if w[r] <= 0.0 {
-            continue;
-        }
-        // Q_r/(ρ̄_r c_v,r) with ρ̄_r cancelled: (u'_r − u_r)·(u_I − (u_r + u'_r)/2)/c_v,r
-        let du = u_new[r] - u_old[r];
-        let heat = du.dot(u_mix - (u_old[r] + u_new[r]) * 0.5);
-        temp[r] += heat * inv_cv[r];
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -420,70 +367,6 @@ mod tests {
     /// The drag heat closes the energy balance: internal + kinetic energy is unchanged by the
     /// momentum exchange plus its heating, for 2 and 3 materials and any K, and no material
     /// is cooled (2 materials).
-    #[test]
-    fn frictional_heating_returns_the_dissipated_kinetic_energy() {
-        let cases: [(usize, &[f64], [DVec3; 3]); 3] = [
-            (
-                2,
-                &[1e3],
-                [
-                    DVec3::new(10.0, 2.0, 0.0),
-                    DVec3::new(-5.0, 1.0, 0.0),
-                    DVec3::ZERO,
-                ],
-            ),
-            (
-                2,
-                &[1e15],
-                [
-                    DVec3::new(300.0, 0.0, 0.0),
-                    DVec3::new(-5.0, 0.0, 0.0),
-                    DVec3::ZERO,
-                ],
-            ),
-            (
-                3,
-                &[1e4, 3e5, 2e2],
-                [
-                    DVec3::new(10.0, 0.0, 1.0),
-                    DVec3::new(-5.0, 4.0, 0.0),
-                    DVec3::new(2.0, -3.0, 7.0),
-                ],
-            ),
-        ];
-        for (n, upper, u0) in cases {
-            let k = k_matrix(n, upper);
-            let sp_vol = [0.8, 5.0, 1e-3];
-            let vol_frac = [0.3, 0.5, 0.2];
-            let cv = [716.0, 3116.0, 450.0];
-            let temp0 = [300.0, 500.0, 400.0];
-            let mut u = u0;
-            exchange_vec3(n, &k, &sp_vol[..n], &vol_frac[..n], 1e-3, &mut u[..n]);
-            let mut temp = temp0;
-            let inv_cv = cv.map(|c| 1.0 / c);
-            frictional_heating(n, &sp_vol, &vol_frac, &inv_cv, &u0, &u, &mut temp);
-            let energy = |u: &[DVec3; 3], t: &[f64; 3]| {
-                (0..n)
-                    .map(|r| {
-                        let rho_bar = vol_frac[r] / sp_vol[r];
-                        rho_bar * (cv[r] * t[r] + 0.5 * u[r].length_squared())
-                    })
-                    .sum::<f64>()
-            };
-            let (e0, e1) = (energy(&u0, &temp0), energy(&u, &temp));
-            let dissipated: f64 = (0..n)
-                .map(|r| {
-                    0.5 * vol_frac[r] / sp_vol[r] * (u0[r].length_squared() - u[r].length_squared())
-                })
-                .sum();
-            assert!(dissipated > 0.0, "n = {n}: nothing dissipated");
-            assert!((e1 - e0).abs() <= 1e-15 * e0, "n = {n}: energy {e0} → {e1}");
-            if n == 2 {
-                assert!(temp[0] >= temp0[0] && temp[1] >= temp0[1], "{temp:?}");
-            }
-        }
-    }
-
     #[test]
     fn two_materials_decay_exactly_by_one_over_one_plus_lambda_dt() {
         let dt = 1e-5;

@@ -6,20 +6,31 @@
 //! Σρ̄ ([`super::pressure::face_pressure`]): it is their only consumer, and a pass of their
 //! own cost a write and a re-read of D face arrays per step.
 //!
-//! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]; the energy source is the
-//!   material's share f_θ = θκ/Σθκ of the flux-form pressure work W = −Δt Σ_faces ±P_f U_f A
-//!   less the kinetic energy its pressure force added, Q = f_θ W −
-//!   ½(u⁰ + u¹)·F_p Δt. This replaces the paper's p dV form Q = V θκ P ΔP, which is
-//!   not conservative: with it Sod's star state kept a bias that did not shrink with
-//!   resolution (L1(ρ) order 0.66); with the flux form the order is 0.84. For a single
-//!   material at rest or in uniform flow both forms give Q = 0.
-//! * Step 9: M_L = M, u_L = u + S/M, T_L = T + Q/(M c_v).
-//! * Step 10: (I + B)Δu = b per cell with β_rs = Δt v_r θ_s K_rs (and heat with H_rs/c_v,r);
-//!   Ṫ = (T_L − T^n)/Δt.
-//! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ.
+//! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]. The energy source is
+//!   built from the flux-form pressure work on the cell, W = −Δt Σ_faces ±P_f U_f A, which
+//!   telescopes over cells (total energy moves only through faces). W is split in two:
+//!   the compression work C = −P_c Δt Σ_faces ±U_f A goes to each material by its share of
+//!   the volume change, f_θ = θκ/Σθκ (the paper's p dV work); the rest, less the change of
+//!   the cell's kinetic energy Σ_m ½M_m|u_m|² over steps 8–10 (the exchange's drag
+//!   dissipation included), goes to each material by its mass fraction M_m/ΣM. For one
+//!   material this is Q = W − ΔK, the flux form that made Sod's star state converge (with
+//!   the paper's Q = V θκ P ΔP it kept a bias: L1(ρ) order 0.66 against 0.84).
+//!   Splitting the remainder by mass matters for traces: a material with θ ~ 1e-12 in a
+//!   solid's cell at near-zero pressure has a specific volume up to ~1e7 m³/kg, so any
+//!   share by volume of the work that moves the mixture, θ_m/M_m = v_m per unit mass, would
+//!   swamp its internal energy (the cylinder's trace air cooled to 0 K within ~50 steps).
+//! * Step 9: M_L = M, u_L = u + S/M, T_L = T + f_θ C/(M c_v) (+ the heat source).
+//! * Step 10: (I + B)Δu = b per cell with β_rs = Δt v_r θ_s K_rs; then the remainder of the
+//!   work above; then the heat exchange with H_rs/c_v,r; Ṫ = (T_L − T^n)/Δt.
+//! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ; where
+//!   a fluid's |ΔP| exceeds 1 % of p + p∞ the first two terms are its isentrope,
+//!   M v ((p_eq + p∞)/(P + p∞))^{1/γ}, which the linear form approximates and which stays
+//!   positive (a trace next to a stiff solid can see ΔP ≫ p).
+//! * Solids (coupled scenes): u_L starts from the velocity of their MPM grid update (see
+//!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
 use super::eos::{MAX_MATERIALS, MaterialEos};
-use super::exchange::{Lanes, exchange_scalar, exchange_vec3, frictional_heating};
+use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -80,12 +91,14 @@ pub fn viscous_stress(
 ///   faces of the cell, W_c = −Δt Σ_faces ±P_f U_f A with U_f = Σ_m θ_m,up u_m,f (θ upwind,
 ///   as in step 5). It is a flux form: summed over cells it telescopes, so the total
 ///   (internal + kinetic) energy changes only through the domain boundary. Each material
-///   gets Q = f_θ W − ½(u⁰ + u¹)·F_p Δt, f_θ = θκ/Σθκ.
+///   gets f_θ C of its compression part C = −P_c Δt Σ ±U_f A (f_θ = θκ/Σθκ) and, after the
+///   exchange, M_m/ΣM of W − C − ΔK_cell (see the module doc).
 /// * Step 8, momentum: F = −θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc.
 /// * Step 9: M_L = M, u_L = u + F Δt/M, T_L = T + Q/(M c_v).
 /// * Step 10: pointwise-implicit exchange of u_L and T_L; the kinetic energy the momentum
-///   exchange dissipates returns as heat ([`frictional_heating`]).
-/// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt.
+///   exchange dissipates is part of ΔK_cell above, so it returns as heat by mass fraction.
+/// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt
+///   (a fluid's isentrope instead of the linear term when |ΔP| > 1 % of p + p∞).
 ///
 /// On a D < 3 grid a row whose velocity components along the unresolved axes are zero for
 /// every material (and nothing sources them: no gravity along those axes, no viscosity) does
@@ -180,6 +193,22 @@ fn lagrangian_pass(p: LagrangianPass) {
     let fields = CellSlices::of(&cfs, &uf);
     let visc_any = visc[..n].iter().any(|v| v.is_some());
     let del_press = &del_press[..];
+    // solids (coupled scenes) get only the pressure force here: their u_L starts from the
+    // velocity the MPM grid update produced (gravity and stress included), see `coupling`
+    let mut solid = [false; MAX_MATERIALS];
+    for m in 0..n {
+        solid[m] = matches!(eos[m], MaterialEos::Solid(_));
+    }
+    // the heat source's specific power per material this step (W/kg)
+    let mut heat_power = [0.0; MAX_MATERIALS];
+    let mut heat_min_theta = 1.0;
+    if let Some(h) = &cfg.heat_source
+        && clock.time >= h.start
+        && clock.time < h.end
+    {
+        heat_power[h.material] = h.power;
+        heat_min_theta = h.min_volume_fraction;
+    }
     let ctx = PassCtx {
         l,
         n,
@@ -195,6 +224,9 @@ fn lagrangian_pass(p: LagrangianPass) {
         fields,
         visc,
         visc_any,
+        solid,
+        heat_power,
+        heat_min_theta,
         press,
         sum_rho,
         sum_kappa,
@@ -243,13 +275,28 @@ fn lagrangian_pass(p: LagrangianPass) {
     for (m, slot) in items.iter().enumerate() {
         let Some((_, _, lag, _)) = slot else { continue };
         if let Some(c) = grid.0.interior_cells().find(|&c| !(lag.sp_vol[c] > 0.0)) {
+            // the cell's state, for the diagnosis: every material's θ, v and κ, and p, ΔP
+            let f = &ctx.fields;
+            let mats: Vec<String> = (0..n)
+                .map(|k| {
+                    format!(
+                        "[{k}] θ = {:.3e}, v = {:.3e} m³/kg, θκ = {:.3e} 1/Pa",
+                        f.vol_frac[k][c],
+                        f.sp_vol[k][c],
+                        f.vol_frac[k][c] * f.kappa[k][c]
+                    )
+                })
+                .collect();
             status.fail(
                 &clock,
                 Step::SpecificVolume.label(),
                 format!(
-                    "material {m}: Lagrangian specific volume {:e} m³/kg in cell {:?}",
+                    "material {m}: Lagrangian specific volume {:e} m³/kg in cell {:?} (P = {:.4e} Pa, ΔP = {:.4e} Pa; {})",
                     lag.sp_vol[c],
-                    grid.0.cell_ijk(c)
+                    grid.0.cell_ijk(c),
+                    press[c],
+                    del_press[c],
+                    mats.join("; ")
                 ),
             );
         }
@@ -298,6 +345,12 @@ struct PassCtx<'a> {
     fields: CellSlices<'a>,
     visc: [Option<&'a [DVec3]>; MAX_MATERIALS],
     visc_any: bool,
+    /// Solid materials (no gravity or energy source here: see `lagrangian_pass`).
+    solid: [bool; MAX_MATERIALS],
+    /// Specific power of the heat source per material this step (W/kg; 0 if none).
+    heat_power: [f64; MAX_MATERIALS],
+    /// Cells where the heated material's θ exceeds this are heated.
+    heat_min_theta: f64,
     press: &'a [f64],
     sum_rho: &'a [f64],
     sum_kappa: &'a [f64],
@@ -330,12 +383,16 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
         fields,
         visc,
         visc_any,
+        solid,
+        heat_power,
+        heat_min_theta,
         press,
         sum_rho,
         sum_kappa,
         del_press,
         bad,
     } = ctx;
+    let heat_min_theta = *heat_min_theta;
     let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
     let (press, sum_rho) = (*press, *sum_rho);
@@ -356,6 +413,9 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     // exchange and step 11, so that each loop's division chains overlap across cells
     let mut inv_m = [[0.0; MAX_MATERIALS]; TILE];
     let mut inv_sk = [0.0; TILE];
+    // per cell of the tile: W − C − Σ_m ½ M_m |u_m⁰|² and 1/Σ_m M_m (the mixture's share)
+    let mut rest_less_ke0 = [0.0; TILE];
+    let mut inv_mass_sums = [0.0; TILE];
     let range = l.interior_i();
     let mut t_start = range.start;
     while t_start < range.end {
@@ -400,7 +460,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             for d in 1..dim {
                 pf[d] = (pf_lo[d][ti], pf_hi[d][ti]);
             }
-            let mut acc = 0.0;
+            let (mut acc, mut div) = (0.0, 0.0);
             for d in 0..dim {
                 let s = stride[d];
                 let (mut u_hi, mut u_lo) = (0.0, 0.0);
@@ -411,6 +471,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     u_lo += upwind(b, th, c - s, c);
                 }
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
+                div += area[d] * (u_hi - u_lo);
             }
             let press_work = dt * acc;
             let inv_sum_kappa = 1.0 / sum_kappa[c];
@@ -418,6 +479,19 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             for d in 0..dim {
                 dpf[d] = (pf[d].1 - pf[d].0) * area[d];
             }
+            // W = C + (W − C): the compression work C = −P_c Δt Σ ±U_f A goes to each
+            // material by its share of the volume change, f_θ; what is left after the
+            // change of the cell's kinetic energy (known after the exchange) goes to each
+            // material by its mass fraction (see the system's doc)
+            let compression_work = -dt * press[c] * div;
+            let (mut ke0, mut mass_sum) = (0.0, 0.0);
+            for m in 0..nm {
+                let u = V::from_vec3(vel[m][c]);
+                ke0 += 0.5 * mass[m][c] * u.dot(u);
+                mass_sum += mass[m][c];
+            }
+            rest_less_ke0[ti] = press_work - compression_work - ke0;
+            inv_mass_sums[ti] = 1.0 / mass_sum;
             inv_sk[ti] = inv_sum_kappa;
             let inv_mass = &mut inv_m[ti];
             // steps 8 + 9 per material
@@ -430,6 +504,15 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     press_force[d] -= th * dpf[d];
                 }
                 let press_force = V::from_vec3(DVec3::from_array(press_force));
+                if solid[m] {
+                    // a solid: u⁰ is its MPM Lagrangian velocity (gravity and stress in it);
+                    // only the cell pressure force −θ_s ∇P V is added, no energy source
+                    let (ml, ul, tl, _) = o.get(m);
+                    ml[r] = mass;
+                    ul[r] = (u0 + press_force * (dt * inv_mass[m])).to_vec3();
+                    tl[r] = t0;
+                    continue;
+                }
                 let mut force = V::from_vec3(grav) * mass + press_force;
                 if visc_any && let Some(vs) = visc[m] {
                     force = force + V::from_vec3(vs[c]);
@@ -439,7 +522,11 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 // kinetic energy the pressure force gave it (½(u⁰ + u¹)·F_p Δt):
                 // internal + kinetic energy then move only through faces.
                 let f_theta = th * ka * inv_sum_kappa;
-                let q_work = f_theta * press_work - 0.5 * (u0 + u1).dot(press_force) * dt;
+                let mut q_work = f_theta * compression_work;
+                // the heat source: q Δt M where the heated material's θ exceeds the threshold
+                if heat_power[m] > 0.0 && th > heat_min_theta {
+                    q_work += heat_power[m] * dt * mass;
+                }
                 let (ml, ul, tl, _) = o.get(m);
                 ml[r] = mass;
                 ul[r] = u1.to_vec3();
@@ -469,9 +556,19 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             }
             // step 10
             if !k_mom.is_empty() {
-                let u_old = u;
                 exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
-                frictional_heating(nm, &v, &f, inv_cv, &u_old, &u, &mut t);
+            }
+            // the rest of the pressure work less the cell's kinetic-energy change (the drag
+            // dissipation of the exchange included), per unit mass of the mixture
+            let mut ke1 = 0.0;
+            for m in 0..nm {
+                ke1 += 0.5 * m_c[m] * u[m].dot(u[m]);
+            }
+            let heat_per_mass = (rest_less_ke0[ti] - ke1) * inv_mass_sums[ti];
+            for m in 0..nm {
+                if !solid[m] {
+                    t[m] += heat_per_mass * inv_cv[m];
+                }
             }
             if !k_heat.is_empty() {
                 exchange_scalar(
@@ -496,10 +593,22 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     }
                 }
             }
-            let dp_vol = vol * del_press[c];
+            let dp = del_press[c];
+            let dp_vol = vol * dp;
             for m in 0..nm {
                 let th_k = f[m] * ka[m];
                 let mut mv = m_c[m] * v[m] - th_k * dp_vol;
+                // A fluid whose pressure changes by more than 1 % of p + p∞ (a trace at
+                // near-zero pressure next to a stiff solid, say) takes the volume of its
+                // isentrope, V ∝ (p + p∞)^(−1/γ), whose linearisation is the line above
+                // (θκ = θ/(γ(p + p∞)) = M v κ/V): it stays positive however large ΔP is.
+                if let MaterialEos::Fluid(fl) = &eos[m] {
+                    let base = press[c] - dp + fl.p_inf();
+                    if dp.abs() > 0.01 * base {
+                        let ratio = base / (press[c] + fl.p_inf());
+                        mv = m_c[m] * v[m] * ratio.powf(1.0 / fl.gamma());
+                    }
+                }
                 if nm > 1 {
                     mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
                 }

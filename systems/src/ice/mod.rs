@@ -86,17 +86,14 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     let grid = scene.grid();
     let n_mat = scene.materials.len();
     let effects = b.effects.clone();
-    let mut eos = Vec::with_capacity(n_mat);
-    for m in &scene.materials {
-        match &m.eos {
-            Some(e) => eos.push(MaterialEos::Fluid(FluidEos::from_spec(e, m.specific_heat))),
-            // solids join the equilibration with the coupling (their SolidEos)
-            None => eos.push(MaterialEos::Fluid(FluidEos::IdealGas {
-                gamma: 1.4,
-                cv: m.specific_heat,
-            })),
-        }
-    }
+    // fluids' EOSs and solids' constitutive EOSs (the coupling builds the table)
+    let eos: Vec<MaterialEos> = crate::coupling::material_eos_table(&mut b.world, n_mat)
+        .into_iter()
+        .enumerate()
+        .map(|(i, e)| {
+            e.unwrap_or_else(|| panic!("material {i} has neither a fluid EOS nor a solid model"))
+        })
+        .collect();
     let matrix = |list: &[f64]| -> Vec<f64> {
         let mut k = vec![0.0; n_mat * n_mat];
         let mut idx = 0;
@@ -139,6 +136,11 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             DVec3::ZERO
         },
         p_ref: scene.reference_pressure,
+        heat_source: if effects.has(Effect::HeatSource) {
+            scene.heat_source.clone()
+        } else {
+            None
+        },
         // solids (no `eos`) make this None
         ideal_gas_constants: scene
             .materials
@@ -273,14 +275,30 @@ pub fn spawn_fluid(
     let mut press = vec![f64::NAN; n];
     let first_t = spec.regions.first().map(|r| r.temperature).unwrap_or(300.0);
     let mut errors = Vec::new();
+    let solid_share = SolidShare::of(scene, grid);
     for c in grid.interior_cells() {
-        let x = grid.cell_center(grid.cell_ijk(c));
-        let (rho, t, theta, u) = match spec
-            .regions
-            .iter()
-            .rev()
-            .find(|r| r.shape.contains(x, grid.dim))
-        {
+        let centre = grid.cell_center(grid.cell_ijk(c));
+        let painted = |x: DVec3| {
+            spec.regions
+                .iter()
+                .rev()
+                .find(|r| r.shape.contains(x, grid.dim))
+        };
+        // with solids in the scene: the state of the first sample point the fluid fills, and
+        // θ = the mean over the cell's sample points of the painted θ where no solid is
+        let (x, free_theta) = match &solid_share {
+            None => (centre, None),
+            Some(share) => share.fluid_part(grid, c, centre, |x| {
+                painted(x).map(|r| {
+                    let mut th = r.volume_fraction;
+                    if let Some(p) = &r.volume_fraction_profile {
+                        th += p.at(x, grid.dim);
+                    }
+                    th
+                })
+            }),
+        };
+        let (rho, t, theta, u) = match painted(x) {
             Some(r) => {
                 let (rho, t) = region_state(&eos, r, spec.density);
                 let mut theta = r.volume_fraction;
@@ -295,6 +313,7 @@ pub fn spawn_fluid(
             }
             None => (spec.density, first_t, 0.0, DVec3::ZERO),
         };
+        let theta = free_theta.unwrap_or(theta);
         if !(rho > 0.0 && t > 0.0 && rho.is_finite() && t.is_finite()) {
             errors.push(SceneError::new(
                 field("regions"),
@@ -506,5 +525,73 @@ fn hydrostatic_balance(
             p_hi = p_lo;
             k += step_down;
         }
+    }
+}
+
+/// Where solids are in a coupled scene at setup: the lattice of particle seeds per cell
+/// (`particles_per_cell`^D points, the finest of the solids) and the solids' regions. A
+/// fluid's initial volume fraction in a cell is the mean over those points of its painted θ
+/// where no solid seeds a particle, so that with the solids' θ = Σ_p V_p/V the cell is
+/// exactly full (Σθ = 1) at the start.
+struct SolidShare<'a> {
+    per_axis: usize,
+    regions: Vec<&'a mpmice_engine::scene::Region>,
+}
+
+impl<'a> SolidShare<'a> {
+    fn of(scene: &'a Scene, _grid: &Grid) -> Option<Self> {
+        let solids: Vec<_> = scene
+            .materials
+            .iter()
+            .filter(|m| m.model.is_some())
+            .collect();
+        if solids.is_empty() {
+            return None;
+        }
+        Some(Self {
+            per_axis: solids
+                .iter()
+                .map(|m| m.particles_per_cell)
+                .max()
+                .unwrap_or(1)
+                .max(1),
+            regions: solids.iter().flat_map(|m| m.regions.iter()).collect(),
+        })
+    }
+
+    /// (the point whose painted state the cell takes, the fluid's θ in cell `c`), where
+    /// `theta_at(x)` is the fluid's painted θ at x (`None` outside its regions).
+    fn fluid_part(
+        &self,
+        grid: &Grid,
+        c: usize,
+        centre: DVec3,
+        theta_at: impl Fn(DVec3) -> Option<f64>,
+    ) -> (DVec3, Option<f64>) {
+        let n = self.per_axis;
+        let ijk = grid.cell_ijk(c);
+        let count = n.pow(grid.dim as u32);
+        let mut sum = 0.0;
+        let mut state_at = None;
+        for s in 0..count {
+            let mut x = centre;
+            let mut rest = s;
+            for d in 0..grid.dim {
+                let a = rest % n;
+                rest /= n;
+                x[d] = grid.lower[d]
+                    + ((ijk[d] - 1) as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
+            }
+            if self.regions.iter().any(|r| r.shape.contains(x, grid.dim)) {
+                continue;
+            }
+            if let Some(th) = theta_at(x) {
+                sum += th;
+                if th > 0.0 && state_at.is_none() {
+                    state_at = Some(x);
+                }
+            }
+        }
+        (state_at.unwrap_or(centre), Some(sum / count as f64))
     }
 }

@@ -1,7 +1,10 @@
 //! Step 8, the MPM part of a coupled scene (paper Eqs. 7–8; `ForcePath::Split`, see the
 //! `mpm` module doc; scenes without fluids do this in the step-1 scatter): internal force
-//! f_int,i = −Σ_p V_p (σ_p − p_p I) ∇S_ip
-//! (p_p is the gauge fluid pressure at the particle in coupled runs, absent otherwise), grid
+//! f_int,i = −Σ_p V_p (σ_p + p_p I) ∇S_ip
+//! (p_p is the gauge fluid pressure at the particle in coupled runs, absent otherwise: the
+//! fluid pressure is added to the solid stress because the cell source of step 8 gives the
+//! solid −θ_s ∇P V; in a cell full of solid the two cancel and leave ∇·σ, see the coupling
+//! module doc and the reference notes' pitfall 3), grid
 //! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
 //! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).
 //!
@@ -36,7 +39,7 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
             &mut scratch.split_buffers,
             &geom,
             &p.x,
-            |i| scaled_block::<D>(&stress[i], if coupled { press[i] } else { 0.0 }, -vol[i]),
+            |i| scaled_block::<D>(&stress[i], if coupled { -press[i] } else { 0.0 }, -vol[i]),
             |vs, _, grad, e| {
                 let f = mat_vec::<D>(vs, grad);
                 for d in 0..D {

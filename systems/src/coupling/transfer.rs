@@ -1,0 +1,318 @@
+//! The node ↔ cell ↔ particle transfers of the coupled step (see the [`super`] module doc
+//! for the physics and the step of each): step 1 nodes → cells, step 7 cell pressure →
+//! particles, step 8 the solids' Lagrangian cell momentum from v*, step 10 the exchange
+//! increment cells → nodes.
+//!
+//! Node ↔ cell transfers use the plain corner averages of the reference, not the MPM shape
+//! functions: cell c (storage index (i, j, k)) has the corner nodes (i..=i+1, j..=j+1,
+//! k..=k+1) on the active axes, and node (i, j, k) touches the cells (i−1..=i, …).
+
+use super::{CouplingConfig, NodePressure, SolidCellRate};
+use crate::ice::bc::for_face;
+use crate::ice::fields::{LagrangianCells, Layout};
+use crate::models::SolidEos;
+use crate::mpm::MpmScratch;
+use crate::mpm::forces::constrain_updated_velocity;
+use crate::mpm::shape::Stencil;
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use mpmice_engine::components::{CellFields, NodeFields, Particles, SharedCells};
+use mpmice_engine::grid::Grid;
+use mpmice_engine::par::MIN_LEN;
+use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
+use mpmice_engine::scene::FaceBc;
+use rayon::prelude::*;
+
+/// Flat offsets of the 2^D corner nodes of a cell from its lower corner node.
+fn corner_offsets<const D: usize>(grid: &Grid) -> ([usize; 8], usize) {
+    let mut off = [0usize; 8];
+    let count = 1usize << D;
+    for (b, o) in off.iter_mut().enumerate().take(count) {
+        for d in 0..D {
+            if b >> d & 1 == 1 {
+                *o += grid.node_stride(d);
+            }
+        }
+    }
+    (off, count)
+}
+
+/// Run `f(c, node)` on every interior cell c with `node` its lower corner node, one parallel
+/// task per x-row of cells; `f` writes the row's outputs through the slices it is given.
+fn for_interior_rows<T: Send>(
+    grid: &Grid,
+    rows: Vec<T>,
+    f: impl Fn(&mut T, usize, usize, usize) + Sync,
+) {
+    let l = Layout::new(grid);
+    let node_row = grid.node_dims()[0];
+    let node_plane = node_row * grid.node_dims()[1];
+    rows.into_par_iter()
+        .enumerate()
+        .with_min_len((MIN_LEN / l.row()).max(1))
+        .for_each(|(r, mut out)| {
+            let (j, k) = (r % l.dims[1], r / l.dims[1]);
+            if !l.interior_row(j, k) {
+                return;
+            }
+            let node_base = j * node_row + k * node_plane;
+            for i in l.interior_i() {
+                f(&mut out, i, r * l.row() + i, node_base + i);
+            }
+        });
+}
+
+/// Step 1: each solid's cell mass, velocity and specific-volume guess from its nodes:
+/// M_c = m_tiny + Σ_i w_i m_i, u_c = Σ_i w_i m_i v_i / M_c, v_c = 1/ρ_CM(P^n_c) (the
+/// equilibration's starting guess: the constitutive model's density at the last pressure).
+/// The temperature keeps its cell value (solids carry no nodal temperature). Ghost cells by
+/// the domain BCs.
+pub fn nodes_to_cells<const D: usize>(
+    grid: Res<GridRes>,
+    cfg: Res<CouplingConfig>,
+    bcs: Res<Boundaries>,
+    shared: Res<SharedCells>,
+    mut q: Query<(&NodeFields, &SolidEos, &mut CellFields)>,
+) {
+    let grid = &grid.0;
+    let l = Layout::new(grid);
+    let (corners, count) = corner_offsets::<D>(grid);
+    let (w, tiny, p_ref) = (&cfg.node_weight[..], cfg.tiny_mass, cfg.p_ref);
+    let press = &shared.press[..];
+    for (nodes, eos, mut cf) in &mut q {
+        let (nm, nv) = (&nodes.mass[..], &nodes.vel[..]);
+        let CellFields {
+            mass, vel, sp_vol, ..
+        } = &mut *cf;
+        let rows: Vec<_> = mass
+            .chunks_mut(l.row())
+            .zip(vel.chunks_mut(l.row()))
+            .zip(sp_vol.chunks_mut(l.row()))
+            .collect();
+        for_interior_rows(grid, rows, |((m, u), v), i, c, n0| {
+            let (mut mc, mut mv) = (tiny, DVec3::ZERO);
+            for &o in &corners[..count] {
+                let n = n0 + o;
+                let wm = w[n] * nm[n];
+                mc += wm;
+                mv += wm * nv[n];
+            }
+            m[i] = mc;
+            u[i] = mv / mc;
+            v[i] = 1.0 / eos.density(press[c], p_ref);
+        });
+        fill_solid_ghosts(&l, &bcs.0, &mut cf);
+    }
+}
+
+/// Step 7: node pressure P_i = mean of the 2^D cells around node i (the time-advanced P of
+/// step 5, ghosts included), then the gauge pressure at every particle of every solid,
+/// p_p = Σ_i S_ip P_i − p_ref, with the MPM shape functions.
+pub fn pressure_to_particles<const D: usize, const N: usize>(
+    grid: Res<GridRes>,
+    cfg: Res<CouplingConfig>,
+    shared: Res<SharedCells>,
+    mut node_press: ResMut<NodePressure>,
+    mut q: Query<(&mut Particles, &MpmScratch)>,
+) {
+    let grid = &grid.0;
+    let cell_dims = grid.cell_dims();
+    let node_dims = grid.node_dims();
+    let press = &shared.press[..];
+    let scale = 0.5f64.powi(D as i32);
+    node_press
+        .0
+        .par_chunks_mut(node_dims[0])
+        .enumerate()
+        .with_min_len((MIN_LEN / node_dims[0]).max(1))
+        .for_each(|(r, row)| {
+            let (j, k) = (r % node_dims[1], r / node_dims[1]);
+            for (i, out) in row.iter_mut().enumerate() {
+                let ijk = [i, j, k];
+                let mut sum = 0.0;
+                for b in 0..(1usize << D) {
+                    let mut cell = [0usize; 3];
+                    for d in 0..D {
+                        // node i touches cells i − 1 and i (clamped to storage)
+                        let lo = ijk[d].saturating_sub(1);
+                        let x = if b >> d & 1 == 1 { ijk[d] } else { lo };
+                        cell[d] = x.min(cell_dims[d] - 1);
+                    }
+                    sum += press[grid.cell_index(cell[0], cell[1], cell[2])];
+                }
+                *out = scale * sum;
+            }
+        });
+    let node_press = &node_press.0[..];
+    let p_ref = cfg.p_ref;
+    for (mut p, scratch) in &mut q {
+        let geom = scratch.geom;
+        let Particles { x, pressure, .. } = &mut *p;
+        pressure
+            .par_iter_mut()
+            .zip(x.par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|(pp, x)| {
+                let s = Stencil::<N>::new::<D>(*x, &geom);
+                let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
+                let mut acc = 0.0;
+                s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_press[base + o]);
+                *pp = acc - p_ref;
+            });
+    }
+}
+
+/// Step 8, after the MPM grid update: the solid's Lagrangian cell velocity before the cell
+/// pressure source, u_c ← (m_tiny u_c + Σ_i w_i m_i v*_i)/M_c (the reference's blend
+/// (1 − χ) M u + χ p^MPM with χ = (M − m_tiny)/M). The fused ICE pass of steps 8–11 starts
+/// the solid's u_L from it and adds only −θ_s ∇P (gravity and the solid's stress are in v*).
+pub fn solid_lagrangian_momentum<const D: usize>(
+    grid: Res<GridRes>,
+    cfg: Res<CouplingConfig>,
+    mut q: Query<(&NodeFields, &mut CellFields)>,
+) {
+    let grid = &grid.0;
+    let l = Layout::new(grid);
+    let (corners, count) = corner_offsets::<D>(grid);
+    let (w, tiny) = (&cfg.node_weight[..], cfg.tiny_mass);
+    for (nodes, mut cf) in &mut q {
+        let (nm, nv) = (&nodes.mass[..], &nodes.vel_new[..]);
+        let CellFields { mass, vel, .. } = &mut *cf;
+        let rows: Vec<_> = mass.chunks(l.row()).zip(vel.chunks_mut(l.row())).collect();
+        for_interior_rows(grid, rows, |(m, u), i, _, n0| {
+            let mut mv = tiny * u[i];
+            for &o in &corners[..count] {
+                let n = n0 + o;
+                mv += w[n] * nm[n] * nv[n];
+            }
+            u[i] = mv / m[i];
+        });
+    }
+}
+
+/// Step 10, after the cell exchange: the solid's cell velocity rate du/dt = (u_L^ME −
+/// u_L^MPM)/Δt (the pressure source and the exchange, which the MPM grid has not seen; ghosts
+/// by the BCs), averaged onto each node with flat weights 1/2^D over its cells: v*_i += Δt
+/// ⟨du/dt⟩ and a_i += ⟨du/dt⟩ on nodes with mass, then the velocity BCs on v* again. The
+/// solid's cell velocity and temperature take their exchanged values.
+pub fn exchange_to_nodes<const D: usize>(
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    bcs: Res<Boundaries>,
+    mut q: Query<(
+        &LagrangianCells,
+        &mut CellFields,
+        &mut SolidCellRate,
+        &mut NodeFields,
+        &MpmScratch,
+    )>,
+) {
+    let grid = &grid.0;
+    let l = Layout::new(grid);
+    let dt = clock.dt;
+    if !(dt > 0.0) {
+        return;
+    }
+    let inv_dt = 1.0 / dt;
+    let cell_dims = grid.cell_dims();
+    let node_dims = grid.node_dims();
+    let scale = 0.5f64.powi(D as i32);
+    for (lag, mut cf, mut rate, mut nodes, scratch) in &mut q {
+        let rate = &mut rate.0;
+        {
+            let CellFields { vel, temp, .. } = &mut *cf;
+            let rows: Vec<_> = rate
+                .chunks_mut(l.row())
+                .zip(vel.chunks_mut(l.row()))
+                .zip(temp.chunks_mut(l.row()))
+                .collect();
+            for_interior_rows(grid, rows, |((r, u), t), i, c, _| {
+                r[i] = (lag.vel[c] - u[i]) * inv_dt;
+                u[i] = lag.vel[c];
+                t[i] = lag.temp[c];
+            });
+        }
+        fill_vector_ghosts(&l, &bcs.0, rate);
+        let rate = &rate[..];
+        let NodeFields {
+            mass, vel_new, acc, ..
+        } = &mut *nodes;
+        mass.par_chunks(node_dims[0])
+            .zip(vel_new.par_chunks_mut(node_dims[0]))
+            .zip(acc.par_chunks_mut(node_dims[0]))
+            .enumerate()
+            .with_min_len((MIN_LEN / node_dims[0]).max(1))
+            .for_each(|(r, ((m, vn), a))| {
+                let (j, k) = (r % node_dims[1], r / node_dims[1]);
+                for i in 0..m.len() {
+                    if !(m[i] > 0.0) {
+                        continue;
+                    }
+                    let ijk = [i, j, k];
+                    let mut sum = DVec3::ZERO;
+                    for b in 0..(1usize << D) {
+                        let mut cell = [0usize; 3];
+                        for d in 0..D {
+                            let lo = ijk[d].saturating_sub(1);
+                            let x = if b >> d & 1 == 1 { ijk[d] } else { lo };
+                            cell[d] = x.min(cell_dims[d] - 1);
+                        }
+                        sum += rate[grid.cell_index(cell[0], cell[1], cell[2])];
+                    }
+                    let dv = scale * sum;
+                    vn[i] += dt * dv;
+                    a[i] += dv;
+                }
+            });
+        constrain_updated_velocity(grid, &scratch.constraints, &mut nodes, dt);
+    }
+}
+
+/// Ghost cells of a solid's cell state: a copy of the adjacent interior cell (of the partner
+/// across a periodic axis), with the normal velocity mirrored across a symmetry face and the
+/// whole velocity across a wall.
+pub fn fill_solid_ghosts(l: &Layout, bcs: &[FaceBc; 6], cf: &mut CellFields) {
+    let CellFields {
+        mass,
+        vel,
+        temp,
+        sp_vol,
+        ..
+    } = cf;
+    for d in 0..l.dim {
+        for upper in [false, true] {
+            let bc = &bcs[2 * d + usize::from(upper)];
+            for_face(l, d, upper, |g, ic, _, pc| {
+                let src = if *bc == FaceBc::Periodic { pc } else { ic };
+                mass[g] = mass[src];
+                temp[g] = temp[src];
+                sp_vol[g] = sp_vol[src];
+                vel[g] = mirrored(vel[src], bc, d);
+            });
+        }
+    }
+}
+
+/// Ghost cells of a cell vector field (e.g. the solid's du/dt), by the rules of
+/// [`fill_solid_ghosts`].
+pub fn fill_vector_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [DVec3]) {
+    for d in 0..l.dim {
+        for upper in [false, true] {
+            let bc = &bcs[2 * d + usize::from(upper)];
+            for_face(l, d, upper, |g, ic, _, pc| {
+                let src = if *bc == FaceBc::Periodic { pc } else { ic };
+                a[g] = mirrored(a[src], bc, d);
+            });
+        }
+    }
+}
+
+/// A cell vector seen across face `bc` normal to axis `d`.
+fn mirrored(mut v: DVec3, bc: &FaceBc, d: usize) -> DVec3 {
+    match bc {
+        FaceBc::Symmetry => v[d] = -v[d],
+        FaceBc::Wall => v = -v,
+        _ => {}
+    }
+    v
+}
