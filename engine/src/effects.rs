@@ -26,11 +26,14 @@ pub enum Effect {
     ArtificialDamping,
     /// A specified specific power added to a fluid's internal energy (step 8).
     HeatSource,
+    /// A ramped gauge pressure on a solid's surface (the scene's `[[loads]]`), added to the
+    /// MPM grid acceleration as an external nodal force.
+    SurfacePressure,
 }
 
 impl Effect {
     /// All effects, in declaration order.
-    pub const ALL: [Effect; 8] = [
+    pub const ALL: [Effect; 9] = [
         Effect::SolidMechanics,
         Effect::FluidFlow,
         Effect::MomentumExchange,
@@ -39,6 +42,7 @@ impl Effect {
         Effect::Viscosity,
         Effect::ArtificialDamping,
         Effect::HeatSource,
+        Effect::SurfacePressure,
     ];
 
     /// The name used in scene files.
@@ -52,6 +56,7 @@ impl Effect {
             Effect::Viscosity => "viscosity",
             Effect::ArtificialDamping => "artificial_damping",
             Effect::HeatSource => "heat_source",
+            Effect::SurfacePressure => "surface_pressure",
         }
     }
 }

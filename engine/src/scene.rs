@@ -88,6 +88,10 @@ pub struct Scene {
     /// Output cadence.
     #[serde(default)]
     pub output: OutputSpec,
+    /// External loads on solids (`[[loads]]`, see [`LoadSpec`]); used only with the
+    /// `surface_pressure` effect.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub loads: Vec<LoadSpec>,
     /// Scene-specific analysis against an exact solution (interpreted by the scenario crate;
     /// its `type` key selects the analysis).
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
@@ -534,6 +538,7 @@ impl Scene {
             materials: Vec::new(),
             exchange: ExchangeSpec::default(),
             output: OutputSpec::default(),
+            loads: Vec::new(),
             analysis: toml::Table::new(),
         }
     }
@@ -906,6 +911,7 @@ impl Scene {
                 "the heat_exchange effect needs coefficients".into(),
             );
         }
+        errs.extend(self.validate_loads());
         if errs.is_empty() {
             Ok(())
         } else {
@@ -1041,4 +1047,139 @@ fn set_path(
         }
     };
     set_path(slot, rest, value, path)
+}
+
+// ---------------------------------------------------------------------------------------
+// Surface loads on solids (`[[loads]]`, effect `surface_pressure`). Self-contained: the types,
+// the ramp and their validation; the system that applies them is
+// `mpmice_systems::mpm::surface_pressure`.
+// ---------------------------------------------------------------------------------------
+
+/// An external load on a solid material.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LoadSpec {
+    /// A gauge pressure P(t) filling the disk |x − center| < radius (2D only) and pushing on
+    /// the solid around it: the body's surface at r = radius (the material lies at r ≥ radius,
+    /// e.g. the bore of a cylinder). The surface is the part of that circle inside the domain.
+    Pressure {
+        /// Index of the loaded solid in `materials`.
+        material: usize,
+        /// Centre of the circle (m).
+        center: [f64; 3],
+        /// Radius of the loaded surface (m), > 0.
+        radius: f64,
+        /// Full gauge pressure P (Pa), finite.
+        pressure: f64,
+        /// Time over which the pressure rises from 0 to P (s), ≥ 0 (0: applied at once).
+        ramp_time: f64,
+        /// Shape of the rise.
+        #[serde(default)]
+        ramp: RampShape,
+    },
+}
+
+/// How a load rises from 0 to its full value over `ramp_time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RampShape {
+    /// P(t) = P·½(1 − cos(π t/t_ramp)) for t < t_ramp: zero rate at both ends, so the rise
+    /// starts and stops without a kink that would ring the body.
+    #[default]
+    Cosine,
+    /// P(t) = P·t/t_ramp for t < t_ramp.
+    Linear,
+}
+
+impl RampShape {
+    /// Fraction of the full load at time `t` for a ramp of `ramp_time` (1 from `ramp_time` on).
+    pub fn fraction(self, t: f64, ramp_time: f64) -> f64 {
+        if !(t < ramp_time) {
+            return 1.0;
+        }
+        let s = (t / ramp_time).max(0.0);
+        match self {
+            RampShape::Cosine => 0.5 * (1.0 - (std::f64::consts::PI * s).cos()),
+            RampShape::Linear => s,
+        }
+    }
+}
+
+impl Scene {
+    /// Range and consistency checks of `loads` (called by [`Scene::validate`]).
+    fn validate_loads(&self) -> Vec<SceneError> {
+        let mut errs = Vec::new();
+        let declared = self.effects.contains(&Effect::SurfacePressure);
+        if declared && self.loads.is_empty() {
+            errs.push(SceneError::new(
+                "loads",
+                "the surface_pressure effect needs at least one [[loads]] entry",
+            ));
+        }
+        if !declared && !self.loads.is_empty() {
+            errs.push(SceneError::new(
+                "effects",
+                "the scene has [[loads]]: add \"surface_pressure\"",
+            ));
+        }
+        for (k, load) in self.loads.iter().enumerate() {
+            let f = |key: &str| format!("loads[{k}].{key}");
+            let LoadSpec::Pressure {
+                material,
+                center,
+                radius,
+                pressure,
+                ramp_time,
+                ..
+            } = load;
+            if self.dimension != 2 {
+                errs.push(SceneError::new(
+                    f("type"),
+                    format!(
+                        "a pressure load is implemented for 2D (plane strain) scenes only, got dimension {}",
+                        self.dimension
+                    ),
+                ));
+            }
+            match self.materials.get(*material) {
+                None => errs.push(SceneError::new(
+                    f("material"),
+                    format!(
+                        "must be a material index in [0, {}), got {material}",
+                        self.materials.len()
+                    ),
+                )),
+                Some(m) if m.model.is_none() => errs.push(SceneError::new(
+                    f("material"),
+                    format!("material {material} (`{}`) is not a solid", m.name),
+                )),
+                _ => {}
+            }
+            if !center.iter().all(|c| c.is_finite()) {
+                errs.push(SceneError::new(
+                    f("center"),
+                    format!("must be finite, got {center:?}"),
+                ));
+            }
+            if !(*radius > 0.0 && radius.is_finite()) {
+                errs.push(SceneError::new(
+                    f("radius"),
+                    format!("must be > 0 m, got {radius}"),
+                ));
+            }
+            if !pressure.is_finite() {
+                errs.push(SceneError::new(
+                    f("pressure"),
+                    format!("must be a finite gauge pressure in Pa, got {pressure}"),
+                ));
+            }
+            if !(*ramp_time >= 0.0 && ramp_time.is_finite()) {
+                errs.push(SceneError::new(
+                    f("ramp_time"),
+                    format!("must be ≥ 0 s, got {ramp_time}"),
+                ));
+            }
+        }
+        errs
+    }
 }

@@ -38,6 +38,11 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::mpm::bench_block,
         },
         Builtin {
+            name: "cylinder-mpm",
+            description: "MPM twin of the paper's pressurised thick steel cylinder (quarter, plane strain), Lamé solution",
+            make: scenes::mpm::cylinder_mpm,
+        },
+        Builtin {
             name: "sod",
             description: "Sod shock tube (non-dimensional), exact Riemann solution",
             make: crate::scenes::shock_tubes::sod,

@@ -223,6 +223,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         .as_mut()
         .map(|a| a.finish(&sim.world))
         .unwrap_or_default();
+    if let (Some(dir), Some(a)) = (&opts.out_dir, analysis.as_ref()) {
+        a.write_files(dir)?;
+    }
     let clock = sim.clock().clone();
     let summary = Summary {
         scenario: scene.name.clone(),

@@ -117,6 +117,9 @@ pub fn build_builder_on(
     }
     if effects.has(Effect::SolidMechanics) {
         crate::mpm::schedule(&mut b, scene, force_path)?;
+        if effects.has(Effect::SurfacePressure) {
+            crate::mpm::surface_pressure::schedule(&mut b, scene, force_path)?;
+        }
     }
     // The constitutive models join step 13 after the particle update (update stress last).
     for (install, entity) in installers {
@@ -204,9 +207,16 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
             ),
             Shape::Everywhere => (grid.lower, upper),
         };
+        let faces = scene.domain.boundaries.as_array();
         for d in 0..dim {
             let tol = 1e-12 * (upper[d] - grid.lower[d]);
-            if lo[d] < grid.lower[d] - tol || hi[d] > upper[d] + tol {
+            // A symmetry face stands for the mirror image beyond it: a region may extend past
+            // it (the quarter of an annulus centred on the corner); the lattice seeds only
+            // inside the grid.
+            let mirrored = |slot: usize| faces[slot] == mpmice_engine::scene::FaceBc::Symmetry;
+            if (lo[d] < grid.lower[d] - tol && !mirrored(2 * d))
+                || (hi[d] > upper[d] + tol && !mirrored(2 * d + 1))
+            {
                 return Err(SceneError::new(
                     format!("materials[{i}].regions[{j}].shape"),
                     format!(

@@ -2,6 +2,7 @@
 //! An analysis is called at the start and after every step, and at the end returns the
 //! scene's metrics for `summary.json`.
 
+pub mod cylinder;
 pub mod ice;
 
 use bevy_ecs::world::World;
@@ -19,6 +20,11 @@ pub trait Analysis: Send {
     fn observe(&mut self, world: &World);
     /// Final metrics (name → number or object).
     fn finish(&mut self, world: &World) -> Map<String, Value>;
+    /// Write the analysis' own files (profiles, plots) into the run's output directory,
+    /// after [`Analysis::finish`]; most analyses have none.
+    fn write_files(&self, _dir: &std::path::Path) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Build the analysis named by `scene.analysis.type`, if any.
@@ -37,6 +43,7 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "exchange_relaxation" => Ok(Some(Box::new(riemann::ExchangeRelaxation::new(scene)?))),
         "advect" => Ok(Some(Box::new(ice::Advect::new(scene)))),
         "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
+        "cylinder" => Ok(Some(Box::new(cylinder::Cylinder::new(scene)?))),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

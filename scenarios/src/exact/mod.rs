@@ -1,3 +1,5 @@
-//! Exact (reference) solutions the analyses compare runs against.
+//! Exact (reference) solutions the analyses compare runs against: the Riemann problem
+//! ([`riemann`]) and the pressurised thick cylinder ([`lame`]).
 
+pub mod lame;
 pub mod riemann;

@@ -1,12 +1,13 @@
 //! Built-in MPM (solid-only) scenes: the vibrating bar (exact solution), Sulsky's colliding
-//! disks, a soft block dropped on a floor, and the throughput benchmark block. All follow the
+//! disks, a soft block dropped on a floor, the throughput benchmark block, and the MPM twin of
+//! the paper's pressurised cylinder. All follow the
 //! scene conventions (`resolution`, `end_time`, `shape_function`): particle counts and the grid
 //! derive from `resolution`.
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, ConstitutiveSpec, Domain, FaceBc, MaterialSpec, Region, Scene, Shape,
-    ShapeFunction, VelocityProfile,
+    BoundarySpec, ConstitutiveSpec, Domain, FaceBc, LoadSpec, MaterialSpec, RampShape, Region,
+    Scene, Shape, ShapeFunction, VelocityProfile,
 };
 use std::f64::consts::PI;
 
@@ -270,4 +271,81 @@ pub fn bench_block_n(n: usize) -> Scene {
 /// `bench-block` at its default n = 128 (16 384 particles).
 pub fn bench_block() -> Scene {
     bench_block_n(128)
+}
+
+/// The paper's steel cylinder (validation.md §1.1, §1.4): bore radius r_i (m), outer radius
+/// r_o (m), bulk modulus K (Pa), shear modulus G (Pa), density ρ (kg/m³), final bore gauge
+/// pressure P (Pa).
+pub const CYLINDER: (f64, f64, f64, f64, f64, f64) = (0.5, 1.0, 117.0e9, 43.8e9, 8900.0, 19.4e6);
+
+/// The MPM-only twin of the pressurised cylinder (validation.md §1.2 "MPM-only twin", §1.4):
+/// a quarter annulus r_i = 0.5 ≤ r ≤ r_o = 1 m of steel (compressible neo-Hookean, K = 117
+/// GPa, G = 43.8 GPa, i.e. E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G))), ρ = 8900 kg/m³, in plane
+/// strain on [0, 1.2]² (the coupled case's domain), rollers (symmetry) at x = 0 and y = 0,
+/// uGIMP with 2 × 2 particles per cell, grid damping c = 5·10³ 1/s (ζ ≈ 0.5 for the breathing
+/// mode). The bore carries the gauge pressure P = 19.4 MPa, raised by a cosine ramp over
+/// 5 ms and held for 3 ms (end 8 ms). `resolution` counts cells over 1.2 m (48: Δx = 0.025 m).
+pub fn cylinder_mpm() -> Scene {
+    let (ri, ro, k, g, rho, p) = CYLINDER;
+    let ramp = 5.0e-3;
+    let domain = Domain {
+        lower: [0.0; 3],
+        upper: [1.2, 1.2, 0.0],
+        boundaries: BoundarySpec {
+            x_lower: FaceBc::Symmetry,
+            y_lower: FaceBc::Symmetry,
+            x_upper: FaceBc::ZeroGradient,
+            y_upper: FaceBc::ZeroGradient,
+            ..Default::default()
+        },
+    };
+    let mut s = scene(
+        "cylinder-mpm",
+        "MPM twin of the pressurised thick steel cylinder: quarter annulus, plane strain, ramped bore pressure, Lamé solution",
+        2,
+        48,
+        ramp + 3.0e-3,
+        domain,
+    );
+    s.reference_length = 1.2;
+    s.effects
+        .extend([Effect::ArtificialDamping, Effect::SurfacePressure]);
+    s.damping = 5.0e3;
+    let annulus = region(
+        Shape::Annulus {
+            center: [0.0; 3],
+            inner_radius: ri,
+            outer_radius: ro,
+        },
+        [0.0; 3],
+    );
+    s.materials.push(solid(
+        "steel",
+        rho,
+        ConstitutiveSpec::NeoHookean {
+            youngs_modulus: 9.0 * k * g / (3.0 * k + g),
+            poisson_ratio: (3.0 * k - 2.0 * g) / (2.0 * (3.0 * k + g)),
+            modified_eos: true,
+        },
+        vec![annulus],
+    ));
+    s.loads.push(LoadSpec::Pressure {
+        material: 0,
+        center: [0.0; 3],
+        radius: ri,
+        pressure: p,
+        ramp_time: ramp,
+        ramp: RampShape::Cosine,
+    });
+    s.analysis = table(&[
+        ("type", "cylinder".into()),
+        (
+            "center",
+            toml::Value::Array(vec![0.0.into(), 0.0.into(), 0.0.into()]),
+        ),
+        ("inner_radius", ri.into()),
+        ("outer_radius", ro.into()),
+        ("sample_window", 5.0e-4.into()),
+    ]);
+    s
 }

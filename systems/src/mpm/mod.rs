@@ -17,6 +17,9 @@
 //! v*_i ([`ForcePath::Fused`], one scatter and one node pass instead of two each). Both paths
 //! do the same arithmetic in the same order (a test checks they agree bit for bit).
 //!
+//! * With the `surface_pressure` effect ([`surface_pressure`]): the scene's pressure loads as
+//!   an external nodal force, added to a_i and v*_i right after they are formed.
+//!
 //! Each system is monomorphised over the number of active axes `D` and the stencil width `N`
 //! (2 linear, 3 uGIMP), see [`shape`]. Scatters go through [`slabs`] (deterministic, no atomics).
 //!
@@ -36,6 +39,7 @@ pub mod g2p;
 pub mod p2g;
 pub mod shape;
 pub mod slabs;
+pub mod surface_pressure;
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;

@@ -1,0 +1,685 @@
+//! The pressurised thick cylinder against Lamé's solution (validation.md §1.5): the particle
+//! stresses of the solid, resolved into radial and hoop components, against the exact
+//! plane-strain profile for the pressure measured on the bore; radial displacements of the
+//! bore and the outer surface; the quasi-static check of §1.4; the σ(r) profile of the
+//! particle row nearest the x-axis (the paper's Fig. 2a) as CSV and SVG.
+//!
+//! # Use from another scene (the coupled `cylinder`)
+//!
+//! The functions below take plain particle data, so any scene can call them:
+//!
+//! * [`stress_metrics`]`(spec, P, x, σ)` → [`StressMetrics`]: with n = (x − c)/r and
+//!   t = ẑ × n, σ_r = n·σ·n, σ_θ = t·σ·t at every particle, and A = P r_i²/(r_o² − r_i²):
+//!   E_Σ = mean |σ_r + σ_θ − 2A|/(2P) (`stress_error`), E_rθ = mean (|σ_r − σ_r^ex(r)| +
+//!   |σ_θ − σ_θ^ex(r)|)/(2P) (`stress_error_rtheta`), E_p = mean |p − p_ex|/P with
+//!   p = −tr σ/3 (`pressure_error`), plus the L2 and L∞ versions of E_Σ. P is the gauge
+//!   pressure acting on the bore: the applied load here, the measured inner-gas pressure
+//!   (minus p_ref) in the coupled scene; σ must be the gauge stress.
+//! * [`displacement_metrics`]`(spec, P, x0, x, h_p)` → [`DisplacementMetrics`]: mean radial
+//!   displacement of the particles within h_p of r_i and of r_o against the exact u at their
+//!   reference radii.
+//! * [`sigma_profile`]`(spec, P, x, σ, h_p)` → rows (r, σ_r, σ_θ, exact σ_r, exact σ_θ) of the
+//!   particle row nearest the x-axis; [`profile_csv`] and [`profile_svg`] format them.
+//! * [`CylinderSpec::from_scene`] reads the centre and radii from the `[analysis]` table and
+//!   E, ν from the solid's model.
+//!
+//! The exact solution comes from [`crate::exact::lame`]; nothing here restates it.
+
+use super::Analysis;
+use crate::exact::lame::LameCylinder;
+use bevy_ecs::prelude::*;
+use glam::{DMat3, DVec3};
+use mpmice_engine::components::{Material, ParticleLayout, Particles};
+use mpmice_engine::error::SceneError;
+use mpmice_engine::resources::SimClock;
+use mpmice_engine::scene::{ConstitutiveSpec, Scene};
+use mpmice_systems::mpm::surface_pressure::SurfacePressureLoads;
+use serde::Deserialize;
+use serde_json::{Map, Value, json};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Geometry and elastic constants of the cylinder.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CylinderSpec {
+    /// Axis position in the x–y plane (m; z is ignored).
+    pub center: DVec3,
+    /// Bore radius r_i (m).
+    pub inner_radius: f64,
+    /// Outer radius r_o (m).
+    pub outer_radius: f64,
+    /// Young's modulus E (Pa).
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν.
+    pub poisson_ratio: f64,
+}
+
+impl CylinderSpec {
+    /// The exact solution for bore pressure `pressure` (Pa, gauge).
+    pub fn exact(&self, pressure: f64) -> LameCylinder {
+        LameCylinder {
+            inner_radius: self.inner_radius,
+            outer_radius: self.outer_radius,
+            pressure,
+            youngs_modulus: self.youngs_modulus,
+            poisson_ratio: self.poisson_ratio,
+        }
+    }
+
+    /// Centre and radii from the scene's `[analysis]` table (`center`, `inner_radius`,
+    /// `outer_radius`, `material`), E and ν from that material's model.
+    pub fn from_scene(scene: &Scene) -> Result<(Self, CylinderParams), SceneError> {
+        let p: CylinderParams = super::params(scene)?;
+        if !(p.inner_radius > 0.0 && p.outer_radius > p.inner_radius) {
+            return Err(SceneError::new(
+                "analysis.outer_radius",
+                format!(
+                    "need 0 < inner_radius < outer_radius, got {} and {}",
+                    p.inner_radius, p.outer_radius
+                ),
+            ));
+        }
+        let model = scene
+            .materials
+            .get(p.material)
+            .and_then(|m| m.model.as_ref())
+            .ok_or_else(|| {
+                SceneError::new(
+                    "analysis.material",
+                    format!("material {} is not a solid", p.material),
+                )
+            })?;
+        let (youngs_modulus, poisson_ratio) = match model {
+            ConstitutiveSpec::LinearElastic {
+                youngs_modulus,
+                poisson_ratio,
+            }
+            | ConstitutiveSpec::NeoHookean {
+                youngs_modulus,
+                poisson_ratio,
+                ..
+            } => (*youngs_modulus, *poisson_ratio),
+            ConstitutiveSpec::Custom { .. } => {
+                return Err(SceneError::new(
+                    "analysis.material",
+                    "the cylinder analysis needs a linear-elastic or neo-Hookean solid (E, ν)",
+                ));
+            }
+        };
+        Ok((
+            Self {
+                center: DVec3::new(p.center[0], p.center[1], 0.0),
+                inner_radius: p.inner_radius,
+                outer_radius: p.outer_radius,
+                youngs_modulus,
+                poisson_ratio,
+            },
+            p,
+        ))
+    }
+
+    /// Radius and radial unit vector of a point (x–y plane).
+    fn polar(&self, x: DVec3) -> (f64, DVec3) {
+        let d = DVec3::new(x.x - self.center.x, x.y - self.center.y, 0.0);
+        let r = d.length();
+        (r, d / r)
+    }
+}
+
+/// (σ_r, σ_θ) = (n·σ·n, t·σ·t) for the radial unit vector n, t = ẑ × n.
+pub fn polar_stress(stress: &DMat3, n: DVec3) -> (f64, f64) {
+    let t = DVec3::new(-n.y, n.x, 0.0);
+    (n.dot(*stress * n), t.dot(*stress * t))
+}
+
+/// Parameters of the `cylinder` analysis table.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderParams {
+    /// Axis position (m).
+    pub center: [f64; 3],
+    /// Bore radius (m).
+    pub inner_radius: f64,
+    /// Outer radius (m).
+    pub outer_radius: f64,
+    /// Index of the solid material (default 0).
+    #[serde(default)]
+    pub material: usize,
+    /// Length of the closing window of the quasi-static check (s, default 5e-4).
+    #[serde(default = "default_window")]
+    pub sample_window: f64,
+}
+
+fn default_window() -> f64 {
+    5e-4
+}
+
+/// The stress errors of §1.5 (all normalised by the bore pressure P).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StressMetrics {
+    /// E_Σ: mean |σ_r + σ_θ − 2A|/(2P).
+    pub stress_error: f64,
+    /// L2 version of E_Σ: √(mean ((σ_r + σ_θ − 2A)/(2P))²).
+    pub stress_error_l2: f64,
+    /// L∞ version of E_Σ.
+    pub stress_error_max: f64,
+    /// E_rθ: mean (|σ_r − σ_r^ex| + |σ_θ − σ_θ^ex|)/(2P).
+    pub stress_error_rtheta: f64,
+    /// E_p: mean |p − p_ex|/P, p = −tr σ/3.
+    pub pressure_error: f64,
+    /// Particles measured.
+    pub particles: usize,
+}
+
+/// The stress errors of the particles at `x` with gauge stresses `stress` for bore pressure
+/// `pressure` (see the module doc).
+pub fn stress_metrics(
+    spec: &CylinderSpec,
+    pressure: f64,
+    x: &[DVec3],
+    stress: &[DMat3],
+) -> StressMetrics {
+    let ex = spec.exact(pressure);
+    let two_a = 2.0 * ex.a();
+    let p_ex = ex.mean_pressure();
+    let mut m = StressMetrics {
+        particles: x.len(),
+        ..Default::default()
+    };
+    if x.is_empty() || pressure == 0.0 {
+        let nan = f64::NAN;
+        return StressMetrics {
+            stress_error: nan,
+            stress_error_l2: nan,
+            stress_error_max: nan,
+            stress_error_rtheta: nan,
+            pressure_error: nan,
+            particles: x.len(),
+        };
+    }
+    let scale = 2.0 * pressure.abs();
+    let (mut sum_sq, mut sum, mut sum_rt, mut sum_p) = (0.0, 0.0, 0.0, 0.0);
+    for (xp, s) in x.iter().zip(stress) {
+        let (r, n) = spec.polar(*xp);
+        let (sr, st) = polar_stress(s, n);
+        let e = (sr + st - two_a).abs() / scale;
+        sum += e;
+        sum_sq += e * e;
+        m.stress_error_max = m.stress_error_max.max(e);
+        sum_rt += ((sr - ex.sigma_r(r)).abs() + (st - ex.sigma_theta(r)).abs()) / scale;
+        let p = -(s.x_axis.x + s.y_axis.y + s.z_axis.z) / 3.0;
+        sum_p += (p - p_ex).abs() / pressure.abs();
+    }
+    let n = x.len() as f64;
+    m.stress_error = sum / n;
+    m.stress_error_l2 = (sum_sq / n).sqrt();
+    m.stress_error_rtheta = sum_rt / n;
+    m.pressure_error = sum_p / n;
+    m
+}
+
+/// Radial displacements of the bore and the outer surface.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DisplacementMetrics {
+    /// Mean |x − c| − |X − c| of the particles with r_i ≤ |X − c| < r_i + h_p (m).
+    pub inner: f64,
+    /// Mean exact u(|X − c|) of the same particles (m).
+    pub inner_exact: f64,
+    /// The same for r_o − h_p < |X − c| ≤ r_o (m).
+    pub outer: f64,
+    /// Mean exact u of those (m).
+    pub outer_exact: f64,
+}
+
+/// Radial displacements of the particles (reference `x0`, current `x`) of the surface layers
+/// of depth `spacing` at r_i and r_o, against Lamé at their reference radii.
+pub fn displacement_metrics(
+    spec: &CylinderSpec,
+    pressure: f64,
+    x0: &[DVec3],
+    x: &[DVec3],
+    spacing: f64,
+) -> DisplacementMetrics {
+    let ex = spec.exact(pressure);
+    let (mut si, mut sie, mut ni, mut so, mut soe, mut no) = (0.0, 0.0, 0, 0.0, 0.0, 0);
+    for (a, b) in x0.iter().zip(x) {
+        let (r0, _) = spec.polar(*a);
+        let (r1, _) = spec.polar(*b);
+        if r0 < spec.inner_radius + spacing {
+            si += r1 - r0;
+            sie += ex.radial_displacement(r0);
+            ni += 1;
+        }
+        if r0 > spec.outer_radius - spacing {
+            so += r1 - r0;
+            soe += ex.radial_displacement(r0);
+            no += 1;
+        }
+    }
+    let mean = |s: f64, n: i32| if n > 0 { s / n as f64 } else { f64::NAN };
+    DisplacementMetrics {
+        inner: mean(si, ni),
+        inner_exact: mean(sie, ni),
+        outer: mean(so, no),
+        outer_exact: mean(soe, no),
+    }
+}
+
+/// One particle of the σ(r) profile.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileRow {
+    /// Current radius (m).
+    pub r: f64,
+    /// Particle σ_r (Pa).
+    pub sigma_r: f64,
+    /// Particle σ_θ (Pa).
+    pub sigma_theta: f64,
+    /// Lamé σ_r(r) (Pa).
+    pub exact_sigma_r: f64,
+    /// Lamé σ_θ(r) (Pa).
+    pub exact_sigma_theta: f64,
+}
+
+/// The particles of the row nearest the x-axis (those within `row_half_width` of the
+/// smallest y − c_y), sorted by radius, with their stresses and the exact ones.
+pub fn sigma_profile(
+    spec: &CylinderSpec,
+    pressure: f64,
+    x: &[DVec3],
+    stress: &[DMat3],
+    row_half_width: f64,
+) -> Vec<ProfileRow> {
+    let ex = spec.exact(pressure);
+    let y_min = x
+        .iter()
+        .map(|p| p.y - spec.center.y)
+        .fold(f64::INFINITY, f64::min);
+    let mut rows: Vec<ProfileRow> = x
+        .iter()
+        .zip(stress)
+        .filter(|(p, _)| p.y - spec.center.y < y_min + row_half_width)
+        .map(|(p, s)| {
+            let (r, n) = spec.polar(*p);
+            let (sr, st) = polar_stress(s, n);
+            ProfileRow {
+                r,
+                sigma_r: sr,
+                sigma_theta: st,
+                exact_sigma_r: ex.sigma_r(r),
+                exact_sigma_theta: ex.sigma_theta(r),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| a.r.total_cmp(&b.r));
+    rows
+}
+
+/// The profile as CSV (SI units).
+pub fn profile_csv(rows: &[ProfileRow]) -> String {
+    let mut s =
+        String::from("r_m,sigma_r_pa,sigma_theta_pa,exact_sigma_r_pa,exact_sigma_theta_pa\n");
+    for p in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{}",
+            p.r, p.sigma_r, p.sigma_theta, p.exact_sigma_r, p.exact_sigma_theta
+        );
+    }
+    s
+}
+
+/// A "nice" tick step (1, 2 or 5 × 10^k) giving about `n` ticks over `span`.
+fn nice_step(span: f64, n: f64) -> f64 {
+    let raw = span / n;
+    let k = 10f64.powf(raw.log10().floor());
+    let m = raw / k;
+    k * if m < 1.5 {
+        1.0
+    } else if m < 3.5 {
+        2.0
+    } else if m < 7.5 {
+        5.0
+    } else {
+        10.0
+    }
+}
+
+/// The profile as an SVG plot: particle σ_r and σ_θ (MPa, markers) against r, with the Lamé
+/// curves for bore pressure `pressure` over [r_i, r_o]; axes, ticks and a legend.
+pub fn profile_svg(rows: &[ProfileRow], spec: &CylinderSpec, pressure: f64, title: &str) -> String {
+    const W: f64 = 640.0;
+    const H: f64 = 440.0;
+    let (x0, y0, pw, ph) = (80.0, 40.0, W - 110.0, H - 100.0);
+    let ex = spec.exact(pressure);
+    let (ri, ro) = (spec.inner_radius, spec.outer_radius);
+    let mpa = 1e-6;
+    let mut lo = ex.sigma_r(ri).min(0.0) * mpa;
+    let mut hi = ex.sigma_theta(ri) * mpa;
+    for p in rows {
+        lo = lo.min(p.sigma_r.min(p.sigma_theta) * mpa);
+        hi = hi.max(p.sigma_r.max(p.sigma_theta) * mpa);
+    }
+    if !(hi > lo) {
+        hi = lo + 1.0;
+    }
+    let pad = 0.06 * (hi - lo);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let (xl, xh) = (ri - 0.03 * (ro - ri), ro + 0.03 * (ro - ri));
+    let px = |r: f64| x0 + (r - xl) / (xh - xl) * pw;
+    let py = |s: f64| y0 + ph - (s - lo) / (hi - lo) * ph;
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
+        x0 + pw / 2.0,
+        title.replace('&', "&amp;").replace('<', "&lt;")
+    );
+    let _ = writeln!(
+        s,
+        "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
+    );
+    let xs = nice_step(xh - xl, 6.0);
+    let mut v = (xl / xs).ceil() * xs;
+    while v <= xh + 1e-12 {
+        let x = px(v);
+        let _ = writeln!(
+            s,
+            "<line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{y0}\" y2=\"{}\" stroke=\"#ddd\"/><line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{}\" y2=\"{}\" stroke=\"black\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+            y0 + ph,
+            y0 + ph,
+            y0 + ph + 5.0,
+            y0 + ph + 19.0,
+            trim(v)
+        );
+        v += xs;
+    }
+    let ys = nice_step(hi - lo, 8.0);
+    let mut v = (lo / ys).ceil() * ys;
+    while v <= hi + 1e-12 {
+        let y = py(v);
+        let _ = writeln!(
+            s,
+            "<line x1=\"{x0}\" x2=\"{}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><line x1=\"{}\" x2=\"{x0}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"black\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+            x0 + pw,
+            x0 - 5.0,
+            x0 - 8.0,
+            y + 4.0,
+            trim(v)
+        );
+        v += ys;
+    }
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">radius r (m)</text>",
+        x0 + pw / 2.0,
+        y0 + ph + 40.0
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"20\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 20 {})\">stress (MPa)</text>",
+        y0 + ph / 2.0,
+        y0 + ph / 2.0
+    );
+    let (blue, red) = ("#1f77b4", "#d62728");
+    for (color, f) in [
+        (blue, &(|r: f64| ex.sigma_r(r)) as &dyn Fn(f64) -> f64),
+        (red, &|r: f64| ex.sigma_theta(r)),
+    ] {
+        let pts: Vec<String> = (0..=100)
+            .map(|k| {
+                let r = ri + (ro - ri) * k as f64 / 100.0;
+                format!("{:.1},{:.1}", px(r), py(f(r) * mpa))
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.5\"/>",
+            pts.join(" ")
+        );
+    }
+    for p in rows {
+        let (x, yr, yt) = (px(p.r), py(p.sigma_r * mpa), py(p.sigma_theta * mpa));
+        let _ = writeln!(
+            s,
+            "<circle cx=\"{x:.1}\" cy=\"{yr:.1}\" r=\"3\" fill=\"none\" stroke=\"{blue}\"/><rect x=\"{:.1}\" y=\"{:.1}\" width=\"6\" height=\"6\" fill=\"none\" stroke=\"{red}\"/>",
+            x - 3.0,
+            yt - 3.0
+        );
+    }
+    // Legend (upper right).
+    let (lx, ly) = (x0 + pw - 200.0, y0 + 12.0);
+    let _ = writeln!(
+        s,
+        "<rect x=\"{lx}\" y=\"{ly}\" width=\"190\" height=\"78\" fill=\"white\" stroke=\"#999\"/>"
+    );
+    let entries: [(&str, &str, bool); 4] = [
+        (blue, "σ_r, Lamé", true),
+        (red, "σ_θ, Lamé", true),
+        (blue, "σ_r, particles", false),
+        (red, "σ_θ, particles", false),
+    ];
+    for (k, (color, label, line)) in entries.iter().enumerate() {
+        let y = ly + 16.0 + 17.0 * k as f64;
+        if *line {
+            let _ = writeln!(
+                s,
+                "<line x1=\"{}\" x2=\"{}\" y1=\"{y}\" y2=\"{y}\" stroke=\"{color}\" stroke-width=\"1.5\"/>",
+                lx + 8.0,
+                lx + 32.0
+            );
+        } else if k == 2 {
+            let _ = writeln!(
+                s,
+                "<circle cx=\"{}\" cy=\"{y}\" r=\"3\" fill=\"none\" stroke=\"{color}\"/>",
+                lx + 20.0
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "<rect x=\"{}\" y=\"{}\" width=\"6\" height=\"6\" fill=\"none\" stroke=\"{color}\"/>",
+                lx + 17.0,
+                y - 3.0
+            );
+        }
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\">{label}</text>",
+            lx + 40.0,
+            y + 4.0
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// A tick value without float noise.
+fn trim(v: f64) -> String {
+    let r = (v * 1e6).round() / 1e6;
+    let r = if r == 0.0 { 0.0 } else { r };
+    format!("{r}")
+}
+
+/// The `cylinder` analysis of the MPM twin (`cylinder-mpm`): bore pressure from the scene's
+/// pressure load as applied in the last step.
+pub struct Cylinder {
+    spec: CylinderSpec,
+    params: CylinderParams,
+    end_time: f64,
+    /// E_Σ at the start of the closing window (t ≥ end − window), if reached.
+    window_start_error: Option<(f64, f64)>,
+    rows: Vec<ProfileRow>,
+    pressure: f64,
+}
+
+impl Cylinder {
+    /// From the scene's analysis table.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let (spec, params) = CylinderSpec::from_scene(scene)?;
+        if !(params.sample_window > 0.0 && params.sample_window < scene.end_time) {
+            return Err(SceneError::new(
+                "analysis.sample_window",
+                format!(
+                    "must be in (0, end_time = {} s), got {}",
+                    scene.end_time, params.sample_window
+                ),
+            ));
+        }
+        Ok(Self {
+            spec,
+            params,
+            end_time: scene.end_time,
+            window_start_error: None,
+            rows: Vec::new(),
+            pressure: f64::NAN,
+        })
+    }
+
+    /// The solid's particles, their spacing and the bore pressure applied in the last step.
+    fn state<'w>(&self, world: &'w World) -> Option<(&'w Particles, f64, f64)> {
+        for e in world.iter_entities() {
+            let (Some(m), Some(p), Some(l)) = (
+                e.get::<Material>(),
+                e.get::<Particles>(),
+                e.get::<ParticleLayout>(),
+            ) else {
+                continue;
+            };
+            if m.index != self.params.material {
+                continue;
+            }
+            let pressure = e
+                .get::<SurfacePressureLoads>()
+                .and_then(|s| s.loads.first())
+                .map_or(f64::NAN, |load| load.applied);
+            return Some((p, 2.0 * l.half_width.y, pressure));
+        }
+        None
+    }
+}
+
+impl Analysis for Cylinder {
+    fn observe(&mut self, world: &World) {
+        if self.window_start_error.is_some() {
+            return;
+        }
+        let t = world.resource::<SimClock>().time;
+        if t < self.end_time - self.params.sample_window {
+            return;
+        }
+        if let Some((p, _, pressure)) = self.state(world) {
+            let m = stress_metrics(&self.spec, pressure, &p.x, &p.stress);
+            self.window_start_error = Some((t, m.stress_error));
+        }
+    }
+
+    fn finish(&mut self, world: &World) -> Map<String, Value> {
+        let mut out = Map::new();
+        let Some((p, spacing, pressure)) = self.state(world) else {
+            out.insert("stress_error".into(), json!(f64::NAN));
+            return out;
+        };
+        self.pressure = pressure;
+        let m = stress_metrics(&self.spec, pressure, &p.x, &p.stress);
+        let u = displacement_metrics(&self.spec, pressure, &p.x0, &p.x, spacing);
+        self.rows = sigma_profile(&self.spec, pressure, &p.x, &p.stress, 0.5 * spacing);
+        let (kinetic, strain) = super::mpm::solid_energies(world);
+        let ratio = kinetic / strain;
+        let t_end = world.resource::<SimClock>().time;
+        let change = self.window_start_error.map_or(f64::NAN, |(_, e0)| {
+            (m.stress_error - e0).abs() / m.stress_error
+        });
+        let rel = |a: f64, b: f64| (a - b) / b;
+        out.insert("stress_error".into(), json!(m.stress_error));
+        out.insert("stress_error_l2".into(), json!(m.stress_error_l2));
+        out.insert("stress_error_max".into(), json!(m.stress_error_max));
+        out.insert("stress_error_rtheta".into(), json!(m.stress_error_rtheta));
+        out.insert("pressure_error".into(), json!(m.pressure_error));
+        out.insert("inner_pressure".into(), json!(pressure));
+        out.insert("u_inner".into(), json!(u.inner));
+        out.insert("u_inner_exact".into(), json!(u.inner_exact));
+        out.insert("u_inner_error".into(), json!(rel(u.inner, u.inner_exact)));
+        out.insert("u_outer".into(), json!(u.outer));
+        out.insert("u_outer_exact".into(), json!(u.outer_exact));
+        out.insert("u_outer_error".into(), json!(rel(u.outer, u.outer_exact)));
+        out.insert("kinetic_energy".into(), json!(kinetic));
+        out.insert("strain_energy".into(), json!(strain));
+        out.insert("kinetic_to_strain_energy".into(), json!(ratio));
+        out.insert(
+            "stress_error_window_start".into(),
+            json!(self.window_start_error.map(|(t, _)| t)),
+        );
+        out.insert("stress_error_window_change".into(), json!(change));
+        out.insert("quasi_static_kinetic".into(), json!(ratio < 1e-6));
+        out.insert("quasi_static_error_change".into(), json!(change < 0.01));
+        out.insert("quasi_static".into(), json!(ratio < 1e-6 && change < 0.01));
+        out.insert("sample_time".into(), json!(t_end));
+        out
+    }
+
+    fn write_files(&self, dir: &Path) -> std::io::Result<()> {
+        std::fs::write(dir.join("sigma_profile.csv"), profile_csv(&self.rows))?;
+        let title = format!(
+            "σ_r, σ_θ along the row nearest y = 0 against Lamé (P = {:.4} MPa)",
+            self.pressure * 1e-6
+        );
+        std::fs::write(
+            dir.join("sigma_profile.svg"),
+            profile_svg(&self.rows, &self.spec, self.pressure, &title),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> CylinderSpec {
+        CylinderSpec {
+            center: DVec3::ZERO,
+            inner_radius: 0.5,
+            outer_radius: 1.0,
+            youngs_modulus: 2e11,
+            poisson_ratio: 0.3,
+        }
+    }
+
+    /// A stress field built in polar components (not through the exact module's formulas).
+    fn cartesian(sr: f64, st: f64, sz: f64, theta: f64) -> DMat3 {
+        let (c, s) = (theta.cos(), theta.sin());
+        let n = DVec3::new(c, s, 0.0);
+        let t = DVec3::new(-s, c, 0.0);
+        sr * DMat3::from_cols(n * n.x, n * n.y, n * n.z)
+            + st * DMat3::from_cols(t * t.x, t * t.y, t * t.z)
+            + DMat3::from_diagonal(DVec3::new(0.0, 0.0, sz))
+    }
+
+    #[test]
+    fn errors_vanish_on_the_exact_field_and_see_a_uniform_offset() {
+        let (ri, ro, p, nu) = (0.5, 1.0, 3.0e6, 0.3);
+        // A = P r_i²/(r_o² − r_i²) = P/3 for these radii, written out here.
+        let a = p / 3.0;
+        let (mut x, mut s, mut s_off) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..50 {
+            let r = ri + (ro - ri) * (k as f64 + 0.5) / 50.0;
+            let th = 1.3 * k as f64 / 50.0;
+            x.push(DVec3::new(r * th.cos(), r * th.sin(), 0.0));
+            let (sr, st) = (a * (1.0 - ro * ro / (r * r)), a * (1.0 + ro * ro / (r * r)));
+            s.push(cartesian(sr, st, nu * (sr + st), th));
+            s_off.push(cartesian(sr + 0.02 * p, st, nu * (sr + st), th));
+        }
+        let m = stress_metrics(&spec(), p, &x, &s);
+        assert!(m.stress_error < 1e-12, "{m:?}");
+        assert!(m.stress_error_rtheta < 1e-12 && m.pressure_error < 1e-12);
+        // σ_r off by 0.02 P everywhere: E_Σ = E_rθ = 0.02 P/(2P) = 0.01, E_p = 0.02/3.
+        let m = stress_metrics(&spec(), p, &x, &s_off);
+        assert!((m.stress_error - 0.01).abs() < 1e-12, "{m:?}");
+        assert!((m.stress_error_rtheta - 0.01).abs() < 1e-12);
+        assert!((m.pressure_error - 0.02 / 3.0).abs() < 1e-12);
+        assert!((m.stress_error_max - 0.01).abs() < 1e-12);
+        let rows = sigma_profile(&spec(), p, &x, &s, 0.01);
+        assert_eq!(
+            rows.len(),
+            1,
+            "only the particle at θ = 0 is on the lowest row"
+        );
+        assert!(profile_svg(&rows, &spec(), p, "t").contains("</svg>"));
+    }
+}
