@@ -1,0 +1,189 @@
+//! The MPM twin of the paper's pressurised cylinder (`cylinder-mpm`) against Lamé, and the
+//! surface-pressure load it uses: the stress error at 24 and 48 cells (bounds from the
+//! convergence study in docs/studies/cylinder-mpm), the quasi-static state, the bore and outer
+//! displacements, the total load on the bore, and that the load is scheduled only when a scene
+//! declares it.
+
+use mpmice_engine::effects::Effect;
+use mpmice_engine::scene::LoadSpec;
+use mpmice_scenarios::builtin;
+use mpmice_scenarios::runner::{self, RunOptions};
+use mpmice_systems::models::ModelRegistry;
+use mpmice_systems::mpm::surface_pressure::SurfacePressureLoads;
+
+fn cylinder() -> mpmice_engine::scene::Scene {
+    (builtin::find("cylinder-mpm").expect("registered").make)()
+}
+
+fn run_at(resolution: usize) -> runner::Summary {
+    let opts = RunOptions {
+        threads: 2,
+        overrides: vec![format!("resolution={resolution}")],
+        ..Default::default()
+    };
+    let s = runner::run(&cylinder(), &opts).expect("runs");
+    assert!(s.ok(), "resolution {resolution}: {}", s.status);
+    s
+}
+
+#[test]
+fn twin_converges_to_lame_at_24_and_48_cells() {
+    let coarse = run_at(24);
+    let fine = run_at(48);
+    for s in [&coarse, &fine] {
+        // Quasi-static (§1.4): kinetic energy below 1e-6 of the strain energy and E_Σ steady
+        // over the last 0.5 ms.
+        assert_eq!(
+            s.metrics["quasi_static"],
+            serde_json::Value::Bool(true),
+            "{s:?}"
+        );
+        assert!(s.metric("kinetic_to_strain_energy") < 1e-6);
+        assert!(s.metric("stress_error_window_change") < 0.01);
+        assert_eq!(s.metric("inner_pressure"), 19.4e6, "the ramp has reached P");
+        // Bore and outer displacements within 1 % of Lamé (measured: ≤ 0.5 %).
+        assert!(s.metric("u_inner_error").abs() < 0.01, "{:?}", s.metrics);
+        assert!(s.metric("u_outer_error").abs() < 0.01, "{:?}", s.metrics);
+    }
+    // Measured E_Σ: 0.0472 (24), 0.0257 (48), 0.0134 (96), order 0.9 (docs/studies).
+    let (e24, e48) = (coarse.metric("stress_error"), fine.metric("stress_error"));
+    assert!(e24 < 0.05, "E_Σ(24) = {e24}");
+    // First order or close to it: E(48)/E(24) < 2^(−0.7) (measured 0.544, order 0.88).
+    assert!(
+        e48 < e24 * 2f64.powf(-0.7),
+        "E_Σ(24) = {e24}, E_Σ(48) = {e48}"
+    );
+    assert!(fine.metric("stress_error_rtheta") < coarse.metric("stress_error_rtheta"));
+    assert!(fine.metric("pressure_error") < coarse.metric("pressure_error"));
+}
+
+#[test]
+fn the_bore_load_covers_the_quarter_arc_exactly() {
+    let scene = cylinder()
+        .with_overrides(&["resolution=24".into()])
+        .unwrap();
+    let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
+    let loads: Vec<SurfacePressureLoads> = sim
+        .world
+        .query::<&SurfacePressureLoads>()
+        .iter(&sim.world)
+        .cloned()
+        .collect();
+    assert_eq!(loads.len(), 1);
+    let load = &loads[0].loads[0];
+    // The quarter bore: arc π/2 · 0.5 m on a 1 m thick slab.
+    let area: f64 = load.area.iter().sum();
+    assert!(
+        (area - std::f64::consts::FRAC_PI_2 * 0.5).abs() < 1e-12,
+        "Σ A_p = {area}"
+    );
+    assert!(load.area.iter().all(|a| *a > 0.0));
+    // Surface particles: their reference centres lie within one particle spacing (Δx/2 =
+    // 0.025 m at 24 cells over 1.2 m) outside the bore.
+    let p = {
+        let mut qp = sim.world.query::<&mpmice_engine::components::Particles>();
+        qp.iter(&sim.world).next().unwrap().clone()
+    };
+    for &i in &load.particles {
+        let r = (p.x0[i].x.powi(2) + p.x0[i].y.powi(2)).sqrt();
+        assert!((0.5..0.525).contains(&r), "r = {r}");
+    }
+    // The cosine ramp: P(0) = 0 (what the first step applies), P(t_ramp/2) = P/2, then P.
+    sim.step().unwrap();
+    let applied = sim
+        .world
+        .query::<&SurfacePressureLoads>()
+        .iter(&sim.world)
+        .next()
+        .unwrap()
+        .loads[0]
+        .applied;
+    assert_eq!(applied, 0.0);
+    assert_eq!(load.pressure_at(0.0), 0.0);
+    assert!(load.pressure_at(2.5e-3) > 0.49 * 19.4e6 && load.pressure_at(2.5e-3) < 0.51 * 19.4e6);
+    assert_eq!(load.pressure_at(5.0e-3), 19.4e6);
+}
+
+#[test]
+fn the_pressure_load_is_scheduled_only_when_declared() {
+    let name = "apply_surface_pressure";
+    let listing = |scene: &mpmice_engine::scene::Scene| -> Vec<String> {
+        mpmice_systems::setup::build_builder(scene, &ModelRegistry::default())
+            .unwrap()
+            .listing()
+            .into_iter()
+            .map(|s| s.name)
+            .collect()
+    };
+    let with = listing(&cylinder());
+    assert!(with.iter().any(|n| n.starts_with(name)), "{with:?}");
+    for b in builtin::all() {
+        let scene = (b.make)();
+        if scene.effects.contains(&Effect::SurfacePressure) {
+            continue;
+        }
+        if scene.materials.iter().all(|m| m.model.is_none()) {
+            continue;
+        }
+        let names = listing(&scene);
+        assert!(
+            !names.iter().any(|n| n.starts_with(name)),
+            "{}: {names:?}",
+            b.name
+        );
+    }
+    // Loads without the effect, and the effect without loads, are refused by name.
+    let mut no_effect = cylinder();
+    no_effect.effects.retain(|e| *e != Effect::SurfacePressure);
+    let err = no_effect.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("effects") && err.contains("surface_pressure"),
+        "{err}"
+    );
+    let mut no_loads = cylinder();
+    no_loads.loads.clear();
+    let err = no_loads.validate().unwrap_err().to_string();
+    assert!(err.contains("loads"), "{err}");
+}
+
+#[test]
+fn bad_pressure_loads_are_rejected_naming_the_field() {
+    let bad = |f: &dyn Fn(&mut LoadSpec)| {
+        let mut s = cylinder();
+        f(&mut s.loads[0]);
+        s.validate().err().map(|e| e.to_string())
+    };
+    let radius = bad(&|l| {
+        let LoadSpec::Pressure { radius, .. } = l;
+        *radius = -1.0;
+    })
+    .expect("rejected");
+    assert!(radius.contains("loads[0].radius"), "{radius}");
+    let ramp = bad(&|l| {
+        let LoadSpec::Pressure { ramp_time, .. } = l;
+        *ramp_time = f64::NAN;
+    })
+    .expect("rejected");
+    assert!(ramp.contains("loads[0].ramp_time"), "{ramp}");
+    let material = bad(&|l| {
+        let LoadSpec::Pressure { material, .. } = l;
+        *material = 3;
+    })
+    .expect("rejected");
+    assert!(material.contains("loads[0].material"), "{material}");
+    // A circle no particle touches: refused at build time.
+    let mut s = cylinder();
+    let LoadSpec::Pressure { radius, .. } = &mut s.loads[0];
+    *radius = 0.3;
+    let err = mpmice_systems::setup::build(&s, 1)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("loads[0].radius"), "{err}");
+    // From a scene file: the type and the keys are checked.
+    let text = cylinder().to_toml().replace("ramp_time", "ramp_tme");
+    let err = mpmice_engine::scene::Scene::from_toml(&text)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("ramp_tme") || err.contains("loads"), "{err}");
+}
