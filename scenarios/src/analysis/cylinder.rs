@@ -359,7 +359,7 @@ pub fn profile_svg(rows: &[ProfileRow], spec: &CylinderSpec, pressure: f64, titl
         lo = lo.min(p.sigma_r.min(p.sigma_theta) * mpa);
         hi = hi.max(p.sigma_r.max(p.sigma_theta) * mpa);
     }
-    if !(hi > lo) {
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         hi = lo + 1.0;
     }
     let pad = 0.06 * (hi - lo);
