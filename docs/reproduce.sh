@@ -11,7 +11,7 @@ mkdir -p "$out"
 # MPM: vibrating bar, velocity error vs resolution and wall time, both shape functions.
 $bin study vibrating-bar --metric velocity_error --resolutions 16,32,64,128 --set shape_function=gimp --threads 1 --out "$out/vibrating-bar-gimp"
 $bin study vibrating-bar --metric velocity_error --resolutions 8,16,32 --set shape_function=linear --threads 1 --out "$out/vibrating-bar-linear"
-# MPM: the twin of the paper's pressurised cylinder, E_Σ against Lamé (192 cells: ~4 min idle).
+# MPM: the twin of the paper's pressurised cylinder, E_Σ against Lamé (192 cells: 11 min on one loaded thread).
 $bin study cylinder-mpm --metric stress_error --resolutions 24,48,96,192 --threads 1 --out "$out/cylinder-mpm"
 # ICE: Sod (non-dimensional), first vs second order advection.
 $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
