@@ -187,3 +187,23 @@ fn bad_pressure_loads_are_rejected_naming_the_field() {
         .to_string();
     assert!(err.contains("ramp_tme") || err.contains("loads"), "{err}");
 }
+
+#[test]
+fn only_a_region_symmetric_about_a_symmetry_face_may_cross_it() {
+    // The quarter annulus centred on the corner crosses x = 0 and y = 0 (symmetry): accepted.
+    assert!(mpmice_systems::setup::build(&cylinder(), 1).is_ok());
+    // Moved off the corner, the part beyond x = 0 is no mirror image: refused by name.
+    let mut s = cylinder();
+    if let mpmice_engine::scene::Shape::Annulus { center, .. } =
+        &mut s.materials[0].regions[0].shape
+    {
+        center[0] = 0.05;
+    }
+    let LoadSpec::Pressure { center, .. } = &mut s.loads[0];
+    center[0] = 0.05;
+    let err = mpmice_systems::setup::build(&s, 1)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("materials[0].regions[0].shape"), "{err}");
+}

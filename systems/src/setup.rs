@@ -210,12 +210,16 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
         let faces = scene.domain.boundaries.as_array();
         for d in 0..dim {
             let tol = 1e-12 * (upper[d] - grid.lower[d]);
-            // A symmetry face stands for the mirror image beyond it: a region may extend past
-            // it (the quarter of an annulus centred on the corner); the lattice seeds only
-            // inside the grid.
-            let mirrored = |slot: usize| faces[slot] == mpmice_engine::scene::FaceBc::Symmetry;
-            if (lo[d] < grid.lower[d] - tol && !mirrored(2 * d))
-                || (hi[d] > upper[d] + tol && !mirrored(2 * d + 1))
+            // A symmetry face stands for the mirror image beyond it: a region symmetric about
+            // that plane (its bounding box centred on it, e.g. the quarter of an annulus
+            // centred on the corner) may extend past it; the lattice seeds only inside the
+            // grid, and the part cut off is the mirror image of the part kept.
+            let mirrored = |slot: usize, plane: f64| {
+                faces[slot] == mpmice_engine::scene::FaceBc::Symmetry
+                    && (0.5 * (lo[d] + hi[d]) - plane).abs() <= tol
+            };
+            if (lo[d] < grid.lower[d] - tol && !mirrored(2 * d, grid.lower[d]))
+                || (hi[d] > upper[d] + tol && !mirrored(2 * d + 1, upper[d]))
             {
                 return Err(SceneError::new(
                     format!("materials[{i}].regions[{j}].shape"),
