@@ -207,3 +207,35 @@ fn only_a_region_symmetric_about_a_symmetry_face_may_cross_it() {
         .to_string();
     assert!(err.contains("materials[0].regions[0].shape"), "{err}");
 }
+
+#[test]
+fn the_nodal_bore_force_is_the_pressure_integrated_over_the_quarter_bore() {
+    // At full pressure from t = 0: Σ_i f_ext,i = Σ_p P A_p r̂_p (partition of unity), which
+    // must approximate ∫₀^{π/2} P r̂ R dθ = P R (1, 1) per metre of thickness.
+    let mut s = cylinder()
+        .with_overrides(&["resolution=24".into()])
+        .unwrap();
+    let LoadSpec::Pressure { ramp_time, .. } = &mut s.loads[0];
+    *ramp_time = 0.0;
+    let mut sim = mpmice_systems::setup::build(&s, 1).unwrap();
+    sim.step().unwrap();
+    let nodes = sim
+        .world
+        .query::<&mpmice_engine::components::NodeFields>()
+        .iter(&sim.world)
+        .next()
+        .unwrap()
+        .clone();
+    let total = nodes.f_ext.iter().fold(glam::DVec3::ZERO, |a, f| a + *f);
+    let expect = 19.4e6 * 0.5;
+    let rel = (
+        (total.x - expect) / expect,
+        (total.y - expect) / expect,
+        total.z,
+    );
+    eprintln!("Σ f_ext = {total:?}, relative error {rel:?}");
+    assert!(
+        rel.0.abs() < 1e-3 && rel.1.abs() < 1e-3 && rel.2 == 0.0,
+        "{rel:?}"
+    );
+}
