@@ -234,8 +234,11 @@ fn the_nodal_bore_force_is_the_pressure_integrated_over_the_quarter_bore() {
         total.z,
     );
     eprintln!("Σ f_ext = {total:?}, relative error {rel:?}");
+    // Quadrature error of the nearest-arc shares: measured 5.7e-5 at 24 cells.
     assert!(
-        rel.0.abs() < 1e-3 && rel.1.abs() < 1e-3 && rel.2 == 0.0,
+        rel.0.abs() < 2e-4 && rel.1.abs() < 2e-4 && rel.2 == 0.0,
         "{rel:?}"
     );
+    // The lattice is symmetric under x ↔ y, and so must the load be.
+    assert!((total.x - total.y).abs() < 1e-12 * expect, "{total:?}");
 }
