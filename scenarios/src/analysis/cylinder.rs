@@ -18,6 +18,8 @@
 //! * [`displacement_metrics`]`(spec, P, x0, x, h_p)` → [`DisplacementMetrics`]: mean radial
 //!   displacement of the particles within h_p of r_i and of r_o against the exact u at their
 //!   reference radii.
+//! * [`solid_metrics`]`(spec, P, particles, h_p)`: all of the above as `summary.json`
+//!   entries with the names this scene uses (`stress_error`, …, `inner_pressure`, `u_inner`).
 //! * [`sigma_profile`]`(spec, P, x, σ, h_p)` → rows (r, σ_r, σ_θ, exact σ_r, exact σ_θ) of the
 //!   particle row nearest the x-axis; [`profile_csv`] and [`profile_svg`] format them.
 //! * [`CylinderSpec::from_scene`] reads the centre and radii from the `[analysis]` table and
@@ -263,6 +265,37 @@ pub fn displacement_metrics(
         outer: mean(so, no),
         outer_exact: mean(soe, no),
     }
+}
+
+/// The accuracy metrics of one solid as `summary.json` entries: `stress_error` (E_Σ),
+/// `stress_error_l2`, `stress_error_max`, `stress_error_rtheta` (E_rθ), `pressure_error`
+/// (E_p), `inner_pressure` (= `pressure`), `u_inner`, `u_inner_exact`, `u_inner_error`
+/// (relative), and the same for `u_outer`. `spacing` is the particle spacing h_p (the depth of
+/// the surface layers of [`displacement_metrics`]). The coupled scene calls this with its
+/// measured bore pressure, so both cylinders report the same names.
+pub fn solid_metrics(
+    spec: &CylinderSpec,
+    pressure: f64,
+    p: &Particles,
+    spacing: f64,
+) -> Map<String, Value> {
+    let m = stress_metrics(spec, pressure, &p.x, &p.stress);
+    let u = displacement_metrics(spec, pressure, &p.x0, &p.x, spacing);
+    let rel = |a: f64, b: f64| (a - b) / b;
+    let mut out = Map::new();
+    out.insert("stress_error".into(), json!(m.stress_error));
+    out.insert("stress_error_l2".into(), json!(m.stress_error_l2));
+    out.insert("stress_error_max".into(), json!(m.stress_error_max));
+    out.insert("stress_error_rtheta".into(), json!(m.stress_error_rtheta));
+    out.insert("pressure_error".into(), json!(m.pressure_error));
+    out.insert("inner_pressure".into(), json!(pressure));
+    out.insert("u_inner".into(), json!(u.inner));
+    out.insert("u_inner_exact".into(), json!(u.inner_exact));
+    out.insert("u_inner_error".into(), json!(rel(u.inner, u.inner_exact)));
+    out.insert("u_outer".into(), json!(u.outer));
+    out.insert("u_outer_exact".into(), json!(u.outer_exact));
+    out.insert("u_outer_error".into(), json!(rel(u.outer, u.outer_exact)));
+    out
 }
 
 /// One particle of the σ(r) profile.
@@ -578,7 +611,6 @@ impl Analysis for Cylinder {
         };
         self.pressure = pressure;
         let m = stress_metrics(&self.spec, pressure, &p.x, &p.stress);
-        let u = displacement_metrics(&self.spec, pressure, &p.x0, &p.x, spacing);
         self.rows = sigma_profile(&self.spec, pressure, &p.x, &p.stress, 0.5 * spacing);
         let (kinetic, strain) = super::mpm::solid_energies(world);
         let ratio = kinetic / strain;
@@ -586,19 +618,7 @@ impl Analysis for Cylinder {
         let change = self.window_start_error.map_or(f64::NAN, |(_, e0)| {
             (m.stress_error - e0).abs() / m.stress_error
         });
-        let rel = |a: f64, b: f64| (a - b) / b;
-        out.insert("stress_error".into(), json!(m.stress_error));
-        out.insert("stress_error_l2".into(), json!(m.stress_error_l2));
-        out.insert("stress_error_max".into(), json!(m.stress_error_max));
-        out.insert("stress_error_rtheta".into(), json!(m.stress_error_rtheta));
-        out.insert("pressure_error".into(), json!(m.pressure_error));
-        out.insert("inner_pressure".into(), json!(pressure));
-        out.insert("u_inner".into(), json!(u.inner));
-        out.insert("u_inner_exact".into(), json!(u.inner_exact));
-        out.insert("u_inner_error".into(), json!(rel(u.inner, u.inner_exact)));
-        out.insert("u_outer".into(), json!(u.outer));
-        out.insert("u_outer_exact".into(), json!(u.outer_exact));
-        out.insert("u_outer_error".into(), json!(rel(u.outer, u.outer_exact)));
+        out.append(&mut solid_metrics(&self.spec, pressure, p, spacing));
         out.insert("kinetic_energy".into(), json!(kinetic));
         out.insert("strain_energy".into(), json!(strain));
         out.insert("kinetic_to_strain_energy".into(), json!(ratio));
