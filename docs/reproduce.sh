@@ -13,6 +13,9 @@ $bin study vibrating-bar --metric velocity_error --resolutions 16,32,64,128 --se
 $bin study vibrating-bar --metric velocity_error --resolutions 8,16,32 --set shape_function=linear --threads 1 --out "$out/vibrating-bar-linear"
 # MPM: the twin of the paper's pressurised cylinder, E_Σ against Lamé (192 cells: 11 min on one loaded thread).
 $bin study cylinder-mpm --metric stress_error --resolutions 24,48,96,192 --threads 1 --out "$out/cylinder-mpm"
+# ... and its σ_r, σ_θ profile against Lamé at the paper's Δx = 0.025 m (the paper's Fig. 2a).
+$bin run cylinder-mpm --set output.vtk=false --threads 1 --quiet --out out/cylinder-mpm-48
+cp out/cylinder-mpm-48/sigma_profile.csv out/cylinder-mpm-48/sigma_profile.svg "$out/cylinder-mpm/"
 # ICE: Sod (non-dimensional), first vs second order advection.
 $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
 # ICE: the reference implementation's own tube, grid for grid with its published L1 numbers.
