@@ -116,10 +116,17 @@ fn run_writes_vtk_series_and_summary_with_contract_keys() {
 fn invalid_input_exits_2_and_names_the_field() {
     let dir = tmp("invalid");
     let scene = scene_file(&dir);
-    let cases: [(&[&str], &[&str]); 7] = [
+    let cases: [(&[&str], &[&str]); 8] = [
         (
             &["--set", "effects=[\"solid_mechanics\", \"heat_source\"]"],
-            &["effects", "heat_source", "not implemented"],
+            &["heat_source", "needs a [heat_source] table"],
+        ),
+        (
+            &[
+                "--set",
+                "heat_source={ material = 0, power = 1.0, end = 1.0 }",
+            ],
+            &["heat_source.material", "not a fluid"],
         ),
         (
             &["--set", "materials.0.density=-1"],

@@ -8,7 +8,7 @@ use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpmice_engine::components::SharedCells;
 use mpmice_engine::error::{SceneError, SceneErrors};
-use mpmice_engine::resources::{GridRes, SimClock};
+use mpmice_engine::resources::{GridRes, SimClock, TimeStepControl};
 use mpmice_engine::scene::Scene;
 use mpmice_engine::schedule::Step;
 use mpmice_systems::models::ModelRegistry;
@@ -65,6 +65,8 @@ pub struct Summary {
     pub metrics: Map<String, Value>,
     /// Conservation checks.
     pub invariants: Map<String, Value>,
+    /// The time steps taken: first, smallest (and what limited it, at which step), largest.
+    pub time_step: Map<String, Value>,
     /// `"ok"` or a diagnosis.
     pub status: String,
 }
@@ -161,8 +163,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let mut io_error: Option<std::io::Error> = None;
     let io_failed = std::sync::atomic::AtomicBool::new(false);
     let t0 = Instant::now();
+    let mut steps_taken = TimeStepStats::default();
 
     let result = {
+        let steps_taken = &mut steps_taken;
         let writer = &mut writer;
         let analysis = &mut analysis;
         let io_error = &mut io_error;
@@ -181,6 +185,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
                     a.observe(w);
                 }
                 let c = w.resource::<SimClock>().clone();
+                steps_taken.observe(&c, &w.resource::<TimeStepControl>().limited_by);
                 let finished = c.time >= end * (1.0 - 1e-12);
                 if let Some(wr) = writer.as_mut()
                     && (c.time >= next_frame * (1.0 - 1e-9) || (finished && frames == 0))
@@ -223,6 +228,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         .as_mut()
         .map(|a| a.finish(&sim.world))
         .unwrap_or_default();
+    if let (Some(dir), Some(a)) = (&opts.out_dir, analysis.as_ref()) {
+        a.write_files(dir)?;
+    }
     let clock = sim.clock().clone();
     let summary = Summary {
         scenario: scene.name.clone(),
@@ -236,6 +244,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         particles,
         metrics,
         invariants: invariant_report(&totals0, &totals1, &mut sim.world),
+        time_step: steps_taken.report(),
         status,
     };
     if let Some(dir) = &opts.out_dir {
@@ -339,4 +348,37 @@ pub fn step_shares(sim: &mpmice_engine::sim::Simulation) -> Map<String, Value> {
         }
     }
     m
+}
+
+/// The time steps of a run: first, smallest with its limiter and step, largest.
+#[derive(Default)]
+struct TimeStepStats {
+    first: Option<f64>,
+    min: Option<(f64, u64, String)>,
+    max: f64,
+}
+
+impl TimeStepStats {
+    fn observe(&mut self, clock: &SimClock, limited_by: &str) {
+        let dt = clock.dt;
+        self.first.get_or_insert(dt);
+        // the last step is cut to reach the end time exactly: not a stability limit
+        let last = clock.time >= clock.end_time * (1.0 - 1e-12);
+        if !last && self.min.as_ref().is_none_or(|(m, _, _)| dt < *m) {
+            self.min = Some((dt, clock.step, limited_by.to_string()));
+        }
+        self.max = self.max.max(dt);
+    }
+
+    fn report(&self) -> Map<String, Value> {
+        let mut m = Map::new();
+        m.insert("first".into(), json!(self.first));
+        if let Some((dt, step, by)) = &self.min {
+            m.insert("min".into(), json!(dt));
+            m.insert("min_at_step".into(), json!(step));
+            m.insert("min_limited_by".into(), json!(by));
+        }
+        m.insert("max".into(), json!(self.max));
+        m
+    }
 }

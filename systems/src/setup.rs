@@ -13,7 +13,7 @@ use mpmice_engine::grid::Grid;
 use mpmice_engine::resources::{
     Boundaries, GridRes, Physics, RunStatus, SimClock, TimeStepControl,
 };
-use mpmice_engine::scene::{FaceBc, Scene, Shape};
+use mpmice_engine::scene::{Scene, Shape};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use mpmice_engine::sim::Simulation;
 
@@ -124,6 +124,9 @@ pub fn build_builder_on(
     }
     if effects.has(Effect::SolidMechanics) {
         crate::mpm::schedule(&mut b, scene, force_path)?;
+        if effects.has(Effect::SurfacePressure) {
+            crate::mpm::surface_pressure::schedule(&mut b, scene, force_path)?;
+        }
     }
     // The constitutive models join step 13 after the particle update (update stress last).
     for (install, entity) in installers {
@@ -216,13 +219,20 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
             ),
             Shape::Everywhere => (grid.lower, upper),
         };
-        // a body may extend past a symmetry plane (the domain holds its mirror half)
         let faces = scene.domain.boundaries.as_array();
         for d in 0..dim {
             let tol = 1e-12 * (upper[d] - grid.lower[d]);
-            let below = lo[d] < grid.lower[d] - tol && faces[2 * d] != FaceBc::Symmetry;
-            let above = hi[d] > upper[d] + tol && faces[2 * d + 1] != FaceBc::Symmetry;
-            if below || above {
+            // A symmetry face stands for the mirror image beyond it: a region symmetric about
+            // that plane (its bounding box centred on it, e.g. the quarter of an annulus
+            // centred on the corner) may extend past it; the lattice seeds only inside the
+            // grid, and the part cut off is the mirror image of the part kept.
+            let mirrored = |slot: usize, plane: f64| {
+                faces[slot] == mpmice_engine::scene::FaceBc::Symmetry
+                    && (0.5 * (lo[d] + hi[d]) - plane).abs() <= tol
+            };
+            if (lo[d] < grid.lower[d] - tol && !mirrored(2 * d, grid.lower[d]))
+                || (hi[d] > upper[d] + tol && !mirrored(2 * d + 1, upper[d]))
+            {
                 return Err(SceneError::new(
                     format!("materials[{i}].regions[{j}].shape"),
                     format!(

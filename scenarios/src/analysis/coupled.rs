@@ -1,14 +1,11 @@
-//! Analyses of the coupled (MPM–ICE) scenes: the pressurized cylinder against the Lamé
-//! solution (validation.md §1.5), and the health of a coupled state (Σθ = 1, masses, speeds).
+//! Analyses of the coupled (MPM–ICE) scenes: the measured gas pressure the cylinder's Lamé
+//! analysis ([`super::cylinder`]) uses, and the health of a coupled state (Σθ = 1, masses,
+//! speeds).
 
 use super::Analysis;
-use crate::exact::lame::Lame;
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, Particles, Phase, SharedCells};
-use mpmice_engine::error::SceneError;
-use mpmice_engine::resources::{GridRes, SimClock};
-use mpmice_engine::scene::Scene;
-use serde::Deserialize;
+use mpmice_engine::resources::GridRes;
 use serde_json::{Map, Value, json};
 
 /// The entity of material `index`.
@@ -33,150 +30,6 @@ pub fn gas_gauge_pressure(world: &World, gas: usize, min_theta: f64, p_ref: f64)
         }
     }
     (m > 0.0).then(|| mp / m)
-}
-
-/// Parameters of [`Cylinder`].
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CylinderParams {
-    /// Index of the solid material.
-    pub solid: usize,
-    /// Index of the inner (pressurizing) gas.
-    pub gas: usize,
-    /// r_i (m).
-    pub inner_radius: f64,
-    /// r_o (m).
-    pub outer_radius: f64,
-}
-
-/// The cylinder's metrics at the end of the run (validation.md §1.5) with the measured inner
-/// pressure, plus the history needed for the quasi-static check.
-pub struct Cylinder {
-    p: CylinderParams,
-    youngs: f64,
-    poisson: f64,
-    p_ref: f64,
-    end_time: f64,
-    /// (t, E_Σ) samples over the last 0.5 ms.
-    tail: Vec<(f64, f64)>,
-}
-
-/// Start of the quasi-static sampling window before the end (s).
-const TAIL: f64 = 0.5e-3;
-
-impl Cylinder {
-    /// From the scene's analysis table.
-    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
-        let p: CylinderParams = super::params(scene)?;
-        if !(p.inner_radius > 0.0 && p.outer_radius > p.inner_radius) {
-            return Err(SceneError::new(
-                "analysis.outer_radius",
-                "needs 0 < inner_radius < outer_radius",
-            ));
-        }
-        let (youngs, poisson) = match scene.materials.get(p.solid).and_then(|m| m.model.as_ref()) {
-            Some(
-                mpmice_engine::scene::ConstitutiveSpec::NeoHookean {
-                    youngs_modulus,
-                    poisson_ratio,
-                    ..
-                }
-                | mpmice_engine::scene::ConstitutiveSpec::LinearElastic {
-                    youngs_modulus,
-                    poisson_ratio,
-                },
-            ) => (*youngs_modulus, *poisson_ratio),
-            _ => {
-                return Err(SceneError::new(
-                    "analysis.solid",
-                    "must be a linear-elastic or neo-Hookean solid material",
-                ));
-            }
-        };
-        Ok(Self {
-            p,
-            youngs,
-            poisson,
-            p_ref: scene.reference_pressure,
-            end_time: scene.end_time,
-            tail: Vec::new(),
-        })
-    }
-
-    fn lame(&self, press: f64) -> Lame {
-        Lame {
-            r_i: self.p.inner_radius,
-            r_o: self.p.outer_radius,
-            press,
-            youngs: self.youngs,
-            poisson: self.poisson,
-        }
-    }
-
-    fn inner_pressure(&self, world: &World) -> Option<f64> {
-        gas_gauge_pressure(world, self.p.gas, 0.99, self.p_ref)
-    }
-
-    fn particles<'w>(&self, world: &'w World) -> Option<&'w Particles> {
-        world.get::<Particles>(material(world, self.p.solid)?)
-    }
-}
-
-impl Analysis for Cylinder {
-    fn observe(&mut self, world: &World) {
-        let t = world.resource::<SimClock>().time;
-        if t < self.end_time - TAIL {
-            return;
-        }
-        if let (Some(pr), Some(p)) = (self.inner_pressure(world), self.particles(world)) {
-            let lame = self.lame(pr);
-            self.tail.push((t, lame.errors(p).stress_error));
-        }
-    }
-
-    fn finish(&mut self, world: &World) -> Map<String, Value> {
-        let mut m = Map::new();
-        let (Some(pr), Some(p)) = (self.inner_pressure(world), self.particles(world)) else {
-            return m;
-        };
-        let lame = self.lame(pr);
-        let e = lame.errors(p);
-        m.insert("stress_error".into(), json!(e.stress_error));
-        m.insert("stress_error_rtheta".into(), json!(e.stress_error_rtheta));
-        m.insert("pressure_error".into(), json!(e.pressure_error));
-        m.insert("inner_pressure".into(), json!(pr));
-        let (kin, strain) = super::mpm::solid_energies(world);
-        let (lo, hi) = self
-            .tail
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, e)| {
-                (a.min(*e), b.max(*e))
-            });
-        let drift = if self.tail.is_empty() {
-            f64::NAN
-        } else {
-            (hi - lo) / e.stress_error
-        };
-        let ratio = kin / strain;
-        m.insert(
-            "quasi_static".into(),
-            json!({
-                "ok": ratio < 1e-6 && drift < 0.01,
-                "kinetic_to_strain_energy": ratio,
-                "stress_error_change_last_0.5ms": drift,
-            }),
-        );
-        m.insert(
-            "radial_displacement".into(),
-            json!({
-                "inner": e.displacement_inner,
-                "inner_exact": lame.displacement(self.p.inner_radius),
-                "outer": e.displacement_outer,
-                "outer_exact": lame.displacement(self.p.outer_radius),
-            }),
-        );
-        m
-    }
 }
 
 /// Health of a coupled state over the run: largest particle speed and cell speed of any

@@ -152,10 +152,11 @@ pub fn cylinder() -> Scene {
     s.output.frames = 8;
     s.analysis = toml::toml! {
         type = "cylinder"
-        solid = 0
-        gas = 2
+        center = [0.0, 0.0, 0.0]
         inner_radius = 0.5
         outer_radius = 1.0
+        material = 0
+        gas = 2
     };
     s
 }

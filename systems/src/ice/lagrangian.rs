@@ -413,8 +413,8 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     // exchange and step 11, so that each loop's division chains overlap across cells
     let mut inv_m = [[0.0; MAX_MATERIALS]; TILE];
     let mut inv_sk = [0.0; TILE];
-    // per cell of the tile: W − C − Σ_m ½ M_m |u_m⁰|² and 1/Σ_m M_m (the mixture's share)
-    let mut rest_less_ke0 = [0.0; TILE];
+    // per cell of the tile: W − C + Σ_m ½ M_m |u_m⁰|² and 1/Σ_m M_m (the mixture's share)
+    let mut rest_and_ke0 = [0.0; TILE];
     let mut inv_mass_sums = [0.0; TILE];
     let range = l.interior_i();
     let mut t_start = range.start;
@@ -490,7 +490,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 ke0 += 0.5 * mass[m][c] * u.dot(u);
                 mass_sum += mass[m][c];
             }
-            rest_less_ke0[ti] = press_work - compression_work - ke0;
+            rest_and_ke0[ti] = press_work - compression_work + ke0;
             inv_mass_sums[ti] = 1.0 / mass_sum;
             inv_sk[ti] = inv_sum_kappa;
             let inv_mass = &mut inv_m[ti];
@@ -564,7 +564,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             for m in 0..nm {
                 ke1 += 0.5 * m_c[m] * u[m].dot(u[m]);
             }
-            let heat_per_mass = (rest_less_ke0[ti] - ke1) * inv_mass_sums[ti];
+            let heat_per_mass = (rest_and_ke0[ti] - ke1) * inv_mass_sums[ti];
             for m in 0..nm {
                 if !solid[m] {
                     t[m] += heat_per_mass * inv_cv[m];
