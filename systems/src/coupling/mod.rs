@@ -120,11 +120,11 @@ pub fn spawn_solid_cells(world: &mut World, grid: &Grid, bcs: &[FaceBc; 6], enti
     let tiny = TINY_SOLID_DENSITY * vol;
     let t_default = p.temp.first().copied().unwrap_or(300.0);
     let rho0 = eos.density0;
-    for c in 0..n {
+    for (c, tm) in temp_mass.iter().enumerate() {
         let m = cf.mass[c];
         if m > 0.0 {
             cf.vel[c] /= m;
-            cf.temp[c] = temp_mass[c] / m;
+            cf.temp[c] = tm / m;
         } else {
             cf.temp[c] = t_default;
         }

@@ -210,7 +210,7 @@ pub fn exchange_to_nodes<const D: usize>(
     let grid = &grid.0;
     let l = Layout::new(grid);
     let dt = clock.dt;
-    if !(dt > 0.0) {
+    if dt.is_nan() || dt <= 0.0 {
         return;
     }
     let inv_dt = 1.0 / dt;
@@ -245,7 +245,7 @@ pub fn exchange_to_nodes<const D: usize>(
             .for_each(|(r, ((m, vn), a))| {
                 let (j, k) = (r % node_dims[1], r / node_dims[1]);
                 for i in 0..m.len() {
-                    if !(m[i] > 0.0) {
+                    if m[i] <= 0.0 {
                         continue;
                     }
                     let ijk = [i, j, k];

@@ -17,12 +17,19 @@ use mpmice_engine::resources::{GridRes, RunStatus, SimClock, TimeStepControl};
 use mpmice_engine::schedule::Step;
 use rayon::prelude::*;
 
+/// What the time step reads of each fluid.
+type FluidSpeedItem = (
+    &'static Material,
+    Ref<'static, CellFields>,
+    Option<&'static AdvectionScratch>,
+);
+
 /// Propose the acoustic (and viscous) stable time step.
 pub fn ice_time_step(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     mut ctl: ResMut<TimeStepControl>,
-    q: Query<(&Material, Ref<CellFields>, Option<&AdvectionScratch>), With<FluidEos>>,
+    q: Query<FluidSpeedItem, With<FluidEos>>,
 ) {
     let l = Layout::new(&grid.0);
     let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);

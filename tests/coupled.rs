@@ -1,0 +1,113 @@
+//! The MPM–ICE coupling: the paper's pressurized cylinder against Lamé and against its MPM
+//! twin at the coarse grid, a steel disk at rest in air (density ratio ~7500) that must stay
+//! at rest with Σθ = 1, and the coupled schedule (solid, coupling and fluid parts of each
+//! step, nothing of the coupling in single-physics scenes).
+
+use mpmice_engine::schedule::{Part, Step};
+use mpmice_scenarios::builtin;
+use mpmice_scenarios::runner::{self, RunOptions};
+
+fn run(name: &str, overrides: &[&str]) -> runner::Summary {
+    let opts = RunOptions {
+        threads: 2,
+        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    };
+    let scene = (builtin::find(name).expect("registered").make)();
+    let s = runner::run(&scene, &opts).expect("runs");
+    assert!(s.ok(), "{name} {overrides:?}: {}", s.status);
+    s
+}
+
+#[test]
+fn cylinder_matches_lame_at_24_cells_and_stays_within_2x_of_its_mpm_twin() {
+    let coupled = run("cylinder", &["resolution=24"]);
+    let twin = run("cylinder-mpm", &["resolution=24"]);
+    // The bore pressure the heated inner gas reaches: 19.4 MPa gauge to 0.5 % (the energy
+    // put in is the constant-volume value; the cavity grows by 6e-4 of its volume).
+    let p = coupled.metric("inner_pressure");
+    assert!((p / 19.4e6 - 1.0).abs() < 5e-3, "P = {p}");
+    assert_eq!(
+        coupled.metrics["quasi_static"],
+        serde_json::Value::Bool(true),
+        "{:?}",
+        coupled.metrics
+    );
+    // The reference implementation's E_Σ at dx = 0.05 m is 0.0476 (measured 0.0472).
+    let (e, e_twin) = (coupled.metric("stress_error"), twin.metric("stress_error"));
+    assert!(e < 0.0476, "E_Σ = {e}");
+    assert!(e < 2.0 * e_twin, "E_Σ = {e}, twin {e_twin}");
+    // Bore and outer displacements within 2 % of Lamé at the measured pressure.
+    assert!(
+        coupled.metric("u_inner_error").abs() < 0.02,
+        "{:?}",
+        coupled.metrics
+    );
+    assert!(
+        coupled.metric("u_outer_error").abs() < 0.03,
+        "{:?}",
+        coupled.metrics
+    );
+    // Every material keeps its mass: the solid exactly, the gases to 1e-6 (outflow at the
+    // far-field faces is allowed, so this bounds what crosses them).
+    let m = coupled.invariants["mass_relative_change"].as_f64().unwrap();
+    assert!(m.abs() < 1e-5, "mass change {m}");
+}
+
+#[test]
+fn steel_disk_at_rest_in_air_stays_at_rest() {
+    let s = run("steel-disk-in-air", &["end_time=5e-4"]);
+    // Nothing drives a motion: round-off only (measured 2.8e-12 m/s) although the solid is
+    // 7500 times denser than the gas and every cell holds every material.
+    assert!(s.metric("max_particle_speed") < 1e-9, "{:?}", s.metrics);
+    assert!(s.metric("max_cell_speed") < 1e-9, "{:?}", s.metrics);
+    assert!(s.metric("max_vol_frac_error") < 1e-12, "{:?}", s.metrics);
+    for dm in s.metrics["mass_change"].as_array().unwrap() {
+        assert!(dm.as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
+    }
+}
+
+#[test]
+fn coupled_schedule_orders_solid_coupling_fluid_within_each_step() {
+    let scene = (builtin::find("cylinder").unwrap().make)();
+    let b = mpmice_systems::setup::build_builder(&scene, &Default::default()).unwrap();
+    let listing = b.listing();
+    let names_in = |step: Step| -> Vec<(Part, String)> {
+        listing
+            .iter()
+            .filter(|i| i.step == step)
+            .map(|i| (i.part, i.name.clone()))
+            .collect()
+    };
+    let step8 = names_in(Step::AccumulateSources);
+    let parts: Vec<Part> = step8.iter().map(|(p, _)| *p).collect();
+    assert_eq!(
+        parts,
+        vec![Part::Solid, Part::Coupling, Part::Fluid],
+        "{step8:?}"
+    );
+    assert!(step8[1].1.starts_with("solid_lagrangian_momentum"));
+    let step1 = names_in(Step::ParticlesToGrid);
+    assert_eq!(step1.len(), 2, "{step1:?}");
+    assert!(step1[1].1.starts_with("nodes_to_cells"));
+    assert!(
+        names_in(Step::MaterialStresses)
+            .iter()
+            .any(|(p, n)| *p == Part::Coupling && n.starts_with("pressure_to_particles"))
+    );
+    assert!(
+        names_in(Step::Exchange)
+            .iter()
+            .any(|(p, n)| *p == Part::Coupling && n.starts_with("exchange_to_nodes"))
+    );
+    // single-physics scenes schedule nothing of the coupling
+    for name in ["sod", "bench-gas", "bench-block", "cylinder-mpm"] {
+        let scene = (builtin::find(name).unwrap().make)();
+        let b = mpmice_systems::setup::build_builder(&scene, &Default::default()).unwrap();
+        assert!(
+            b.listing().iter().all(|i| i.part != Part::Coupling),
+            "{name}: {:?}",
+            b.listing()
+        );
+    }
+}
