@@ -16,6 +16,10 @@ $bin study cylinder-mpm --metric stress_error --resolutions 24,48,96,192 --threa
 # ... and its σ_r, σ_θ profile against Lamé at the paper's Δx = 0.025 m (the paper's Fig. 2a).
 $bin run cylinder-mpm --set output.vtk=false --threads 1 --quiet --out out/cylinder-mpm-48
 cp out/cylinder-mpm-48/sigma_profile.csv out/cylinder-mpm-48/sigma_profile.svg "$out/cylinder-mpm/"
+# MPM–ICE: the paper's pressurized cylinder (coupled), E_Σ against Lamé, and its σ profile at 48 cells.
+$bin study cylinder --metric stress_error --resolutions 24,48 --threads 2 --out "$out/cylinder"
+$bin run cylinder --set output.vtk=false --threads 2 --quiet --out out/cylinder-48
+cp out/cylinder-48/sigma_profile.csv out/cylinder-48/sigma_profile.svg "$out/cylinder/"
 # ICE: Sod (non-dimensional), first vs second order advection.
 $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
 # ICE: the reference implementation's own tube, grid for grid with its published L1 numbers.
