@@ -1,9 +1,19 @@
 //! Step 3: face-centred velocities of every material, the face momentum exchange (fused into
 //! the same pass over faces when the effect is on) and the face-velocity boundary conditions.
 //!
-//! u*_f = (ρ̄_L u_L + ρ̄_R u_R)/(ρ̄_L + ρ̄_R) − Δt v̂_f (p_eq,R − p_eq,L)/Δx + Δt g,
-//! v̂_f = 2 v_L v_R/(v_L + v_R), on every face bounding an interior cell (the domain-boundary
-//! faces are computed from the ghost state, then exchanged, then overwritten by the BCs).
+//! u*_f = (ρ̄_L u_L + ρ̄_R u_R)/(ρ̄_L + ρ̄_R) − Δt v̂_f (p_eq,R − p_eq,L)/Δx + Δt g, on every
+//! face bounding an interior cell (the domain-boundary faces are computed from the ghost
+//! state, then exchanged, then overwritten by the BCs).
+//!
+//! v̂_f is the material's specific volume on the face. One material: the reference's
+//! harmonic mean 2 v_L v_R/(v_L + v_R) = 2/(ρ_L + ρ_R). Several: its volume over its mass in
+//! the two cells, (θ_L + θ_R)/(ρ̄_L + ρ̄_R) (the mass-weighted mean of v_L, v_R), which is the
+//! same for a material filling both cells but weights each side by how much of the material
+//! is there. The harmonic mean takes a trace's micro-density at full weight: a trace of a
+//! cold, dense gas next to a contact (ρ = 118 kg/m³ against the gas's own 0.12 in a 1e3
+//! pressure-ratio air | helium tube) froze the gas's face velocity at the contact while the
+//! face pressures of step 6 accelerated it in the cell, so step 8's flux-form work
+//! (W − Σ K) fell below the kinetic energy given and the gas's temperature went negative.
 
 use super::bc::face_velocity_bcs;
 use super::eos::MAX_MATERIALS;
@@ -19,6 +29,13 @@ use mpmice_engine::resources::{Boundaries, GridRes, SimClock};
 #[inline]
 pub fn harmonic(a: f64, b: f64) -> f64 {
     2.0 * a * b / (a + b)
+}
+
+/// A material's specific volume on the face between two cells of a mixture: its volume over
+/// its mass there, V (θ_L + θ_R)/(M_L + M_R) (see the module doc).
+#[inline(always)]
+pub fn mixture_face_sp_vol(th_l: f64, th_r: f64, m_l: f64, m_r: f64, vol: f64) -> f64 {
+    vol * (th_l + th_r) / (m_l + m_r + 1e-100)
 }
 
 /// u*_f of one material on one face from its lower (`l`) and upper (`r`) cell: masses, normal
@@ -51,8 +68,9 @@ pub fn face_velocities(
     let dt = clock.dt;
     let p = &shared.press_eq;
     let grav = cfg.gravity;
+    let (mixture, vol) = (cfg.n_mat > 1, l.vol);
     for (cf, mut fv) in q.iter_mut() {
-        let (mass, vel, sv) = (&cf.mass, &cf.vel, &cf.sp_vol);
+        let (mass, vel, sv, th) = (&cf.mass, &cf.vel, &cf.sp_vol, &cf.vol_frac);
         let [a, b, c] = &mut fv.vel;
         par_rows(
             (&mut a[..], &mut b[..], &mut c[..]),
@@ -72,12 +90,17 @@ pub fn face_velocities(
                         for i in range {
                             let hi = start + i;
                             let lo = hi - s;
+                            let sp_vol_f = if mixture {
+                                mixture_face_sp_vol(th[lo], th[hi], mass[lo], mass[hi], vol)
+                            } else {
+                                harmonic(sv[lo], sv[hi])
+                            };
                             o[hi - off] = predicted_face_velocity(
                                 mass[lo],
                                 mass[hi],
                                 vel[lo][d],
                                 vel[hi][d],
-                                harmonic(sv[lo], sv[hi]),
+                                sp_vol_f,
                                 p[hi] - p[lo],
                                 kdx,
                                 g,
@@ -134,6 +157,7 @@ pub fn face_velocities_and_exchange(
         vel,
         sp_vol: sv,
         vol_frac: th,
+        vol: l.vol,
     };
     par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
                                                    mut o: PerMat<(
@@ -204,6 +228,8 @@ struct FaceCells<'a> {
     vel: [&'a [glam::DVec3]; MAX_MATERIALS],
     sp_vol: [&'a [f64]; MAX_MATERIALS],
     vol_frac: [&'a [f64]; MAX_MATERIALS],
+    /// Cell volume V (m³).
+    vol: f64,
 }
 
 /// u*_f of every material on a row of faces along axis `AXIS`, then their exchange; `N`
@@ -224,6 +250,7 @@ fn exchange_faces<const N: usize, const AXIS: usize>(
         vel,
         sp_vol: sv,
         vol_frac: th,
+        vol,
     } = *cells;
     let (s, kdx, g, dt) = (row.stride, row.kdx, row.g, row.dt);
     let len = row.end - row.first;
@@ -257,7 +284,11 @@ fn exchange_faces<const N: usize, const AXIS: usize>(
         let mut vh = [0.0; MAX_MATERIALS];
         let mut tf = [0.0; MAX_MATERIALS];
         for m in 0..nm {
-            vh[m] = harmonic(v_lo[m][i], v_hi[m][i]);
+            vh[m] = if nm > 1 {
+                mixture_face_sp_vol(t_lo[m][i], t_hi[m][i], m_lo[m][i], m_hi[m][i], vol)
+            } else {
+                harmonic(v_lo[m][i], v_hi[m][i])
+            };
             u[m] = predicted_face_velocity(
                 m_lo[m][i],
                 m_hi[m][i],

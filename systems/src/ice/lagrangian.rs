@@ -25,7 +25,9 @@
 //! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ; where
 //!   a fluid's |ΔP| exceeds 1 % of p + p∞ the first two terms are its isentrope,
 //!   M v ((p_eq + p∞)/(P + p∞))^{1/γ}, which the linear form approximates and which stays
-//!   positive (a trace next to a stiff solid can see ΔP ≫ p).
+//!   positive (a trace next to a stiff solid can see ΔP ≫ p); where the thermal terms
+//!   (N > 1) would remove more than half of the volume, the positive tail (Mv)²/(−4Δ),
+//!   continuous with the explicit update in value and slope.
 //! * Solids (coupled scenes): u_L starts from the velocity of their MPM grid update (see
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
@@ -610,7 +612,18 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     }
                 }
                 if nm > 1 {
-                    mv += dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+                    // The thermal change Δ: explicit, Mv + Δ, while it removes at most half
+                    // the volume; beyond, the tail (Mv)²/(−4Δ), which continues it with the
+                    // same value and slope at Δ = −Mv/2 and stays positive (the implicit
+                    // treatment of a sink, ~ 1/|Δ| as Patankar's (Mv)²/(Mv − Δ)): a trace
+                    // squeezed by its share f_θ Σθαṫ of a shocked gas's heating in one step
+                    // (4.6 Mv next to a 1e3 pressure-ratio contact) keeps a positive volume.
+                    let change = dt * vol * (th_al_td[m] - th_k * inv_sum_kappa * sum);
+                    mv = if change >= -0.5 * mv {
+                        mv + change
+                    } else {
+                        mv * mv / (-4.0 * change)
+                    };
                 }
                 let sv = mv * inv_mass[m];
                 if !(sv > 0.0) {
