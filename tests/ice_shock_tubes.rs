@@ -214,3 +214,50 @@ fn exchange_relaxation_decays_at_the_exact_discrete_rate_for_any_k() {
         assert!(de.abs() <= 1e-13, "K = 1e{e}: total energy change {de:e}");
     }
 }
+
+#[test]
+fn water_tube_converges_to_the_exact_stiffened_gas_solution() {
+    // One stiffened gas (γ = 4.4, p∞ = 6e8 Pa), 1e9 | 1e5 Pa at ρ = 1000: the temperature
+    // update and conserved → primitive use e = c_v T + p∞/ρ. Before they did (e = c_v T), the
+    // run converged to u* +37 %, p* −8 % with the shock at 1315 m/s (exact 1967).
+    let mut err = [vec![], vec![], vec![]];
+    eprintln!(
+        "water-tube:  cells  L1 rho      L1 u        L1 p        u* err     p* err     shock speed err  energy change"
+    );
+    for n in RESOLUTIONS {
+        let s = run_scene("water-tube", &sets(&[("resolution", n.to_string())]));
+        let (du, dp, ds) = (
+            s.metric("star_velocity_error"),
+            s.metric("star_pressure_error"),
+            s.metric("shock_speed_error"),
+        );
+        let de = s.invariant("energy_relative_change");
+        eprintln!(
+            "            {n:5}  {:.4e}  {:.4e}  {:.4e}  {du:+.2e}  {dp:+.2e}  {ds:+.2e}        {de:+.1e}",
+            s.metric("l1_density"),
+            s.metric("l1_velocity"),
+            s.metric("l1_pressure"),
+        );
+        for (k, key) in ["l1_density", "l1_velocity", "l1_pressure"]
+            .iter()
+            .enumerate()
+        {
+            err[k].push(s.metric(key));
+        }
+        // closed tube: total energy Σ M (e(ρ, T) + ½u²) moves only through faces
+        assert!(de.abs() < 1e-12, "{n} cells: energy change {de:e}");
+        if n >= 400 {
+            // the star state and the shock within a few per cent
+            for (what, e) in [("u*", du), ("p*", dp), ("shock speed", ds)] {
+                assert!(e.abs() < 0.02, "{n} cells: {what} error {e:+.3e}");
+            }
+        }
+    }
+    for (k, name) in ["ρ", "u", "p"].iter().enumerate() {
+        eprintln!(
+            "water-tube L1({name}) fitted order {:.3}",
+            fitted_order(&RESOLUTIONS, &err[k])
+        );
+        assert_falls(&format!("water-tube L1({name})"), &err[k]);
+    }
+}

@@ -63,6 +63,11 @@ pub fn all() -> Vec<Builtin> {
             make: crate::scenes::shock_tubes::sod_si,
         },
         Builtin {
+            name: "water-tube",
+            description: "ICE: stiffened-gas water shock tube 1e9 | 1e5 Pa vs the exact solution",
+            make: crate::scenes::shock_tubes::water_tube,
+        },
+        Builtin {
             name: "air-helium",
             description: "two-material air | helium shock tube, exact two-γ Riemann solution",
             make: crate::scenes::shock_tubes::air_helium,

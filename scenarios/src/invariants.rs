@@ -2,13 +2,15 @@
 //! material, over particles (solids) and interior cells (fluids).
 //!
 //! Energy = kinetic + strain (solids, from the constitutive model's ψ) + internal (fluids,
-//! M·c_v·T) + gravitational potential −m g·x.
+//! M·e(ρ, T) from the fluid's own EOS at ρ = 1/v: c_v T for an ideal gas, c_v T + p∞/ρ for a
+//! stiffened gas) + gravitational potential −m g·x.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{CellFields, Material, Particles, Phase};
 use mpmice_engine::par::sum_by;
 use mpmice_engine::resources::{GridRes, Physics};
+use mpmice_systems::ice::eos::FluidEos;
 use mpmice_systems::models::StrainEnergyProbe;
 use serde::Serialize;
 
@@ -51,6 +53,7 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
         Option<&CellFields>,
         Option<&StrainEnergyProbe>,
     )>();
+    let eos_of = |world: &World, e: Entity| world.entity(e).get::<FluidEos>().copied();
     let items: Vec<_> = q
         .iter(world)
         .map(|(e, m, _, _, probe)| (e, m.clone(), probe.copied()))
@@ -78,6 +81,12 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
             let cells: Vec<usize> = grid.interior_cells().collect();
             let n = cells.len();
             let cv = mat.specific_heat;
+            // the fluid's own e(ρ, T); c_v T if the entity carries no EOS
+            let eos = eos_of(world, e);
+            let specific_energy = |i: usize| match &eos {
+                Some(f) => f.internal_energy(1.0 / c.sp_vol[cells[i]], c.temp[cells[i]]),
+                None => cv * c.temp[cells[i]],
+            };
             t.mass = sum_by(n, |i| c.mass[cells[i]]);
             for d in 0..3 {
                 t.momentum[d] = sum_by(n, |i| c.mass[cells[i]] * c.vel[cells[i]][d]);
@@ -85,7 +94,7 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
             t.kinetic = sum_by(n, |i| {
                 0.5 * c.mass[cells[i]] * c.vel[cells[i]].length_squared()
             });
-            t.stored = sum_by(n, |i| c.mass[cells[i]] * cv * c.temp[cells[i]]);
+            t.stored = sum_by(n, |i| c.mass[cells[i]] * specific_energy(i));
             t.potential = sum_by(n, |i| {
                 -c.mass[cells[i]] * g.dot(grid.cell_center(grid.cell_ijk(cells[i])))
             });

@@ -29,7 +29,8 @@
 //!   heat).
 
 use super::{Analysis, params};
-use crate::exact::riemann::{GasState, RiemannSolution, Wave, try_solve};
+use crate::exact::riemann::Wave;
+use crate::exact::stiffened::{StiffenedSolution, StiffenedState, try_solve_stiffened};
 use bevy_ecs::world::World;
 use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
 use mpmice_engine::error::SceneError;
@@ -48,15 +49,19 @@ struct StateParams {
     u: f64,
     p: f64,
     gamma: f64,
+    /// Stiffening pressure p∞ of a stiffened gas (0, the default: an ideal gas).
+    #[serde(default)]
+    p_inf: f64,
 }
 
-impl From<StateParams> for GasState {
+impl From<StateParams> for StiffenedState {
     fn from(s: StateParams) -> Self {
-        GasState {
+        StiffenedState {
             rho: s.rho,
             u: s.u,
             p: s.p,
             gamma: s.gamma,
+            p_inf: s.p_inf,
         }
     }
 }
@@ -88,7 +93,7 @@ fn fluids(world: &World) -> Vec<(usize, f64, &CellFields)> {
 /// Shock tube against the exact Riemann solution.
 pub struct RiemannTube {
     x0: f64,
-    exact: RiemannSolution,
+    exact: StiffenedSolution,
     interface_cells: Option<usize>,
 }
 
@@ -96,7 +101,7 @@ impl RiemannTube {
     /// From the scene's `[analysis]` table.
     pub fn new(scene: &Scene) -> Result<Self, SceneError> {
         let p: TubeParams = params(scene)?;
-        let exact = try_solve(p.left.into(), p.right.into())
+        let exact = try_solve_stiffened(p.left.into(), p.right.into())
             .map_err(|m| SceneError::new("analysis.left", m))?;
         Ok(Self {
             x0: p.x0,
@@ -109,7 +114,7 @@ impl RiemannTube {
 impl RiemannTube {
     /// |u*|, or the larger initial speed if that is larger (u* = 0 in symmetric problems).
     fn velocity_scale(&self) -> f64 {
-        let (l, r) = self.exact.states();
+        let (l, r) = self.exact.shifted().states();
         self.exact
             .u_star()
             .abs()
@@ -150,6 +155,15 @@ impl Analysis for RiemannTube {
             f64::NEG_INFINITY,
         );
         let mut nonfinite = 0usize;
+        // the right-moving shock's position: where p last exceeds ½(p* + p_R) from the left
+        let right_shock = match self.exact.waves().1 {
+            Wave::Shock { speed } if t > 0.0 => Some(speed),
+            _ => None,
+        };
+        let p_right = self.exact.sample(f64::INFINITY).2;
+        let p_mid = 0.5 * (p_star + p_right);
+        let mut shock_at: Option<f64> = None;
+        let mut prev: Option<(f64, f64)> = None;
         for c in grid.interior_cells() {
             let x = grid.cell_center(grid.cell_ijk(c)).x;
             let (re, ue, pe) = if t > 0.0 {
@@ -169,6 +183,13 @@ impl Analysis for RiemannTube {
             if !(rho.is_finite() && u.is_finite() && p.is_finite()) {
                 nonfinite += 1;
             }
+            if let Some((x_prev, p_prev)) = prev
+                && p_prev > p_mid
+                && p <= p_mid
+            {
+                shock_at = Some(x_prev + (p_prev - p_mid) / (p_prev - p) * (x - x_prev));
+            }
+            prev = Some((x, p));
             if t > 0.0 {
                 let xi = (x - self.x0) / t;
                 if xi > xi_lo && xi < xi_hi {
@@ -196,6 +217,12 @@ impl Analysis for RiemannTube {
         m.insert("time".into(), json!(t));
         m.insert("cells".into(), json!(grid.cells[0]));
         m.insert("nonfinite_cells".into(), json!(nonfinite));
+        if let (Some(exact), Some(x_s)) = (right_shock, shock_at) {
+            let speed = (x_s - self.x0) / t;
+            m.insert("exact_shock_speed".into(), json!(exact));
+            m.insert("shock_speed".into(), json!(speed));
+            m.insert("shock_speed_error".into(), json!((speed - exact) / exact));
+        }
         if star_n > 0 {
             let n = star_n as f64;
             m.insert(

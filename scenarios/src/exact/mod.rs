@@ -3,3 +3,4 @@
 
 pub mod lame;
 pub mod riemann;
+pub mod stiffened;

@@ -7,6 +7,9 @@
 //!   ratio 10, t = 5e-4 s, CFL 0.25).
 //! * `air-helium`: the same tube with air on the left and helium (γ = 5/3) on the right as
 //!   two ICE materials: a two-γ Riemann problem.
+//! * `water-tube`: one stiffened-gas material (water: γ = 4.4, p∞ = 6e8 Pa), 1e9 | 1e5 Pa at
+//!   ρ = 1000 kg/m³, t = 1.2e-4 s, against the exact stiffened-gas Riemann solution
+//!   ([`crate::exact::stiffened`]): the EOS's density-dependent energy e = c_v T + p∞/ρ.
 //! * `exchange-relaxation`: a periodic box of an air/helium mixture, uniform, with different
 //!   velocities and temperatures relaxing through the implicit momentum and heat exchange.
 //!
@@ -200,6 +203,46 @@ pub fn air_helium() -> Scene {
     s
 }
 
+/// c_v of the water tube (J/(kg·K)).
+pub const WATER_CV: f64 = 1816.0;
+
+/// The water shock tube: stiffened gas γ = 4.4, p∞ = 6e8 Pa, (ρ, p) = (1000, 1e9) | (1000,
+/// 1e5), t = 1.2e-4 s (the shock, ≈ 2 km/s, and the rarefaction head stay inside the 1 m
+/// tube), CFL 0.25.
+pub fn water_tube() -> Scene {
+    let (gamma, p_inf, x0, rho) = (4.4, 6e8, 0.5, 1000.0);
+    let (pl, pr) = (1e9, 1e5);
+    let mut s = base(
+        "water-tube",
+        "stiffened-gas water tube 1e9 | 1e5 Pa (γ = 4.4, p∞ = 6e8), exact stiffened-gas Riemann solution",
+        100,
+        1.2e-4,
+    );
+    s.cfl = 0.25;
+    s.reference_pressure = pr;
+    let region = |left: bool, p: f64| Region {
+        temperature: (p + p_inf) / ((gamma - 1.0) * rho * WATER_CV),
+        ..state(half(left, x0), rho, 0.0, p, gamma, WATER_CV)
+    };
+    s.materials = vec![MaterialSpec {
+        eos: Some(EosSpec::StiffenedGas { gamma, p_inf }),
+        ..gas(
+            "water",
+            gamma,
+            WATER_CV,
+            vec![region(true, pl), region(false, pr)],
+        )
+    }];
+    let mut a = riemann_analysis(x0, (rho, 0.0, pl, gamma), (rho, 0.0, pr, gamma), None);
+    for side in ["left", "right"] {
+        if let Some(toml::Value::Table(t)) = a.get_mut(side) {
+            t.insert("p_inf".into(), p_inf.into());
+        }
+    }
+    s.analysis = a;
+    s
+}
+
 /// A uniform, periodic air/helium mixture (θ = ½ each, 1 atm) with u = (+10, −5) m/s and
 /// T = (300, 500) K relaxing through momentum exchange K and heat exchange H.
 pub fn exchange_relaxation() -> Scene {
@@ -257,7 +300,13 @@ mod tests {
 
     #[test]
     fn scenes_validate_and_states_are_consistent() {
-        for s in [sod(), sod_si(), air_helium(), exchange_relaxation()] {
+        for s in [
+            sod(),
+            sod_si(),
+            air_helium(),
+            water_tube(),
+            exchange_relaxation(),
+        ] {
             s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name));
             let back = Scene::from_toml(&s.to_toml()).unwrap();
             assert_eq!(back, s);

@@ -17,6 +17,11 @@
 //!   axis, equivalent to the monotonised-central limiter in 1D) keeps the face
 //!   extrapolations, including the M_D/M_face weight the compatible flux puts on g_q, within
 //!   the range of the cell and its two neighbours along the axis.
+//!
+//! Energy: M T and M v are both carried conservatively, so the internal energy
+//! M e(ρ, T) = M c_v T + p∞ M v of a stiffened gas (linear in T and v) is too. A single fluid
+//! with p∞ ≠ 0 fills its cell, so its state after advection is ρ = M/V, T = T(ρ, e) with
+//! e = e(1/v, T) of the advected v, T (the equilibration of the next step takes ρ = M/V).
 
 use super::bc::{StateMut, fill_gradient_ghosts, fill_state_ghosts};
 use super::eos::FluidEos;
@@ -300,6 +305,7 @@ pub fn advect_fluids(
             bcs: &bcs.0,
             courant,
             inv_cv,
+            density_energy: (cfg.n_mat == 1 && eos.p_inf() != 0.0).then_some((*eos, l.vol)),
             flag,
             fvel: &fv.vel,
         };
@@ -335,6 +341,10 @@ struct MaterialPass<'a> {
     /// Δt/Δx per axis.
     courant: [f64; 3],
     inv_cv: f64,
+    /// A single fluid whose internal energy depends on density (e = e(ρ, T), p∞ ≠ 0), with
+    /// the cell volume: its state after advection is (ρ = M/V, T(ρ, e)) (see
+    /// [`advect_fluids`]); `None` keeps T as advected.
+    density_energy: Option<(FluidEos, f64)>,
     flag: &'a HealthFlag,
     /// Face velocities per axis.
     fvel: &'a [Vec<f64>; 3],
@@ -355,6 +365,7 @@ fn advect_material<const Q: usize, const SECOND: bool>(
         bcs,
         courant,
         inv_cv,
+        density_energy,
         flag,
         fvel,
     } = *ctx;
@@ -505,8 +516,16 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                             // Kinetic energy the momentum remap dissipates, returned as heat:
                             // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
                             let dissipated = acc[3] - 0.5 * m * u2;
-                            let t = (acc[1] + dissipated * inv_cv) * inv;
-                            (*mo, *uo, *to, *vo) = (m, u, t, acc[2] * inv);
+                            let mut t = (acc[1] + dissipated * inv_cv) * inv;
+                            let mut v = acc[2] * inv;
+                            if let Some((eos, vol)) = density_energy {
+                                // e = e(1/v, T) is what M T and M v carried; the cell's
+                                // one fluid fills it: ρ = M/V, T = T(ρ, e)
+                                let e = eos.internal_energy(1.0 / v, t);
+                                v = vol * inv;
+                                t = eos.temperature(m / vol, e);
+                            }
+                            (*mo, *uo, *to, *vo) = (m, u, t, v);
                             for d in 0..3 {
                                 let x = cs + u[d].abs();
                                 if x > w[d] {

@@ -19,7 +19,9 @@
 //!   solid's cell at near-zero pressure has a specific volume up to ~1e7 m³/kg, so any
 //!   share by volume of the work that moves the mixture, θ_m/M_m = v_m per unit mass, would
 //!   swamp its internal energy (the cylinder's trace air cooled to 0 K within ~50 steps).
-//! * Step 9: M_L = M, u_L = u + S/M, T_L = T + f_θ C/(M c_v) (+ the heat source).
+//! * Step 9: M_L = M, u_L = u + S/M, T_L = T + f_θ C/(M c_v) (+ the heat source); for an
+//!   EOS whose energy depends on density (stiffened gas, e = c_v T + p∞/ρ),
+//!   T_L = T(1/v_L, e(1/v, T) + Q/M) at the Lagrangian volume v_L of step 11's pressure part.
 //! * Step 10: (I + B)Δu = b per cell with β_rs = Δt v_r θ_s K_rs; then the remainder of the
 //!   work above; then the heat exchange with H_rs/c_v,r; Ṫ = (T_L − T^n)/Δt.
 //! * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), f_θ = θκ/Σθκ; where
@@ -31,7 +33,7 @@
 //! * Solids (coupled scenes): u_L starts from the velocity of their MPM grid update (see
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
-use super::eos::{MAX_MATERIALS, MaterialEos};
+use super::eos::{FluidEos, MAX_MATERIALS, MaterialEos};
 use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
@@ -96,7 +98,8 @@ pub fn viscous_stress(
 ///   gets f_θ C of its compression part C = −P_c Δt Σ ±U_f A (f_θ = θκ/Σθκ) and, after the
 ///   exchange, M_m/ΣM of W − C − ΔK_cell (see the module doc).
 /// * Step 8, momentum: F = −θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc.
-/// * Step 9: M_L = M, u_L = u + F Δt/M, T_L = T + Q/(M c_v).
+/// * Step 9: M_L = M, u_L = u + F Δt/M, T_L = T + Q/(M c_v) (density-dependent e: from
+///   e(ρ, T) + Q/M at the Lagrangian volume).
 /// * Step 10: pointwise-implicit exchange of u_L and T_L; the kinetic energy the momentum
 ///   exchange dissipates is part of ΔK_cell above, so it returns as heat by mass fraction.
 /// * Step 11: (Mv)_L = M v − θκVΔP + Δt V (θαṪ − f_θ Σ_n θ_n α_n Ṫ_n), Ṫ = (T_L − T)/Δt
@@ -399,6 +402,11 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
     let (press, sum_rho) = (*press, *sum_rho);
     let nm = if N > 0 { N } else { *n };
+    // materials whose e(ρ, T) has a density term (p∞ ≠ 0)
+    let mut density_energy = [false; MAX_MATERIALS];
+    for m in 0..nm {
+        density_energy[m] = matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0);
+    }
     let dim = if DIM > 0 { DIM } else { l.dim };
     let stride = l.stride;
     let CellSlices {
@@ -532,7 +540,25 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 let (ml, ul, tl, _) = o.get(m);
                 ml[r] = mass;
                 ul[r] = u1.to_vec3();
-                tl[r] = t0 + q_work * inv_mass[m] * inv_cv[m];
+                tl[r] = if density_energy[m]
+                    && let MaterialEos::Fluid(fl) = &eos[m]
+                {
+                    // e = e(ρ, T) with a density term: e_L = e(ρ, T) + Q/M at the
+                    // Lagrangian volume of step 11's pressure part
+                    let v0 = sp_vol[m][c];
+                    let mv_l = pressure_volume(
+                        fl,
+                        mass * v0,
+                        th * ka,
+                        vol * del_press[c],
+                        press[c],
+                        del_press[c],
+                    );
+                    let e_l = fl.internal_energy(1.0 / v0, t0) + q_work * inv_mass[m];
+                    fl.temperature(mass / mv_l, e_l)
+                } else {
+                    t0 + q_work * inv_mass[m] * inv_cv[m]
+                };
             }
         }
         for ti in 0..n_t {
@@ -599,18 +625,12 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             let dp_vol = vol * dp;
             for m in 0..nm {
                 let th_k = f[m] * ka[m];
-                let mut mv = m_c[m] * v[m] - th_k * dp_vol;
-                // A fluid whose pressure changes by more than 1 % of p + p∞ (a trace at
-                // near-zero pressure next to a stiff solid, say) takes the volume of its
-                // isentrope, V ∝ (p + p∞)^(−1/γ), whose linearisation is the line above
-                // (θκ = θ/(γ(p + p∞)) = M v κ/V): it stays positive however large ΔP is.
-                if let MaterialEos::Fluid(fl) = &eos[m] {
-                    let base = press[c] - dp + fl.p_inf();
-                    if dp.abs() > 0.01 * base {
-                        let ratio = base / (press[c] + fl.p_inf());
-                        mv = m_c[m] * v[m] * ratio.powf(1.0 / fl.gamma());
+                let mut mv = match &eos[m] {
+                    MaterialEos::Fluid(fl) => {
+                        pressure_volume(fl, m_c[m] * v[m], th_k, dp_vol, press[c], dp)
                     }
-                }
+                    _ => m_c[m] * v[m] - th_k * dp_vol,
+                };
                 if nm > 1 {
                     // The thermal change Δ: explicit, Mv + Δ, while it removes at most half
                     // the volume; beyond, the tail (Mv)²/(−4Δ), which continues it with the
@@ -636,6 +656,23 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             }
         }
         t_start += n_t;
+    }
+}
+
+/// Step 11's pressure part of a fluid's Lagrangian volume (Mv)_L from Mv, θκ, VΔP and the
+/// cell's P and ΔP: M v − θκVΔP; a fluid whose pressure changes by more than 1 % of p + p∞ (a trace
+/// at near-zero pressure next to a stiff solid, say) takes the volume of its isentrope,
+/// V ∝ (p + p∞)^(−1/γ), whose linearisation is the first form (θκ = θ/(γ(p + p∞)) = M v κ/V):
+/// it stays positive however large ΔP is. Also the volume at which step 9 evaluates a
+/// density-dependent e(ρ, T).
+#[inline(always)]
+fn pressure_volume(fl: &FluidEos, mv0: f64, th_k: f64, dp_vol: f64, press: f64, dp: f64) -> f64 {
+    let base = press - dp + fl.p_inf();
+    if dp.abs() > 0.01 * base {
+        let ratio = base / (press + fl.p_inf());
+        mv0 * ratio.powf(1.0 / fl.gamma())
+    } else {
+        mv0 - th_k * dp_vol
     }
 }
 
