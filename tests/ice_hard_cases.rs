@@ -43,6 +43,8 @@ fn strong_shock_tube_stays_positive_and_converges() {
         .map(|&n| {
             let s = strong_tube(n);
             assert_eq!(s.metric("nonfinite_cells"), 0.0);
+            // step 5's pressure floor must not have been needed
+            assert_eq!(s.invariant("pressure_clamped_cells"), 0.0, "{n} cells");
             s.metric("l1_density")
         })
         .collect();
@@ -74,4 +76,42 @@ fn shock_tube_conserves_total_energy_to_round_off() {
             "order {order}: ΔE/E = {de:e}, ΔM/M = {dm:e}"
         );
     }
+}
+
+/// A clamp of the step-5 pressure at its floor is counted and reported, not silent: a
+/// near-vacuum double rarefaction (Sod's left state on both sides moving apart at ∓5,
+/// exact p* = 2.1e-6) drives P_eq + ΔP below the floor in the cells at the centre, and
+/// `summary.json` names how many cells, in how many steps, from which step on.
+#[test]
+fn pressure_clamps_are_counted_and_reported() {
+    let u = 5.0;
+    let sets = vec![
+        format!("materials.0.regions.0.velocity=[{},0,0]", -u),
+        format!("materials.0.regions.1.velocity=[{u},0,0]"),
+        "materials.0.regions.1.density=1".into(),
+        "materials.0.regions.1.pressure=1".into(),
+        "materials.0.regions.1.temperature=1".into(),
+        format!("analysis.left.u={}", -u),
+        format!("analysis.right.u={u}"),
+        "analysis.right.rho=1".into(),
+        "analysis.right.p=1".into(),
+        "end_time=0.05".into(),
+    ];
+    let s = run_sod(sets);
+    let cells = s.invariant("pressure_clamped_cells");
+    let steps = s.invariant("pressure_clamped_steps");
+    let per_step = s.invariant("pressure_clamped_max_per_step");
+    let first = s.invariant("pressure_clamped_first_step");
+    eprintln!(
+        "near-vacuum: {cells} clamped cell-steps in {steps} steps (≤ {per_step} per step) from step {first}; status {}",
+        s.status
+    );
+    assert!(cells > 0.0 && steps > 0.0, "no clamp reported");
+    assert!(per_step >= 1.0 && per_step <= cells && steps <= cells);
+    assert!(first >= 0.0 && first < s.steps as f64);
+    // and the Sod tube itself needs none
+    let sod = run_sod(vec![]);
+    assert!(sod.ok(), "{}", sod.status);
+    assert_eq!(sod.invariant("pressure_clamped_cells"), 0.0);
+    assert!(sod.invariants["pressure_clamped_first_step"].is_null());
 }

@@ -40,6 +40,12 @@ fn two_gas_tube(ratio: f64, cells: usize) -> Summary {
     .unwrap_or_else(|e| panic!("ratio {ratio:e}, {cells} cells: {e}"));
     assert!(s.ok(), "ratio {ratio:e}, {cells} cells: {}", s.status);
     assert_eq!(s.metric("nonfinite_cells"), 0.0, "ratio {ratio:e}");
+    // no cell needed step 5's pressure floor
+    assert_eq!(
+        s.invariant("pressure_clamped_cells"),
+        0.0,
+        "ratio {ratio:e}, {cells} cells"
+    );
     s
 }
 

@@ -330,6 +330,16 @@ fn invariant_report(
         let max_iters = s.press_eq_iters.iter().copied().max().unwrap_or(0);
         m.insert("press_eq_max_iterations".into(), json!(max_iters));
     }
+    if let Some(c) = world.get_resource::<mpmice_systems::ice::fields::PressureClamps>() {
+        // step 5's pressure floor: cells clamped (a diagnosis, not a failure)
+        m.insert("pressure_clamped_cells".into(), json!(c.cells));
+        m.insert("pressure_clamped_steps".into(), json!(c.steps));
+        m.insert(
+            "pressure_clamped_max_per_step".into(),
+            json!(c.max_per_step),
+        );
+        m.insert("pressure_clamped_first_step".into(), json!(c.first_step));
+    }
     m
 }
 

@@ -138,6 +138,25 @@ impl HealthFlag {
     }
 }
 
+/// Cells whose step-5 pressure P_eq + ΔP fell to or below [`PRESSURE_FLOOR`] and was clamped
+/// to it (the reference's silent `max(P, 1e-12)`): counted per step, reported in the
+/// `invariants` of `summary.json`. A clamp means the volume-flux divergence asked for a
+/// non-positive pressure; the run continues, but the count is a diagnosis.
+#[derive(Resource, Debug, Default, Clone, Copy)]
+pub struct PressureClamps {
+    /// Clamped cells over all steps (cell-steps).
+    pub cells: u64,
+    /// Steps with at least one clamped cell.
+    pub steps: u64,
+    /// Most cells clamped in one step.
+    pub max_per_step: u64,
+    /// First step with a clamp.
+    pub first_step: Option<u64>,
+}
+
+/// The floor of the step-5 pressure (Pa).
+pub const PRESSURE_FLOOR: f64 = 1e-12;
+
 /// The row structure of cell storage: loops run over x-rows (flat index = i + sx(j + sy k)).
 #[derive(Clone, Copy, Debug)]
 pub struct Layout {

@@ -164,6 +164,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());
+    b.world.insert_resource(fields::PressureClamps::default());
     {
         let l = Layout::new(&grid);
         let bcs = scene.domain.boundaries.as_array();

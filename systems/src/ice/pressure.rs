@@ -5,7 +5,10 @@
 use super::bc::pressure_ghosts;
 use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
-use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout};
+use super::fields::{
+    FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout, PRESSURE_FLOOR,
+    PressureClamps,
+};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -308,6 +311,7 @@ pub fn pressure_increment(
     bcs: Res<Boundaries>,
     flag: Res<HealthFlag>,
     mut shared: ResMut<SharedCells>,
+    mut clamps: ResMut<PressureClamps>,
     q: Query<(&Material, &CellFields, &FaceVelocity)>,
 ) {
     let l = Layout::new(&grid.0);
@@ -336,12 +340,14 @@ pub fn pressure_increment(
         theta,
         face: face.map(|f| [0, 1, 2].map(|d| &f[d][..])),
     };
+    let clamped = std::sync::atomic::AtomicU64::new(0);
     par_rows(
         (&mut press[..], &mut del_press[..]),
         l.len(),
         l.row(),
         MIN_LEN,
         &|off, (p, dp)| {
+            let mut n_clamped = 0u64;
             l.rows(off, p.len(), |start, j, k| {
                 let r = start - off;
                 let interior = l.interior_row(j, k);
@@ -360,14 +366,25 @@ pub fn pressure_increment(
                     let delta = -outflow / sum_kappa[c];
                     dp[r + i] = delta;
                     let pc = press_eq[c] + delta;
-                    if !(pc > 1e-12) {
+                    if !(pc > PRESSURE_FLOOR) {
                         flag.raise();
+                        n_clamped += 1;
                     }
-                    p[r + i] = pc.max(1e-12);
+                    p[r + i] = pc.max(PRESSURE_FLOOR);
                 }
             });
+            if n_clamped > 0 {
+                clamped.fetch_add(n_clamped, std::sync::atomic::Ordering::Relaxed);
+            }
         },
     );
+    let n_clamped = clamped.into_inner();
+    if n_clamped > 0 {
+        clamps.cells += n_clamped;
+        clamps.steps += 1;
+        clamps.max_per_step = clamps.max_per_step.max(n_clamped);
+        clamps.first_step.get_or_insert(clock.step);
+    }
     pressure_ghosts(&l, &bcs.0, press_eq, press, del_press);
 }
 
