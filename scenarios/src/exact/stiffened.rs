@@ -2,14 +2,15 @@
 //! p = (γ − 1) ρ e − γ p∞, the same γ and p∞ on both sides (a water tube). Written from the
 //! equations, not from the engine's EOS code.
 //!
-//! With p̃ = p + p∞ the equations are those of an ideal gas of the same γ: ρe = (p̃ − p∞)/(γ −
-//! 1) + p∞ = p̃/(γ − 1) + p∞, so the total energy E = Ẽ + p∞ differs from the ideal-gas
-//! Ẽ = p̃/(γ − 1) + ½ρu² by a constant, the momentum flux ρu² + p = ρu² + p̃ − p∞ by a
-//! constant, and the energy flux u(E + p) = u(Ẽ + p̃) not at all. The conservation laws
-//! (constants drop out of ∂_t and ∂_x) and the Rankine–Hugoniot conditions (jumps of the same
-//! fluxes) are therefore those of the ideal gas in (ρ, u, p̃), and so are the isentropes
-//! (p̃ ρ^−γ constant) and the sound speed c² = γ p̃/ρ = γ (p + p∞)/ρ. The exact solution is the
-//! ideal-gas one of the shifted states ([`crate::exact::riemann`]), with p = p̃ − p∞.
+//! With p̃ = p + p∞ the equations are those of an ideal gas of the same γ:
+//! ρe = (p̃ − p∞)/(γ − 1) + p∞ = p̃/(γ − 1) + p∞, so the total energy E = Ẽ + p∞ differs
+//! from the ideal-gas Ẽ = p̃/(γ − 1) + ½ρu² by a constant, the momentum flux
+//! ρu² + p = ρu² + p̃ − p∞ by a constant, and the energy flux u(E + p) = u(Ẽ + p̃) not at
+//! all. The conservation laws (constants drop out of ∂_t and ∂_x) and the Rankine–Hugoniot
+//! conditions (jumps of the same fluxes) are therefore those of the ideal gas in (ρ, u, p̃),
+//! and so are the isentropes (p̃ ρ^−γ constant) and the sound speed c² = γ p̃/ρ =
+//! γ (p + p∞)/ρ. The exact solution is the ideal-gas one of the shifted states
+//! ([`crate::exact::riemann`]), with p = p̃ − p∞.
 
 use super::riemann::{GasState, RiemannSolution, Wave, try_solve};
 
