@@ -111,3 +111,32 @@ fn coupled_schedule_orders_solid_coupling_fluid_within_each_step() {
         );
     }
 }
+
+#[test]
+fn viscous_cylinder_keeps_its_time_step_and_its_answer() {
+    // μ = 1e-2 Pa·s in both gases (the reference's input): the traces left in steel cells
+    // under tension (v up to ~1e7 m³/kg) must not set the viscous time step.
+    let effects = "effects=[\"solid_mechanics\", \"fluid_flow\", \"momentum_exchange\", \
+                   \"artificial_damping\", \"heat_source\", \"viscosity\"]";
+    let viscous = run(
+        "cylinder",
+        &[
+            "resolution=24",
+            effects,
+            "materials.1.viscosity=1e-2",
+            "materials.2.viscosity=1e-2",
+        ],
+    );
+    let inviscid = run("cylinder", &["resolution=24"]);
+    let (first, min) = (
+        viscous.time_step["first"].as_f64().unwrap(),
+        viscous.time_step["min"].as_f64().unwrap(),
+    );
+    assert!(min > 1e-3 * first, "Δt fell from {first:e} to {min:e}");
+    let (e, e0) = (
+        viscous.metric("stress_error"),
+        inviscid.metric("stress_error"),
+    );
+    assert!((e / e0 - 1.0).abs() < 0.1, "viscous {e}, inviscid {e0}");
+    assert!(viscous.schedule.iter().any(|s| s == "viscous_stress"));
+}

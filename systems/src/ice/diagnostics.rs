@@ -30,6 +30,7 @@ pub fn ice_time_step(
     grid: Res<GridRes>,
     mut ctl: ResMut<TimeStepControl>,
     q: Query<FluidSpeedItem, With<FluidEos>>,
+    all: Query<(&Material, &CellFields)>,
 ) {
     let l = Layout::new(&grid.0);
     let inv_dx = [0, 1, 2].map(|d| 1.0 / l.dx[d]);
@@ -37,12 +38,18 @@ pub fn ice_time_step(
     let cfl_axes = if ctl.all_axes { 3 } else { l.dim };
     let mut rate: f64 = 0.0;
     let rows = l.len() / l.row();
+    // With momentum exchange the materials of a cell move together, so momentum diffuses
+    // with the mixture's kinematic viscosity Σθμ/Σρ̄ (below), not each material's μv: a trace
+    // gas at ~1 Pa in a steel cell has v ~ 1e7 m³/kg, and its own μv would collapse Δt (the
+    // reference implementation's Δt fell to 2.7e-8 s on the viscous cylinder for that reason).
+    let mixture_viscosity = !cfg.k_mom.is_empty() && cfg.viscosity.iter().any(|&m| m > 0.0);
     for (mat, cf, scratch) in q.iter() {
-        let mu = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
+        let mu_own = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
+        let mu = if mixture_viscosity { 0.0 } else { mu_own };
         // the row maxima of c + |u_d| the advection formed from these very fields (not
         // changed since): the same values, so the same maximum
         let fresh = scratch.filter(|s| {
-            mu == 0.0 && s.speed_tick == Some(cf.last_changed()) && s.row_speed.len() == rows
+            mu_own == 0.0 && s.speed_tick == Some(cf.last_changed()) && s.row_speed.len() == rows
         });
         if let Some(s) = fresh {
             let r = s
@@ -97,12 +104,51 @@ pub fn ice_time_step(
             .reduce(|| 0.0, f64::max);
         rate = rate.max(r);
     }
+    if mixture_viscosity {
+        rate = rate.max(mixture_viscous_rate(&cfg, &l, sum_inv_dx2, &all));
+    }
     if rate > 0.0 {
         let dt = ctl.cfl / rate;
         ctl.propose(dt, "ice acoustic CFL");
     } else if !rate.is_finite() || rate.is_nan() {
         ctl.propose(f64::NAN, "ice (non-finite wave speed)");
     }
+}
+
+/// max over interior cells of 2 ν Σ_d Δx_d⁻², ν = Σ_m θ_m μ_m / Σ_m ρ̄_m over every material
+/// of the cell (the stable viscous step is ½/(ν Σ_d Δx_d⁻²) per unit CFL).
+fn mixture_viscous_rate(
+    cfg: &IceConfig,
+    l: &Layout,
+    sum_inv_dx2: f64,
+    all: &Query<(&Material, &CellFields)>,
+) -> f64 {
+    let mats: Vec<(f64, &CellFields)> = all
+        .iter()
+        .map(|(m, cf)| (cfg.viscosity.get(m.index).copied().unwrap_or(0.0), cf))
+        .collect();
+    let rows = l.len() / l.row();
+    (0..rows)
+        .into_par_iter()
+        .map(|row| {
+            let start = row * l.row();
+            let (j, k) = l.row_jk(start);
+            if !l.interior_row(j, k) {
+                return 0.0;
+            }
+            let mut r: f64 = 0.0;
+            for i in l.interior_i() {
+                let c = start + i;
+                let (mut th_mu, mut mass) = (0.0, 0.0);
+                for (mu, cf) in &mats {
+                    th_mu += cf.vol_frac[c] * mu;
+                    mass += cf.mass[c];
+                }
+                r = r.max(2.0 * th_mu * l.vol / mass * sum_inv_dx2);
+            }
+            r
+        })
+        .reduce(|| 0.0, f64::max)
 }
 
 fn bad_cell(cf: &CellFields, c: usize) -> Option<String> {
