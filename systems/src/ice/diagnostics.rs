@@ -43,7 +43,13 @@ pub fn ice_time_step(
     // gas at ~1 Pa in a steel cell has v ~ 1e7 m³/kg, and its own μv would collapse Δt (the
     // reference implementation's Δt fell to 2.7e-8 s on the viscous cylinder for that reason).
     let mixture_viscosity = !cfg.k_mom.is_empty() && cfg.viscosity.iter().any(|&m| m > 0.0);
-    for (mat, cf, scratch) in q.iter() {
+    // With solids (and momentum exchange), pressure waves cross a cell at the mixture's sound
+    // speed (Wood's: c² = 1/(Σρ̄ Σθκ), the speed of the equilibrated, velocity-locked
+    // mixture that steps 2, 3, 5 and 10 compute), not at each material's own: a trace gas at
+    // ~1e-7 Pa in a steel cell can be at 1e7 K and 90 km/s, and limited the cylinder's step
+    // by 10× (38k steps instead of ~6k at 48 cells) though it carries no wave.
+    let mixture_waves = cfg.solids_present && !cfg.k_mom.is_empty();
+    for (mat, cf, scratch) in q.iter().filter(|_| !mixture_waves) {
         let mu_own = cfg.viscosity.get(mat.index).copied().unwrap_or(0.0);
         let mu = if mixture_viscosity { 0.0 } else { mu_own };
         // the row maxima of c + |u_d| the advection formed from these very fields (not
@@ -107,12 +113,54 @@ pub fn ice_time_step(
     if mixture_viscosity {
         rate = rate.max(mixture_viscous_rate(&cfg, &l, sum_inv_dx2, &all));
     }
+    if mixture_waves {
+        rate = rate.max(mixture_acoustic_rate(&l, cfl_axes, &inv_dx, &all));
+    }
     if rate > 0.0 {
         let dt = ctl.cfl / rate;
         ctl.propose(dt, "ice acoustic CFL");
     } else if !rate.is_finite() || rate.is_nan() {
         ctl.propose(f64::NAN, "ice (non-finite wave speed)");
     }
+}
+
+/// max over interior cells and axes of (c_mix + |u_mix,d|)/Δx_d with Wood's mixture sound
+/// speed c_mix² = 1/(Σρ̄ Σθκ) (from the last equilibration's θ and κ) and the mixture velocity u_mix = Σ M u / Σ M.
+fn mixture_acoustic_rate(
+    l: &Layout,
+    cfl_axes: usize,
+    inv_dx: &[f64; 3],
+    all: &Query<(&Material, &CellFields)>,
+) -> f64 {
+    let vol = l.vol;
+    let mats: Vec<&CellFields> = all.iter().map(|(_, cf)| cf).collect();
+    let rows = l.len() / l.row();
+    (0..rows)
+        .into_par_iter()
+        .map(|row| {
+            let start = row * l.row();
+            let (j, k) = l.row_jk(start);
+            if !l.interior_row(j, k) {
+                return 0.0;
+            }
+            let mut r: f64 = 0.0;
+            for i in l.interior_i() {
+                let c = start + i;
+                let (mut mom, mut mass, mut th_ka) = (glam::DVec3::ZERO, 0.0, 0.0);
+                for cf in &mats {
+                    mom += cf.mass[c] * cf.vel[c];
+                    mass += cf.mass[c];
+                    th_ka += cf.vol_frac[c] * cf.kappa[c];
+                }
+                let u = mom / mass;
+                let c_mix = 1.0 / (mass / vol * th_ka).sqrt();
+                for d in 0..cfl_axes {
+                    r = r.max((c_mix + u[d].abs()) * inv_dx[d]);
+                }
+            }
+            r
+        })
+        .reduce(|| 0.0, f64::max)
 }
 
 /// max over interior cells of 2 ν Σ_d Δx_d⁻², ν = Σ_m θ_m μ_m / Σ_m ρ̄_m over every material

@@ -94,6 +94,8 @@ pub struct IceConfig {
     pub gravity: DVec3,
     /// Reference pressure (Pa).
     pub p_ref: f64,
+    /// Does the scene have solids (a coupled scene)?
+    pub solids_present: bool,
     /// The `heat_source` effect's specific power on one fluid (step 8), if scheduled.
     pub heat_source: Option<mpmice_engine::scene::HeatSourceSpec>,
     /// Per material, when every material is an ideal gas: the constants of the closed-form

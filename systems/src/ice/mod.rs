@@ -136,6 +136,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             DVec3::ZERO
         },
         p_ref: scene.reference_pressure,
+        solids_present: scene.materials.iter().any(|m| m.model.is_some()),
         heat_source: if effects.has(Effect::HeatSource) {
             scene.heat_source.clone()
         } else {
