@@ -1,0 +1,432 @@
+//! Validation of a scene: ranges and consistency of the schema's fields, every problem
+//! reported at once, each naming the field and the allowed range.
+
+// Range checks are written `!(x > 0.0)` on purpose: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::{ConstitutiveSpec, EosSpec, FORMAT_VERSION, FaceBc, LoadSpec, Scene, Shape};
+use crate::effects::Effect;
+use crate::error::{SceneError, SceneErrors};
+
+impl Scene {
+    /// Check ranges and consistency; report every problem at once.
+    pub fn validate(&self) -> Result<(), SceneErrors> {
+        let mut errs = Vec::new();
+        let mut bad = |f: String, m: String| errs.push(SceneError::new(f, m));
+        if self.format_version != FORMAT_VERSION {
+            bad(
+                "format_version".into(),
+                format!("must be {FORMAT_VERSION}, got {}", self.format_version),
+            );
+        }
+        if !(1..=3).contains(&self.dimension) {
+            bad(
+                "dimension".into(),
+                format!("must be 1, 2 or 3, got {}", self.dimension),
+            );
+        }
+        if self.resolution == 0 || self.resolution > 100_000 {
+            bad(
+                "resolution".into(),
+                format!("must be in [1, 100000], got {}", self.resolution),
+            );
+        }
+        if !(self.reference_length > 0.0 && self.reference_length.is_finite()) {
+            bad(
+                "reference_length".into(),
+                format!("must be > 0 m, got {}", self.reference_length),
+            );
+        }
+        if !(self.end_time > 0.0 && self.end_time.is_finite()) {
+            bad(
+                "end_time".into(),
+                format!("must be > 0 s, got {}", self.end_time),
+            );
+        }
+        if !(self.cfl > 0.0 && self.cfl < 1.0) {
+            bad("cfl".into(), format!("must be in (0, 1), got {}", self.cfl));
+        }
+        if !(1..=2).contains(&self.advection_order) {
+            bad(
+                "advection_order".into(),
+                format!("must be 1 or 2, got {}", self.advection_order),
+            );
+        }
+        if let Some(dt) = self.fixed_dt
+            && !(dt > 0.0 && dt.is_finite())
+        {
+            bad("fixed_dt".into(), format!("must be > 0 s, got {dt}"));
+        }
+        if self.fixed_dt_resolution == Some(0) {
+            bad("fixed_dt_resolution".into(), "must be ≥ 1".into());
+        }
+        if let Some(dt) = self.max_dt
+            && !(dt > 0.0)
+        {
+            bad("max_dt".into(), format!("must be > 0 s, got {dt}"));
+        }
+        if self.damping < 0.0 || !self.damping.is_finite() {
+            bad(
+                "damping".into(),
+                format!("must be ≥ 0 1/s, got {}", self.damping),
+            );
+        }
+        if !(self.reference_pressure > 0.0) {
+            bad(
+                "reference_pressure".into(),
+                format!("must be > 0 Pa, got {}", self.reference_pressure),
+            );
+        }
+        for d in 0..self.dimension.min(3) {
+            if !(self.domain.upper[d] > self.domain.lower[d]) {
+                bad(
+                    format!("domain.upper[{d}]"),
+                    format!(
+                        "must be > domain.lower[{d}] = {}, got {}",
+                        self.domain.lower[d], self.domain.upper[d]
+                    ),
+                );
+            }
+        }
+        // A D-dimensional scene has no motion along its inactive axes (MPM sums only the
+        // active lanes), so gravity along one of them would be silently dropped.
+        if self.effects.contains(&Effect::Gravity) && (1..=3).contains(&self.dimension) {
+            for d in self.dimension..3 {
+                if self.gravity[d] != 0.0 {
+                    let axis = ["x", "y", "z"][d];
+                    bad(
+                        format!("gravity[{d}]"),
+                        format!(
+                            "must be 0 on the inactive {axis} axis of a {}D scene, got {} m/s²",
+                            self.dimension, self.gravity[d]
+                        ),
+                    );
+                }
+            }
+        }
+        let faces = self.domain.boundaries.as_array();
+        for d in 0..self.dimension.min(3) {
+            let (lo, hi) = (&faces[2 * d], &faces[2 * d + 1]);
+            if (*lo == FaceBc::Periodic) != (*hi == FaceBc::Periodic) {
+                let axis = ["x", "y", "z"][d];
+                bad(
+                    format!("domain.boundaries.{axis}_lower"),
+                    format!("periodic must be set on both {axis}_lower and {axis}_upper"),
+                );
+            }
+        }
+        if self.materials.is_empty() {
+            bad(
+                "materials".into(),
+                "at least one material is required".into(),
+            );
+        }
+        let has = |e: Effect| self.effects.contains(&e);
+        for (i, m) in self.materials.iter().enumerate() {
+            let f = |k: &str| format!("materials[{i}].{k}");
+            if !(m.density > 0.0 && m.density.is_finite()) {
+                bad(
+                    f("density"),
+                    format!("must be > 0 kg/m³, got {}", m.density),
+                );
+            }
+            if !(m.specific_heat > 0.0) {
+                bad(
+                    f("specific_heat"),
+                    format!("must be > 0 J/(kg·K), got {}", m.specific_heat),
+                );
+            }
+            if m.viscosity < 0.0 {
+                bad(
+                    f("viscosity"),
+                    format!("must be ≥ 0 Pa·s, got {}", m.viscosity),
+                );
+            }
+            match (&m.model, &m.eos) {
+                (None, None) => bad(
+                    f("model"),
+                    "a material needs either `model` (solid) or `eos` (fluid)".into(),
+                ),
+                (Some(_), Some(_)) => bad(
+                    f("eos"),
+                    "a material has either `model` (solid) or `eos` (fluid), not both".into(),
+                ),
+                _ => {}
+            }
+            if let Some(model) = &m.model {
+                if !has(Effect::SolidMechanics) {
+                    bad(
+                        "effects".into(),
+                        format!("material `{}` is a solid: add \"solid_mechanics\"", m.name),
+                    );
+                }
+                if !(1..=8).contains(&m.particles_per_cell) {
+                    bad(
+                        f("particles_per_cell"),
+                        format!("must be in [1, 8], got {}", m.particles_per_cell),
+                    );
+                }
+                match model {
+                    ConstitutiveSpec::LinearElastic {
+                        youngs_modulus,
+                        poisson_ratio,
+                    }
+                    | ConstitutiveSpec::NeoHookean {
+                        youngs_modulus,
+                        poisson_ratio,
+                        ..
+                    } => {
+                        if !(*youngs_modulus > 0.0 && youngs_modulus.is_finite()) {
+                            bad(
+                                f("model.youngs_modulus"),
+                                format!("must be > 0 Pa, got {youngs_modulus}"),
+                            );
+                        }
+                        if !(*poisson_ratio > -1.0 && *poisson_ratio < 0.5) {
+                            bad(
+                                f("model.poisson_ratio"),
+                                format!("must be in (-1, 0.5), got {poisson_ratio}"),
+                            );
+                        }
+                    }
+                    ConstitutiveSpec::Custom { .. } => {}
+                }
+            }
+            if let Some(eos) = &m.eos {
+                if !has(Effect::FluidFlow) {
+                    bad(
+                        "effects".into(),
+                        format!("material `{}` is a fluid: add \"fluid_flow\"", m.name),
+                    );
+                }
+                let (EosSpec::IdealGas { gamma } | EosSpec::StiffenedGas { gamma, .. }) = eos;
+                if !(*gamma > 1.0 && gamma.is_finite()) {
+                    bad(f("eos.gamma"), format!("must be > 1, got {gamma}"));
+                }
+                if let EosSpec::StiffenedGas { p_inf, .. } = eos
+                    && !(*p_inf >= 0.0)
+                {
+                    bad(f("eos.p_inf"), format!("must be ≥ 0 Pa, got {p_inf}"));
+                }
+            }
+            if m.regions.is_empty() {
+                bad(f("regions"), "at least one region is required".into());
+            }
+            for (j, r) in m.regions.iter().enumerate() {
+                let g = |k: &str| format!("materials[{i}].regions[{j}].{k}");
+                if !(r.temperature > 0.0) {
+                    bad(
+                        g("temperature"),
+                        format!("must be > 0 K, got {}", r.temperature),
+                    );
+                }
+                if let Some(p) = r.pressure
+                    && !(p > 0.0)
+                {
+                    bad(g("pressure"), format!("must be > 0 Pa, got {p}"));
+                }
+                if let Some(rho) = r.density
+                    && !(rho > 0.0)
+                {
+                    bad(g("density"), format!("must be > 0 kg/m³, got {rho}"));
+                }
+                if !(0.0..=1.0).contains(&r.volume_fraction) {
+                    bad(
+                        g("volume_fraction"),
+                        format!("must be in [0, 1], got {}", r.volume_fraction),
+                    );
+                }
+                match &r.shape {
+                    Shape::Sphere { radius, .. } if !(*radius > 0.0) => {
+                        bad(g("shape.radius"), format!("must be > 0 m, got {radius}"))
+                    }
+                    Shape::Annulus {
+                        inner_radius,
+                        outer_radius,
+                        ..
+                    } if !(*inner_radius >= 0.0 && outer_radius > inner_radius) => bad(
+                        g("shape.outer_radius"),
+                        "need 0 ≤ inner_radius < outer_radius".into(),
+                    ),
+                    Shape::Box { lower, upper }
+                        if (0..self.dimension.min(3)).any(|d| upper[d] <= lower[d]) =>
+                    {
+                        bad(
+                            g("shape.upper"),
+                            "must exceed shape.lower on every active axis".into(),
+                        )
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let n = self.materials.len();
+        let pairs = n * n.saturating_sub(1) / 2;
+        for (key, list) in [
+            ("momentum", &self.exchange.momentum),
+            ("heat", &self.exchange.heat),
+        ] {
+            if !list.is_empty() && list.len() != pairs {
+                bad(
+                    format!("exchange.{key}"),
+                    format!(
+                        "needs N(N−1)/2 = {pairs} entries for {n} materials, got {}",
+                        list.len()
+                    ),
+                );
+            }
+            for (k, v) in list.iter().enumerate() {
+                if !(*v >= 0.0 && *v <= 1e20) {
+                    bad(
+                        format!("exchange.{key}[{k}]"),
+                        format!("must be in [0, 1e20], got {v}"),
+                    );
+                }
+            }
+        }
+        match (&self.heat_source, has(Effect::HeatSource)) {
+            (None, true) => bad(
+                "heat_source".into(),
+                "the heat_source effect needs a [heat_source] table (material, power, end)".into(),
+            ),
+            (Some(h), _) => {
+                match self.materials.get(h.material) {
+                    None => bad(
+                        "heat_source.material".into(),
+                        format!("must be a material index in [0, {}), got {}", n, h.material),
+                    ),
+                    Some(m) if m.eos.is_none() => bad(
+                        "heat_source.material".into(),
+                        format!(
+                            "material {} (`{}`) is not a fluid; only fluids are heated",
+                            h.material, m.name
+                        ),
+                    ),
+                    _ => {}
+                }
+                if !(h.power >= 0.0 && h.power.is_finite()) {
+                    bad(
+                        "heat_source.power".into(),
+                        format!("must be a finite specific power ≥ 0 W/kg, got {}", h.power),
+                    );
+                }
+                if !(h.start >= 0.0 && h.start.is_finite()) {
+                    bad(
+                        "heat_source.start".into(),
+                        format!("must be a finite time ≥ 0 s, got {}", h.start),
+                    );
+                }
+                if !(h.end > h.start && h.end.is_finite()) {
+                    bad(
+                        "heat_source.end".into(),
+                        format!("must be finite and > start = {} s, got {}", h.start, h.end),
+                    );
+                }
+                if !(h.min_volume_fraction >= 0.0 && h.min_volume_fraction < 1.0) {
+                    bad(
+                        "heat_source.min_volume_fraction".into(),
+                        format!("must be in [0, 1), got {}", h.min_volume_fraction),
+                    );
+                }
+            }
+            (None, false) => {}
+        }
+        if has(Effect::MomentumExchange) && n > 1 && self.exchange.momentum.len() != pairs {
+            bad(
+                "exchange.momentum".into(),
+                "the momentum_exchange effect needs coefficients".into(),
+            );
+        }
+        if has(Effect::HeatExchange) && n > 1 && self.exchange.heat.len() != pairs {
+            bad(
+                "exchange.heat".into(),
+                "the heat_exchange effect needs coefficients".into(),
+            );
+        }
+        errs.extend(self.validate_loads());
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(SceneErrors(errs))
+        }
+    }
+}
+
+impl Scene {
+    /// Range and consistency checks of `loads` (called by [`Scene::validate`]).
+    fn validate_loads(&self) -> Vec<SceneError> {
+        let mut errs = Vec::new();
+        let declared = self.effects.contains(&Effect::SurfacePressure);
+        if declared && self.loads.is_empty() {
+            errs.push(SceneError::new(
+                "loads",
+                "the surface_pressure effect needs at least one [[loads]] entry",
+            ));
+        }
+        if !declared && !self.loads.is_empty() {
+            errs.push(SceneError::new(
+                "effects",
+                "the scene has [[loads]]: add \"surface_pressure\"",
+            ));
+        }
+        for (k, load) in self.loads.iter().enumerate() {
+            let f = |key: &str| format!("loads[{k}].{key}");
+            let LoadSpec::Pressure {
+                material,
+                center,
+                radius,
+                pressure,
+                ramp_time,
+                ..
+            } = load;
+            if self.dimension != 2 {
+                errs.push(SceneError::new(
+                    f("type"),
+                    format!(
+                        "a pressure load is implemented for 2D (plane strain) scenes only, got dimension {}",
+                        self.dimension
+                    ),
+                ));
+            }
+            match self.materials.get(*material) {
+                None => errs.push(SceneError::new(
+                    f("material"),
+                    format!(
+                        "must be a material index in [0, {}), got {material}",
+                        self.materials.len()
+                    ),
+                )),
+                Some(m) if m.model.is_none() => errs.push(SceneError::new(
+                    f("material"),
+                    format!("material {material} (`{}`) is not a solid", m.name),
+                )),
+                _ => {}
+            }
+            if !center.iter().all(|c| c.is_finite()) {
+                errs.push(SceneError::new(
+                    f("center"),
+                    format!("must be finite, got {center:?}"),
+                ));
+            }
+            if !(*radius > 0.0 && radius.is_finite()) {
+                errs.push(SceneError::new(
+                    f("radius"),
+                    format!("must be > 0 m, got {radius}"),
+                ));
+            }
+            if !pressure.is_finite() {
+                errs.push(SceneError::new(
+                    f("pressure"),
+                    format!("must be a finite gauge pressure in Pa, got {pressure}"),
+                ));
+            }
+            if !(*ramp_time >= 0.0 && ramp_time.is_finite()) {
+                errs.push(SceneError::new(
+                    f("ramp_time"),
+                    format!("must be ≥ 0 s, got {ramp_time}"),
+                ));
+            }
+        }
+        errs
+    }
+}
