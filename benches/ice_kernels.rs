@@ -3,10 +3,9 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
-use mpmice_systems::ice::eos::{FluidEos, MaterialEos};
+use mpmice_systems::eos::{FluidEos, MaterialEos, SolidEos, SolidEosKind};
 use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
 use mpmice_systems::ice::exchange::{exchange_scalar, exchange_vec3};
-use mpmice_systems::models::{SolidEos, SolidEosKind};
 use std::hint::black_box;
 
 const CELLS: usize = 1024;

@@ -15,7 +15,8 @@ use bevy_ecs::prelude::*;
 use mpmice_engine::components::Particles;
 use mpmice_engine::scene::{ConstitutiveSpec, Scene};
 use mpmice_scenarios::scenes::mpm::vibrating_bar;
-use mpmice_systems::models::{ConstitutiveModel, LinearElastic, ModelRegistry, SolidEos};
+use mpmice_systems::eos::SolidEos;
+use mpmice_systems::models::{ConstitutiveModel, LinearElastic, ModelRegistry};
 
 /// Kelvin–Voigt solid: small-strain elasticity plus a viscous stress 2η sym(L).
 #[derive(Component)]

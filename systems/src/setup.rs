@@ -2,7 +2,8 @@
 //! (particles seeded on a lattice for solids, cell fields for fluids), and a schedule holding
 //! only the systems of the scene's effects.
 
-use crate::models::{ModelRegistry, SolidEos};
+use crate::eos::SolidEos;
+use crate::models::ModelRegistry;
 use crate::mpm::ForcePath;
 use bevy_ecs::prelude::{Entity, With};
 use glam::DVec3;

@@ -35,7 +35,7 @@ use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::{GridRes, SimClock};
 use mpmice_engine::scene::Scene;
-use mpmice_systems::ice::eos::{FluidEos, MaterialEos};
+use mpmice_systems::eos::{FluidEos, MaterialEos};
 use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
 use serde::Deserialize;
 use serde_json::{Map, Value, json};

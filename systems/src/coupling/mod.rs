@@ -13,7 +13,7 @@
 //!   volume guess for step 2 is 1/ρ_CM(P^n) from its constitutive model, never the
 //!   interpolated particle volume (reference notes §2, pitfall 2).
 //! * **Step 2**: the solids take part in the equilibration through their model's volumetric
-//!   EOS ([`crate::models::SolidEos`], tension-safe below p_ref when the model asks for it),
+//!   EOS ([`crate::eos::SolidEos`], tension-safe below p_ref when the model asks for it),
 //!   in the ICE system, whose per-material EOS table this module's [`material_eos_table`]
 //!   builds from fluid EOSs *and* solid models.
 //! * **Steps 3, 5**: the ICE face velocities, face exchange and pressure increment run over
@@ -41,9 +41,9 @@
 
 pub mod transfer;
 
-use crate::ice::eos::{FluidEos, MaterialEos};
+use crate::eos::SolidEos;
+use crate::eos::{FluidEos, MaterialEos};
 use crate::ice::fields::{FaceVelocity, LagrangianCells, Layout};
-use crate::models::SolidEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};

@@ -8,9 +8,9 @@
 //! k..=k+1) on the active axes, and node (i, j, k) touches the cells (i−1..=i, …).
 
 use super::{CouplingConfig, NodePressure, SolidCellRate};
+use crate::eos::SolidEos;
 use crate::ice::bc::for_face;
 use crate::ice::fields::{LagrangianCells, Layout};
-use crate::models::SolidEos;
 use crate::mpm::MpmScratch;
 use crate::mpm::forces::constrain_updated_velocity;
 use crate::mpm::shape::Stencil;

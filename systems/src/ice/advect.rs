@@ -19,11 +19,11 @@
 //!   the range of the cell and its two neighbours along the axis.
 
 use super::bc::{StateMut, fill_gradient_ghosts, fill_state_ghosts};
-use super::eos::FluidEos;
 use super::fields::{
     AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout, NQ,
 };
 use super::split::{PerRow, par_rows};
+use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::CellFields;

@@ -18,8 +18,8 @@
 //! (M_g = M₁²/M₂): for an isothermal column in discrete hydrostatic balance this continues
 //! the exact discrete profile, so the face pressure of the boundary face balances gravity.
 
-use super::eos::FluidEos;
 use super::fields::Layout;
+use crate::eos::FluidEos;
 use glam::DVec3;
 use mpmice_engine::scene::FaceBc;
 

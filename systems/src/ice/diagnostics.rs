@@ -9,8 +9,8 @@
 //! of c + |u_d| come from the advection of the previous step (step 12 writes u and reads c
 //! anyway) unless something changed the cell fields since; else one pass over the cells.
 
-use super::eos::FluidEos;
 use super::fields::{AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, Layout};
+use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::resources::{GridRes, RunStatus, SimClock, TimeStepControl};

@@ -5,7 +5,7 @@
 //! ρ̂_m = M_m/TMV is the normalised macroscopic density, TMV = Σ_m M_m v_m the total material
 //! volume from the current specific-volume guesses (the reference iterates on ρ̂, not on
 //! M/V). Both fluids ([`FluidEos`]) and solids
-//! ([`SolidEos`](crate::models::SolidEos)) take part, in any mix.
+//! ([`SolidEos`](crate::eos::SolidEos)) take part, in any mix.
 //!
 //! A guess that already satisfies the tolerance is returned as is. For cells of ideal gases
 //! only, Σθ = Σ_m ρ̂_m (γ_m − 1) c_v,m T_m / p and p_eq is explicit. Otherwise the root of
@@ -14,7 +14,8 @@
 //! narrows and by bisection in ln p whenever the Newton step leaves the bracket or does not
 //! shrink fast enough. Pressures are kept in [`PRESS_MIN`, `PRESS_MAX`].
 
-use super::eos::{FluidEos, MAX_MATERIALS, MaterialEos};
+use super::MAX_MATERIALS;
+use crate::eos::{FluidEos, MaterialEos};
 
 /// Convergence tolerance on |Σθ − 1|.
 pub const EQUILIBRIUM_TOLERANCE: f64 = 1e-12;
@@ -336,8 +337,7 @@ fn evaluate(cell: &EquilibriumCell, rho_hat: &[f64; MAX_MATERIALS], p: f64) -> O
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ice::eos::FluidEos;
-    use crate::models::{SolidEos, SolidEosKind};
+    use crate::eos::{SolidEos, SolidEosKind};
 
     const P_REF: f64 = 101325.0;
     const AIR: FluidEos = FluidEos::IdealGas {

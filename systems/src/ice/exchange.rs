@@ -24,7 +24,7 @@
 
 #![allow(clippy::needless_range_loop)] // dense matrix code reads best with indices
 
-use super::eos::MAX_MATERIALS;
+use super::MAX_MATERIALS;
 use glam::{DVec2, DVec3};
 use std::ops::{Add, Mul, Sub};
 

@@ -5,8 +5,8 @@
 //! v̂_f = 2 v_L v_R/(v_L + v_R), on every face bounding an interior cell (the domain-boundary
 //! faces are computed from the ghost state, then exchanged, then overwritten by the BCs).
 
+use super::MAX_MATERIALS;
 use super::bc::face_velocity_bcs;
-use super::eos::MAX_MATERIALS;
 use super::exchange::exchange_scalar;
 use super::fields::{FaceVelocity, IceConfig, Layout};
 use super::split::{PerMat, by_index, par_rows};

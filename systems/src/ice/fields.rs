@@ -2,7 +2,7 @@
 //! (components on the material entity), the scene constants of the ICE pipeline and the
 //! cell-wide work arrays (resources), and the row layout the loops iterate over.
 
-use super::eos::MaterialEos;
+use crate::eos::MaterialEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::grid::Grid;

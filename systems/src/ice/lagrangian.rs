@@ -29,13 +29,14 @@
 //! * Solids (coupled scenes): u_L starts from the velocity of their MPM grid update (see
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
-use super::eos::{MAX_MATERIALS, MaterialEos};
+use super::MAX_MATERIALS;
 use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
 use super::pressure::{face_pressures, upwind};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
+use crate::eos::MaterialEos;
 use bevy_ecs::prelude::*;
 use glam::{DVec2, DVec3};
 use mpmice_engine::components::{CellFields, Material, SharedCells};

@@ -52,7 +52,6 @@
 pub mod advect;
 pub mod bc;
 pub mod diagnostics;
-pub mod eos;
 pub mod equilibrium;
 pub mod exchange;
 pub mod face;
@@ -61,9 +60,9 @@ pub mod lagrangian;
 pub mod pressure;
 pub mod split;
 
+use crate::eos::{FluidEos, MaterialEos};
 use bc::{StateMut, fill_state_ghosts};
 use bevy_ecs::entity::Entity;
-use eos::{FluidEos, MAX_MATERIALS, MaterialEos};
 use fields::{
     AdvectionScratch, FaceVelocity, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -74,6 +73,9 @@ use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
 use mpmice_engine::scene::{FaceBc, Scene};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
+
+/// Largest number of materials in one cell the fixed-size kernels handle.
+pub const MAX_MATERIALS: usize = 8;
 
 /// Volume fractions of a cell must sum to one within this tolerance at setup.
 pub const VOL_FRAC_TOL: f64 = 1e-10;

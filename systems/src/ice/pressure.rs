@@ -2,8 +2,8 @@
 //! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6,
 //! formed inside the fused pass of steps 8–11, its only consumer: see [`face_pressure`]).
 
+use super::MAX_MATERIALS;
 use super::bc::pressure_ghosts;
-use super::eos::MAX_MATERIALS;
 use super::equilibrium::{EquilibriumCell, equilibrate};
 use super::fields::{FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};

@@ -7,7 +7,7 @@
 //! flat index of its first cell. Every cell is written by exactly one task, and nothing is
 //! reduced, so results do not depend on the thread count.
 
-use super::eos::MAX_MATERIALS;
+use super::MAX_MATERIALS;
 
 /// Three empty per-axis arrays: the face velocities of a material slot that is not filled.
 pub static EMPTY3: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];

@@ -1,10 +1,9 @@
 //! Small-strain linear elasticity (paper step 7, a solid's stress from its deformation):
 //! σ = λ tr(ε) I + 2μ ε with ε = ½(F + Fᵀ) − I; ψ = ½λ tr(ε)² + μ ε:ε per unit initial volume.
 
-use super::{
-    ConstitutiveModel, PointState, PointwiseStress, SolidEos, SolidEosKind, lame,
-    update_stress_pointwise,
-};
+use super::{ConstitutiveModel, lame, update_stress_pointwise};
+use crate::eos::{SolidEos, SolidEosKind};
+use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;

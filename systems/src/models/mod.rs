@@ -11,8 +11,10 @@
 //!
 //! A model must also answer the two questions the fluid–structure coupling asks in the
 //! equilibrium-pressure step (paper step 2): the pressure and dp/dρ at a given density, and the
-//! density at a given pressure. It answers them through a [`SolidEos`].
+//! density at a given pressure. It answers them through a [`SolidEos`] (in [`crate::eos`]).
 
+use crate::eos::SolidEos;
+use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::component::Mutable;
 use bevy_ecs::prelude::*;
 use glam::DMat3;
@@ -22,7 +24,6 @@ use mpmice_engine::resources::{SimClock, TimeStepControl};
 use mpmice_engine::scene::{ConstitutiveSpec, MaterialSpec};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -59,31 +60,6 @@ pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'st
     }
 }
 
-/// What a pointwise stress law sees at one particle: the state the particle update of step 13
-/// has just produced, and the stress of the step before.
-#[derive(Clone, Copy, Debug)]
-pub struct PointState<'a> {
-    /// F_p^{n+1}.
-    pub def_grad: &'a DMat3,
-    /// L_p = Σ_i v*_i ⊗ ∇S_ip of this step (zero in the evaluation at setup).
-    pub vel_grad: &'a DMat3,
-    /// σ_p^n.
-    pub stress: &'a DMat3,
-    /// The step that produced F_p^{n+1} (0 at setup).
-    pub dt: f64,
-}
-
-/// A model whose stress at a particle depends only on that particle's F, L, σ^n and Δt (no
-/// other per-particle history). It is evaluated inside the particle update of step 13, in
-/// the same pass over the particles, instead of in a system of its own (one pass over the
-/// particle columns less per step). Register it with [`ModelRegistry::register_pointwise`];
-/// its [`ConstitutiveModel::update_stress`] (used once at setup) can simply call
-/// [`update_stress_pointwise`].
-pub trait PointwiseStress: ConstitutiveModel {
-    /// σ_p^{n+1}.
-    fn stress_at(&self, s: PointState) -> DMat3;
-}
-
 /// [`ConstitutiveModel::update_stress`] of a pointwise model: [`PointwiseStress::stress_at`]
 /// at every particle (L_p is zero unless the model stores it).
 pub fn update_stress_pointwise<M: PointwiseStress>(model: &M, p: &mut Particles, dt: f64) {
@@ -118,70 +94,6 @@ fn strain_energy_of<M: ConstitutiveModel>(world: &World, e: Entity) -> Option<f6
     let m = world.get::<M>(e)?;
     let p = world.get::<Particles>(e)?;
     m.strain_energy(p)
-}
-
-/// The volumetric (isothermal) equation of state of a solid, in its current micro-density,
-/// as the equilibrium-pressure step needs it. Pressures are absolute: p = p_ref + gauge.
-#[derive(Component, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SolidEos {
-    /// Which volumetric law.
-    pub kind: SolidEosKind,
-    /// Bulk modulus K (Pa).
-    pub bulk_modulus: f64,
-    /// Reference density ρ₀ (kg/m³).
-    pub density0: f64,
-    /// Below ρ₀, use p = p_ref (ρ/ρ₀)^(K/p_ref) so the pressure stays positive in tension.
-    pub modified: bool,
-}
-
-/// Volumetric laws of [`SolidEos`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum SolidEosKind {
-    /// p = p_ref + K(1 − ρ₀/ρ).
-    Linear,
-    /// p = p_ref + ½K(ρ/ρ₀ − ρ₀/ρ) (compressible neo-Hookean, J = ρ₀/ρ).
-    NeoHookean,
-}
-
-impl SolidEos {
-    /// Absolute pressure p and dp/dρ at micro-density ρ.
-    pub fn pressure(&self, rho: f64, p_ref: f64) -> (f64, f64) {
-        let (k, r0) = (self.bulk_modulus, self.density0);
-        if self.modified && rho < r0 {
-            let n = k / p_ref;
-            let p = p_ref * (rho / r0).powf(n);
-            return (p, n * p / rho);
-        }
-        match self.kind {
-            SolidEosKind::Linear => (p_ref + k * (1.0 - r0 / rho), k * r0 / (rho * rho)),
-            SolidEosKind::NeoHookean => {
-                let j = r0 / rho;
-                (
-                    p_ref + 0.5 * k * (rho / r0 - j),
-                    0.5 * k / r0 * (1.0 + j * j),
-                )
-            }
-        }
-    }
-
-    /// Micro-density ρ at absolute pressure p (inverse of [`SolidEos::pressure`]).
-    pub fn density(&self, p: f64, p_ref: f64) -> f64 {
-        let (k, r0) = (self.bulk_modulus, self.density0);
-        let g = p - p_ref;
-        if self.modified && g < 0.0 {
-            return r0 * (p.max(0.0) / p_ref).powf(p_ref / k);
-        }
-        match self.kind {
-            SolidEosKind::Linear => r0 / (1.0 - g / k),
-            // ½K(x − 1/x) = g with x = ρ/ρ₀  ⇒  x = (g + √(g² + K²))/K
-            SolidEosKind::NeoHookean => r0 * (g + (g * g + k * k).sqrt()) / k,
-        }
-    }
-
-    /// Squared sound speed used for compressibility κ = v/c²: K/ρ (as the reference does).
-    pub fn sound_speed_sq(&self, rho: f64) -> f64 {
-        self.bulk_modulus / rho
-    }
 }
 
 /// Lamé parameters from Young's modulus and Poisson's ratio.
@@ -298,7 +210,7 @@ impl ModelRegistry {
 
     /// Register a pointwise model `M` under `name` (as [`ModelRegistry::register`]); its
     /// stress is evaluated inside the particle update of step 13.
-    pub fn register_pointwise<M: PointwiseStress>(
+    pub fn register_pointwise<M: ConstitutiveModel + PointwiseStress>(
         &mut self,
         name: &str,
         make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
@@ -364,40 +276,5 @@ impl ModelRegistry {
     /// Registered model names.
     pub fn names(&self) -> Vec<String> {
         self.factories.keys().cloned().collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn solid_eos_inverts_itself_on_both_branches() {
-        for kind in [SolidEosKind::Linear, SolidEosKind::NeoHookean] {
-            for modified in [false, true] {
-                let eos = SolidEos {
-                    kind,
-                    bulk_modulus: 117e9,
-                    density0: 8900.0,
-                    modified,
-                };
-                for p in [5e4, 2e5, 1e6, 1e9] {
-                    let rho = eos.density(p, 101325.0);
-                    let (p2, dpdrho) = eos.pressure(rho, 101325.0);
-                    assert!(
-                        (p2 - p).abs() <= 1e-9 * p.max(1e5),
-                        "{kind:?} {modified} {p} {p2}"
-                    );
-                    let h = rho * 1e-9;
-                    let fd = (eos.pressure(rho + h, 101325.0).0
-                        - eos.pressure(rho - h, 101325.0).0)
-                        / (2.0 * h);
-                    assert!(
-                        (fd - dpdrho).abs() < 1e-5 * dpdrho,
-                        "{kind:?} {modified} {fd} {dpdrho}"
-                    );
-                }
-            }
-        }
     }
 }

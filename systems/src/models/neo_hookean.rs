@@ -5,12 +5,11 @@
 //! σ = ½K(J − 1/J) I + (μ/J) dev(b̄).
 //!
 //! Its volumetric part p = −½K(J − 1/J) (relative to p_ref) is the equilibration EOS
-//! ([`SolidEosKind::NeoHookean`]).
+//! ([`SolidEosKind::NeoHookean`](crate::eos::SolidEosKind::NeoHookean)).
 
-use super::{
-    ConstitutiveModel, PointState, PointwiseStress, SolidEos, SolidEosKind, lame,
-    update_stress_pointwise,
-};
+use super::{ConstitutiveModel, lame, update_stress_pointwise};
+use crate::eos::{SolidEos, SolidEosKind};
+use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;

@@ -14,7 +14,7 @@
 //! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]). The forces dropped there make Σ_i f_int,i
 //! differ from zero by the dropped part, so linear runs do not conserve momentum exactly.
 
-use super::shape::{mat_vec, scaled_block};
+use super::shape::{lanes, mat_vec, scaled_block};
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -131,7 +131,7 @@ fn integrate_grid<const D: usize>(
             // The same binning as the P2G: the sources cover exactly `range`.
             let src = slabs.sources(&scratch.split_buffers, k);
             src.for_each_node(|i, s| {
-                let fi = super::p2g::lanes::<D>(&s[..3]);
+                let fi = lanes::<D>(&s[..3]);
                 f[i] = fi;
                 let ai = node_acceleration::<D>(m[i], v[i], fi, tiny, gravity, damping);
                 a[i] = ai;

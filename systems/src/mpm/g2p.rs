@@ -2,7 +2,7 @@
 //! v_p ← v_p + Δt Σ_i S_ip a_i (FLIP), x_p ← x_p + Δt Σ_i S_ip v*_i,
 //! L_p = Σ_i v*_i ⊗ ∇S_ip, F_p ← (I + Δt L_p) F_p, V_p = V_p⁰ det F_p.
 //!
-//! For a pointwise model (`models::PointwiseStress`) the same pass also evaluates σ_p^{n+1}
+//! For a pointwise model ([`PointwiseStress`]) the same pass also evaluates σ_p^{n+1}
 //! from F_p^{n+1} (update stress last); other models update σ in their own system after it.
 //!
 //! The same pass bins the moved particle for the next step's scatter and checks its health
@@ -11,7 +11,7 @@
 
 use super::shape::{ShapeGeom, Stencil};
 use super::{MpmScratch, MpmStencil, StressInParticleUpdate, slabs::Slabs};
-use crate::models::{PointState, PointwiseStress};
+use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, NodeFields, Particles};

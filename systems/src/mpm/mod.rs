@@ -7,7 +7,7 @@
 //!   health check (non-finite state, J ≤ 0, particle leaving the grid); then σ_p^{n+1} from
 //!   F_p^{n+1} by the material's constitutive model (update stress last: see the chain's doc
 //!   in `mpmice_engine::schedule`), in the same pass for a pointwise model
-//!   (`models::PointwiseStress`), else in the model's own system after it.
+//!   (`pointwise_stress::PointwiseStress`), else in the model's own system after it.
 //!
 //! **Where the internal force is scattered ([`ForcePath`]).** f_int uses σ^n, known since the
 //! end of the previous step. In a coupled scene it also needs the particle's fluid pressure,
@@ -229,7 +229,7 @@ pub fn apply_constraints(grid: &Grid, constraints: &[NodeConstraint], vel: &mut 
 }
 
 /// Marks a solid material whose model evaluates its stress inside the particle update
-/// (`models::PointwiseStress`); the plain particle update skips it.
+/// (`pointwise_stress::PointwiseStress`); the plain particle update skips it.
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct StressInParticleUpdate;
 

@@ -7,7 +7,7 @@
 //! that forms v_i goes on to a_i and v*_i = v_i + Δt a_i (Eq. 8), as step 8 does otherwise.
 
 use super::forces::{constrain_updated_velocity, node_acceleration};
-use super::shape::{mat_vec, scaled_block};
+use super::shape::{lanes, mat_vec, scaled_block};
 use super::slabs::PlaneSources;
 use super::{MpmScratch, apply_constraints};
 use bevy_ecs::prelude::*;
@@ -169,16 +169,6 @@ fn momentum<const D: usize>(m: f64, v: DVec3) -> [f64; 3] {
         mv[d] = m * v[d];
     }
     mv
-}
-
-/// A vector from its first `D` lanes `s[..D]` (the others 0).
-#[inline(always)]
-pub(super) fn lanes<const D: usize>(s: &[f64]) -> DVec3 {
-    let mut v = DVec3::ZERO;
-    for d in 0..D {
-        v[d] = s[d];
-    }
-    v
 }
 
 /// v_i = (m v)_i / m_i from a slab sum `[m, (m v)_x, (m v)_y, (m v)_z, …]` (zero if empty), on

@@ -10,6 +10,17 @@
 use glam::DVec3;
 use mpmice_engine::grid::Grid;
 
+/// A vector from its first `D` lanes `s[..D]` (the others 0): how the transfers read back a
+/// node or slab sum whose inactive-axis lanes are not stored.
+#[inline(always)]
+pub fn lanes<const D: usize>(s: &[f64]) -> DVec3 {
+    let mut v = DVec3::ZERO;
+    for d in 0..D {
+        v[d] = s[d];
+    }
+    v
+}
+
 /// Grid constants used to evaluate shape functions of one material.
 #[derive(Clone, Copy, Debug)]
 pub struct ShapeGeom {

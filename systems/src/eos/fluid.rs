@@ -1,22 +1,12 @@
-//! Equations of state of the ICE fluids and the per-material volumetric EOS the
-//! equilibration-pressure step (paper step 2, eq. for Σθ = 1) asks every material.
-//!
-//! Fluids (paper §2.2, "closed by an equation of state"):
+//! Equations of state of the ICE fluids (paper §2.2, "closed by an equation of state"):
 //! * ideal gas: p = (γ − 1) ρ c_v T, e = c_v T;
 //! * stiffened gas: p = (γ − 1) ρ c_v T − p∞, e = c_v T + p∞/ρ, so that
 //!   p = (γ − 1) ρ e − γ p∞ (the usual stiffened-gas form).
 //!
 //! Both give c² = γ(γ − 1) c_v T = γ (p + p∞)/ρ and α = 1/T. Pressures are absolute (Pa),
 //! densities are micro-densities (kg/m³), temperatures in K, e in J/kg.
-//!
-//! Solids enter the equilibration through their model's [`SolidEos`] (isothermal, in the
-//! current micro-density); [`MaterialEos`] wraps either kind.
 
-use crate::models::SolidEos;
 use mpmice_engine::scene::EosSpec;
-
-/// Largest number of materials in one cell the fixed-size kernels handle.
-pub const MAX_MATERIALS: usize = 8;
 
 /// Equation of state of a fluid material (a component on the material entity).
 #[derive(bevy_ecs::component::Component, Clone, Copy, Debug, PartialEq)]
@@ -127,48 +117,9 @@ impl FluidEos {
     }
 }
 
-/// Any material's volumetric EOS as the equilibration needs it.
-#[derive(Clone, Copy, Debug)]
-pub enum MaterialEos {
-    /// An ICE fluid.
-    Fluid(FluidEos),
-    /// An MPM solid (isothermal; T is ignored).
-    Solid(SolidEos),
-}
-
-impl MaterialEos {
-    /// (p, ∂p/∂ρ) at micro-density ρ and temperature T (absolute pressure, Pa).
-    #[inline]
-    pub fn pressure(&self, rho: f64, temp: f64, p_ref: f64) -> (f64, f64) {
-        match self {
-            MaterialEos::Fluid(f) => (f.pressure(rho, temp), f.dp_drho(rho, temp)),
-            MaterialEos::Solid(s) => s.pressure(rho, p_ref),
-        }
-    }
-
-    /// Micro-density ρ at absolute pressure p and temperature T.
-    #[inline]
-    pub fn density(&self, p: f64, temp: f64, p_ref: f64) -> f64 {
-        match self {
-            MaterialEos::Fluid(f) => f.density(p, temp),
-            MaterialEos::Solid(s) => s.density(p, p_ref),
-        }
-    }
-
-    /// Squared sound speed c² (m²/s²): adiabatic for fluids, K/ρ for solids (as the reference).
-    #[inline]
-    pub fn sound_speed_sq(&self, rho: f64, temp: f64) -> f64 {
-        match self {
-            MaterialEos::Fluid(f) => f.sound_speed_sq(rho, temp),
-            MaterialEos::Solid(s) => s.sound_speed_sq(rho),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::SolidEosKind;
 
     fn fluids() -> [FluidEos; 4] {
         [
@@ -273,41 +224,5 @@ mod tests {
                 assert!((fd - a).abs() <= 1e-6 * a, "{fd} {a}");
             }
         }
-    }
-
-    #[test]
-    fn from_spec_and_material_eos_dispatch() {
-        let f = FluidEos::from_spec(
-            &EosSpec::StiffenedGas {
-                gamma: 4.4,
-                p_inf: 6e8,
-            },
-            1816.0,
-        );
-        assert_eq!(
-            f,
-            FluidEos::StiffenedGas {
-                gamma: 4.4,
-                p_inf: 6e8,
-                cv: 1816.0
-            }
-        );
-        assert_eq!(f.cv(), 1816.0);
-        let g = FluidEos::from_spec(&EosSpec::IdealGas { gamma: 1.4 }, 717.5);
-        let m = MaterialEos::Fluid(g);
-        let (p, d) = m.pressure(1.2, 300.0, 101325.0);
-        assert_eq!(p, g.pressure(1.2, 300.0));
-        assert_eq!(d, g.dp_drho(1.2, 300.0));
-        assert_eq!(m.density(p, 300.0, 101325.0), g.density(p, 300.0));
-        let s = SolidEos {
-            kind: SolidEosKind::Linear,
-            bulk_modulus: 1.6e11,
-            density0: 7850.0,
-            modified: false,
-        };
-        let ms = MaterialEos::Solid(s);
-        let rho = ms.density(1e8, 300.0, 101325.0);
-        assert!((ms.pressure(rho, 300.0, 101325.0).0 - 1e8).abs() < 1e-4);
-        assert_eq!(ms.sound_speed_sq(rho, 300.0), 1.6e11 / rho);
     }
 }
