@@ -53,14 +53,14 @@ fn bench_equilibrate(c: &mut Criterion) {
     let cases: [Case; 3] = [
         (
             "air+helium",
-            vec![air, helium],
+            vec![air.clone(), helium],
             vec![2e5, 5e4],
             vec![0.4, 0.6],
             vec![300.0, 400.0],
         ),
         (
             "air+water",
-            vec![air, water],
+            vec![air.clone(), water],
             vec![2e5, 1e6],
             vec![0.5, 0.5],
             vec![300.0, 290.0],

@@ -13,7 +13,7 @@ mod mpm_common;
 
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::Particles;
-use mpmice_engine::scene::{ConstitutiveSpec, Scene};
+use mpmice_engine::scene::Scene;
 use mpmice_scenarios::scenes::mpm::vibrating_bar;
 use mpmice_systems::eos::SolidEos;
 use mpmice_systems::models::{ConstitutiveModel, LinearElastic, ModelRegistry};
@@ -62,7 +62,7 @@ fn registry() -> ModelRegistry {
             get("viscosity")?,
         );
         if eta < 0.0 {
-            return Err(format!("params.viscosity must be ≥ 0 Pa·s, got {eta}"));
+            return Err(format!("params.viscosity must be ≥ 0 Pa·s, got {eta}").into());
         }
         Ok(KelvinVoigt {
             elastic: LinearElastic::new(e, nu),
@@ -92,10 +92,7 @@ fn custom_viscoelastic_model_is_used_and_damps_the_bar() {
             "materials.0.model = {{ type = \"custom\", name = \"kelvin_voigt\", params = {{ youngs_modulus = 100.0, poisson_ratio = 0.0, viscosity = {eta} }} }}"
         )])
         .expect("override");
-    assert!(matches!(
-        viscous.materials[0].model,
-        Some(ConstitutiveSpec::Custom { .. })
-    ));
+    assert_eq!(viscous.materials[0].model.as_ref().unwrap().law, "custom");
 
     let models = registry();
     let (mut sim_e, _) = mpm_common::run_with(&elastic, &models, 2);
@@ -194,18 +191,13 @@ fn pointwise_and_own_pass_stress_updates_agree_bitwise() {
         ))
     });
     let own_pass = |s: &Scene, name: &str| {
-        let (e, nu) = match s.materials[0].model {
-            Some(ConstitutiveSpec::LinearElastic {
-                youngs_modulus,
-                poisson_ratio,
-            })
-            | Some(ConstitutiveSpec::NeoHookean {
-                youngs_modulus,
-                poisson_ratio,
-                ..
-            }) => (youngs_modulus, poisson_ratio),
-            _ => panic!("built-in model expected"),
-        };
+        let model = s.materials[0].model.as_ref().expect("a solid");
+        assert!(
+            ["linear_elastic", "neo_hookean"].contains(&model.law.as_str()),
+            "built-in model expected"
+        );
+        let constant = |k: &str| model.params[k].as_float().expect("a number");
+        let (e, nu) = (constant("youngs_modulus"), constant("poisson_ratio"));
         s.with_overrides(&[format!(
             "materials.0.model = {{ type = \"custom\", name = \"{name}\", params = {{ youngs_modulus = {e:?}, poisson_ratio = {nu:?} }} }}"
         )])

@@ -88,7 +88,7 @@ fn bad_fluid_input_is_rejected_with_the_field_named() {
     );
 
     let mut s = sod(20, 1);
-    s.materials[0].eos = Some(mpmice_engine::scene::EosSpec::IdealGas { gamma: 1.0 });
+    s.materials[0].eos = Some(mpmice_systems::eos::ideal_gas::IdealGasParams { gamma: 1.0 }.spec());
     let e = errors_of(&s);
     assert!(
         e.iter()

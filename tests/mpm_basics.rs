@@ -7,10 +7,11 @@ mod mpm_common;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{NodeFields, Particles};
 use mpmice_engine::effects::Effect;
-use mpmice_engine::scene::{BoundarySpec, ConstitutiveSpec, FaceBc, Scene, Shape, ShapeFunction};
+use mpmice_engine::scene::{BoundarySpec, FaceBc, Scene, Shape, ShapeFunction};
 use mpmice_engine::schedule::Step;
 use mpmice_engine::sim::Simulation;
 use mpmice_scenarios::scenes::mpm::{bench_block_n, colliding_disks, elastic_drop, vibrating_bar};
+use mpmice_systems::models::linear_elastic::LinearElasticParams;
 
 /// A copy of a scene with one solid box region (used by the small tests below).
 fn box_scene(
@@ -29,10 +30,13 @@ fn box_scene(
     s.end_time = 10.0;
     let m = &mut s.materials[0];
     m.particles_per_cell = ppc;
-    m.model = Some(ConstitutiveSpec::LinearElastic {
-        youngs_modulus: youngs,
-        poisson_ratio: poisson,
-    });
+    m.model = Some(
+        LinearElasticParams {
+            youngs_modulus: youngs,
+            poisson_ratio: poisson,
+        }
+        .spec(),
+    );
     m.regions[0].shape = Shape::Box {
         lower: [lower[0], lower[1], 0.0],
         upper: [upper[0], upper[1], 0.0],

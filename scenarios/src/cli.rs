@@ -7,6 +7,7 @@ use crate::builtin;
 use crate::runner::{self, RunOptions};
 use clap::{Parser, Subcommand};
 use mpmice_engine::scene::Scene;
+use mpmice_systems::models::ModelRegistry;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -127,7 +128,9 @@ pub fn load_scene(arg: &str) -> Result<Scene, String> {
 fn scene_with(arg: &str, sets: &[String]) -> Result<Scene, String> {
     let scene = load_scene(arg)?;
     let scene = scene.with_overrides(sets).map_err(|e| e.to_string())?;
-    scene.validate().map_err(|e| e.to_string())?;
+    ModelRegistry::default()
+        .validate(&scene)
+        .map_err(|e| e.to_string())?;
     Ok(scene)
 }
 

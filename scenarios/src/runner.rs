@@ -122,7 +122,7 @@ impl From<SceneError> for RunError {
 /// Run `scene` (after `opts.overrides`) to its end time.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let scene = scene.with_overrides(&opts.overrides)?;
-    scene.validate()?;
+    opts.models.validate(&scene)?;
     let mut analysis = analysis::make(&scene)?;
     let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
     let scene_toml = scene.to_toml();

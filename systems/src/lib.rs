@@ -9,6 +9,8 @@
 //!   update (shared by [`models`] and [`mpm`]).
 //! * [`mpm`]: the material point method (steps 1, 8 and 13; Eqs. 5–8 all in step 1 without fluids).
 //! * [`eos`]: equations of state of fluids and solids, shared by [`ice`], [`models`] and [`coupling`].
+//! * [`law_params`]: a material law's parameter table: typed parsing and errors naming the
+//!   parameter.
 //! * [`ice`]: the multi-material ICE method (steps 2–12).
 //! * [`coupling`]: the MPM–ICE coupling (node ↔ cell ↔ particle transfers of steps 1, 7, 8
 //!   and 10; the equilibration's EOS table of fluids and solids).
@@ -20,6 +22,7 @@ pub mod core;
 pub mod coupling;
 pub mod eos;
 pub mod ice;
+pub mod law_params;
 pub mod models;
 pub mod mpm;
 pub mod pointwise_stress;

@@ -35,7 +35,7 @@ pub fn build_builder_on(
     models: &ModelRegistry,
     force_path: ForcePath,
 ) -> Result<SimBuilder, SceneErrors> {
-    scene.validate()?;
+    models.validate(scene)?;
     let coupled = crate::coupling::is_coupled(scene);
     let grid = scene.grid();
     let effects = scene.effect_set();
@@ -101,11 +101,16 @@ pub fn build_builder_on(
                 Ok(install) => installers.push((install, entity)),
                 Err(e) => errors.push(e),
             },
-            Phase::Fluid => {
-                if let Err(mut e) = crate::ice::spawn_fluid(&mut b, scene, i, &grid, entity) {
-                    errors.append(&mut e.0);
+            Phase::Fluid => match models.fluid_eos(i, spec) {
+                Ok(eos) => {
+                    if let Err(mut e) =
+                        crate::ice::spawn_fluid(&mut b, scene, i, &grid, entity, eos)
+                    {
+                        errors.append(&mut e.0);
+                    }
                 }
-            }
+                Err(e) => errors.push(e),
+            },
         }
     }
     if !errors.is_empty() {
@@ -165,17 +170,7 @@ fn spawn_solid(
     entity: bevy_ecs::entity::Entity,
 ) -> Result<crate::models::ModelInstaller, SceneError> {
     let spec = &scene.materials[i];
-    let field = |k: &str| format!("materials[{i}].{k}");
-    let model_spec = spec.model.as_ref().expect("solid has a model");
-    let factory = models
-        .factory_for(model_spec)
-        .map_err(|m| SceneError::new(field("model"), m))?;
-    let params = match model_spec {
-        mpmice_engine::scene::ConstitutiveSpec::Custom { params, .. } => params.clone(),
-        _ => toml::Table::new(),
-    };
-    let installed =
-        factory(spec, &params).map_err(|e| SceneError::new(field("model"), e.message))?;
+    let installed = models.solid_model(i, spec)?;
     let particles = seed_particles(scene, i, grid)?;
     let ppc = spec.particles_per_cell as f64;
     let mut half_width = DVec3::ZERO;

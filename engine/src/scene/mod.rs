@@ -257,10 +257,10 @@ pub struct MaterialSpec {
     pub specific_heat: f64,
     /// Constitutive model: makes this a solid (MPM) material.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub model: Option<ConstitutiveSpec>,
+    pub model: Option<LawSpec>,
     /// Equation of state: makes this a fluid (ICE) material.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub eos: Option<EosSpec>,
+    pub eos: Option<LawSpec>,
     /// Dynamic viscosity μ (Pa·s) of a fluid; used with the `viscosity` effect.
     #[serde(default)]
     pub viscosity: f64,
@@ -271,53 +271,121 @@ pub struct MaterialSpec {
     pub regions: Vec<Region>,
 }
 
-/// Constitutive model of a solid.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ConstitutiveSpec {
-    /// Small-strain linear elasticity σ = λ tr(ε) I + 2μ ε, ε = sym(F) − I.
-    LinearElastic {
-        /// Young's modulus E (Pa), > 0.
-        youngs_modulus: f64,
-        /// Poisson's ratio ν in (−1, 0.5).
-        poisson_ratio: f64,
-    },
-    /// Compressible neo-Hookean (the paper's cylinder model).
-    NeoHookean {
-        /// Young's modulus E (Pa), > 0.
-        youngs_modulus: f64,
-        /// Poisson's ratio ν in (−1, 0.5).
-        poisson_ratio: f64,
-        /// Use the tension-safe equilibration EOS p = p_ref (ρ/ρ₀)^(K/p_ref) below ρ₀.
-        #[serde(default)]
-        modified_eos: bool,
-    },
-    /// A model registered at run time by name (see `mpmice_systems::models`).
-    Custom {
-        /// Registered name.
-        name: String,
-        /// Model parameters.
-        #[serde(default)]
-        params: toml::Table,
-    },
+/// A material law, selected by name: a solid's constitutive model (`model`) or a fluid's
+/// equation of state (`eos`). The engine knows no laws and checks no parameters: `type`
+/// names a law registered with `mpmice_systems::models::ModelRegistry` (the built-in ones or
+/// one added at run time), the other keys are its parameters, and the law checks them itself
+/// (each model and EOS validates its own table where it is defined). In TOML:
+/// `model = { type = "linear_elastic", youngs_modulus = 1e6, poisson_ratio = 0.3 }`.
+///
+/// `type = "custom"` is the second spelling, for a law registered at run time: `name` selects
+/// it and `params` holds its parameters
+/// (`model = { type = "custom", name = "kelvin_voigt", params = { ... } }`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "toml::Table")]
+pub struct LawSpec {
+    /// The `type` key: a registered law's name, or `custom`.
+    pub law: String,
+    /// The other keys.
+    pub params: toml::Table,
 }
 
-/// Equation of state of a fluid.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-pub enum EosSpec {
-    /// p = (γ − 1) ρ e, e = c_v T.
-    IdealGas {
-        /// Ratio of specific heats γ > 1.
-        gamma: f64,
-    },
-    /// p = (γ − 1) ρ e − γ p∞, e = c_v T (+ p∞/ρ).
-    StiffenedGas {
-        /// γ > 1.
-        gamma: f64,
-        /// Stiffening pressure p∞ ≥ 0 (Pa).
-        p_inf: f64,
-    },
+/// The `type` that selects a law by its `name` key, with its parameters under `params`.
+pub const CUSTOM_LAW: &str = "custom";
+
+/// The law a [`LawSpec`] selects, resolved from either spelling.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SelectedLaw {
+    /// The registered name.
+    pub name: String,
+    /// The law's parameter table.
+    pub params: toml::Table,
+    /// Where the parameters sit inside the spec: `""`, or `"params."` for `type = "custom"`
+    /// (prefix of a parameter's field path).
+    pub params_path: &'static str,
+}
+
+impl LawSpec {
+    /// The law `law` with parameter table `params`.
+    pub fn new(law: impl Into<String>, params: toml::Table) -> Self {
+        Self {
+            law: law.into(),
+            params,
+        }
+    }
+
+    /// The law `law` with the parameters of `params` (a struct serializing to a table).
+    pub fn with_params<T: Serialize>(law: impl Into<String>, params: &T) -> Self {
+        Self::new(
+            law,
+            toml::Table::try_from(params).expect("law parameters serialize to a table"),
+        )
+    }
+
+    /// The registered name and the parameters this spec selects. The error names the key
+    /// (relative to the spec) and what is wrong.
+    pub fn selected(&self) -> Result<SelectedLaw, SceneError> {
+        if self.law != CUSTOM_LAW {
+            return Ok(SelectedLaw {
+                name: self.law.clone(),
+                params: self.params.clone(),
+                params_path: "",
+            });
+        }
+        if let Some(key) = self.params.keys().find(|k| *k != "name" && *k != "params") {
+            return Err(SceneError::new(
+                key.as_str(),
+                format!("unknown field `{key}`, expected `name` or `params`"),
+            ));
+        }
+        let name = match self.params.get("name") {
+            Some(toml::Value::String(n)) => n.clone(),
+            Some(_) => return Err(SceneError::new("name", "must be a string")),
+            None => {
+                return Err(SceneError::new(
+                    "name",
+                    "missing field `name` (the registered law's name)",
+                ));
+            }
+        };
+        let params = match self.params.get("params") {
+            Some(toml::Value::Table(t)) => t.clone(),
+            Some(_) => return Err(SceneError::new("params", "must be a table")),
+            None => toml::Table::new(),
+        };
+        Ok(SelectedLaw {
+            name,
+            params,
+            params_path: "params.",
+        })
+    }
+}
+
+impl TryFrom<toml::Table> for LawSpec {
+    type Error = String;
+
+    fn try_from(mut params: toml::Table) -> Result<Self, String> {
+        match params.remove("type") {
+            Some(toml::Value::String(law)) => Ok(Self { law, params }),
+            Some(other) => Err(format!(
+                "`type` must be a string naming the law, got {other}"
+            )),
+            None => Err("missing field `type` (the law's name)".to_string()),
+        }
+    }
+}
+
+impl Serialize for LawSpec {
+    /// As one table, `type` first.
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(1 + self.params.len()))?;
+        map.serialize_entry("type", &self.law)?;
+        for (key, value) in &self.params {
+            map.serialize_entry(key, value)?;
+        }
+        map.end()
+    }
 }
 
 /// A region of initial material.

@@ -1,10 +1,15 @@
 //! Validation of a scene: ranges and consistency of the schema's fields, every problem
 //! reported at once, each naming the field and the allowed range.
+//!
+//! The parameters of a material's `model` and `eos` are not checked here: the engine knows no
+//! laws. The law a [`LawSpec`](super::LawSpec) selects checks its own table
+//! (`mpmice_systems::models::ModelRegistry::validate` runs [`Scene::validate`] and those
+//! checks).
 
 // Range checks are written `!(x > 0.0)` on purpose: they also reject NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{ConstitutiveSpec, EosSpec, FORMAT_VERSION, FaceBc, LoadSpec, Scene, Shape};
+use super::{FORMAT_VERSION, FaceBc, LoadSpec, Scene, Shape};
 use crate::effects::Effect;
 use crate::error::{SceneError, SceneErrors};
 
@@ -153,7 +158,7 @@ impl Scene {
                 ),
                 _ => {}
             }
-            if let Some(model) = &m.model {
+            if m.model.is_some() {
                 if !has(Effect::SolidMechanics) {
                     bad(
                         "effects".into(),
@@ -166,48 +171,12 @@ impl Scene {
                         format!("must be in [1, 8], got {}", m.particles_per_cell),
                     );
                 }
-                match model {
-                    ConstitutiveSpec::LinearElastic {
-                        youngs_modulus,
-                        poisson_ratio,
-                    }
-                    | ConstitutiveSpec::NeoHookean {
-                        youngs_modulus,
-                        poisson_ratio,
-                        ..
-                    } => {
-                        if !(*youngs_modulus > 0.0 && youngs_modulus.is_finite()) {
-                            bad(
-                                f("model.youngs_modulus"),
-                                format!("must be > 0 Pa, got {youngs_modulus}"),
-                            );
-                        }
-                        if !(*poisson_ratio > -1.0 && *poisson_ratio < 0.5) {
-                            bad(
-                                f("model.poisson_ratio"),
-                                format!("must be in (-1, 0.5), got {poisson_ratio}"),
-                            );
-                        }
-                    }
-                    ConstitutiveSpec::Custom { .. } => {}
-                }
             }
-            if let Some(eos) = &m.eos {
-                if !has(Effect::FluidFlow) {
-                    bad(
-                        "effects".into(),
-                        format!("material `{}` is a fluid: add \"fluid_flow\"", m.name),
-                    );
-                }
-                let (EosSpec::IdealGas { gamma } | EosSpec::StiffenedGas { gamma, .. }) = eos;
-                if !(*gamma > 1.0 && gamma.is_finite()) {
-                    bad(f("eos.gamma"), format!("must be > 1, got {gamma}"));
-                }
-                if let EosSpec::StiffenedGas { p_inf, .. } = eos
-                    && !(*p_inf >= 0.0)
-                {
-                    bad(f("eos.p_inf"), format!("must be ≥ 0 Pa, got {p_inf}"));
-                }
+            if m.eos.is_some() && !has(Effect::FluidFlow) {
+                bad(
+                    "effects".into(),
+                    format!("material `{}` is a fluid: add \"fluid_flow\"", m.name),
+                );
             }
             if m.regions.is_empty() {
                 bad(f("regions"), "at least one region is required".into());

@@ -34,7 +34,9 @@ use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, ParticleLayout, Particles};
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::SimClock;
-use mpmice_engine::scene::{ConstitutiveSpec, Scene};
+use mpmice_engine::scene::Scene;
+use mpmice_systems::law_params::parse_params;
+use mpmice_systems::models::{linear_elastic, neo_hookean};
 use mpmice_systems::mpm::surface_pressure::SurfacePressureLoads;
 use serde::Deserialize;
 use serde_json::{Map, Value, json};
@@ -91,22 +93,22 @@ impl CylinderSpec {
                     format!("material {} is not a solid", p.material),
                 )
             })?;
-        let (youngs_modulus, poisson_ratio) = match model {
-            ConstitutiveSpec::LinearElastic {
-                youngs_modulus,
-                poisson_ratio,
+        let elastic = match model.law.as_str() {
+            linear_elastic::NAME => {
+                parse_params::<linear_elastic::LinearElasticParams>(&model.params)
+                    .ok()
+                    .map(|q| (q.youngs_modulus, q.poisson_ratio))
             }
-            | ConstitutiveSpec::NeoHookean {
-                youngs_modulus,
-                poisson_ratio,
-                ..
-            } => (*youngs_modulus, *poisson_ratio),
-            ConstitutiveSpec::Custom { .. } => {
-                return Err(SceneError::new(
-                    "analysis.material",
-                    "the cylinder analysis needs a linear-elastic or neo-Hookean solid (E, ν)",
-                ));
-            }
+            neo_hookean::NAME => parse_params::<neo_hookean::NeoHookeanParams>(&model.params)
+                .ok()
+                .map(|q| (q.youngs_modulus, q.poisson_ratio)),
+            _ => None,
+        };
+        let Some((youngs_modulus, poisson_ratio)) = elastic else {
+            return Err(SceneError::new(
+                "analysis.material",
+                "the cylinder analysis needs a linear-elastic or neo-Hookean solid (E, ν)",
+            ));
         };
         Ok((
             Self {

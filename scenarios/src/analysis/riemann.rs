@@ -35,8 +35,9 @@ use mpmice_engine::components::{CellFields, Material, Phase, SharedCells};
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::{GridRes, SimClock};
 use mpmice_engine::scene::Scene;
-use mpmice_systems::eos::{FluidEos, MaterialEos};
+use mpmice_systems::eos::MaterialEos;
 use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
+use mpmice_systems::models::ModelRegistry;
 use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
@@ -279,16 +280,15 @@ impl ExchangeRelaxation {
         }
         let mut eos = Vec::new();
         for (i, m) in scene.materials.iter().enumerate() {
-            let spec = m.eos.as_ref().ok_or_else(|| {
-                SceneError::new(
+            if m.eos.is_none() {
+                return Err(SceneError::new(
                     format!("materials[{i}].eos"),
                     "exchange_relaxation needs fluids",
-                )
-            })?;
-            eos.push(MaterialEos::Fluid(FluidEos::from_spec(
-                spec,
-                m.specific_heat,
-            )));
+                ));
+            }
+            eos.push(MaterialEos::Fluid(
+                ModelRegistry::default().fluid_eos(i, m)?,
+            ));
         }
         let coef = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
         Ok(Self {

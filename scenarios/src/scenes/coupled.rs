@@ -5,9 +5,10 @@
 use super::ice::{P_ATM, ideal_gas, region};
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, ConstitutiveSpec, Domain, ExchangeSpec, FaceBc, HeatSourceSpec, MaterialSpec,
-    Scene, Shape, ShapeFunction,
+    BoundarySpec, Domain, ExchangeSpec, FaceBc, HeatSourceSpec, MaterialSpec, Scene, Shape,
+    ShapeFunction,
 };
+use mpmice_systems::models::neo_hookean::NeoHookeanParams;
 
 /// Steel of the cylinder: bulk modulus K (Pa), shear modulus G (Pa), density ρ (kg/m³).
 pub const STEEL: (f64, f64, f64) = (117.0e9, 43.8e9, 8900.0);
@@ -35,11 +36,14 @@ fn steel(regions: Vec<mpmice_engine::scene::Region>) -> MaterialSpec {
         name: "steel".into(),
         density: rho,
         specific_heat: 716.0,
-        model: Some(ConstitutiveSpec::NeoHookean {
-            youngs_modulus: e,
-            poisson_ratio: nu,
-            modified_eos: true,
-        }),
+        model: Some(
+            NeoHookeanParams {
+                youngs_modulus: e,
+                poisson_ratio: nu,
+                modified_eos: true,
+            }
+            .spec(),
+        ),
         eos: None,
         viscosity: 0.0,
         particles_per_cell: 2,

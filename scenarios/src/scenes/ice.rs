@@ -3,9 +3,9 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, Region, ScalarProfile,
-    Scene, Shape,
+    BoundarySpec, Domain, ExchangeSpec, FaceBc, MaterialSpec, Region, ScalarProfile, Scene, Shape,
 };
+use mpmice_systems::eos::ideal_gas::IdealGasParams;
 
 /// 1 atm (Pa).
 pub const P_ATM: f64 = 101_325.0;
@@ -31,7 +31,7 @@ pub fn ideal_gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> Mater
         density: P_ATM / ((gamma - 1.0) * cv * 300.0),
         specific_heat: cv,
         model: None,
-        eos: Some(EosSpec::IdealGas { gamma }),
+        eos: Some(IdealGasParams { gamma }.spec()),
         viscosity: 0.0,
         particles_per_cell: 2,
         regions,

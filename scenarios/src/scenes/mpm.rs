@@ -6,9 +6,11 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, ConstitutiveSpec, Domain, FaceBc, LoadSpec, MaterialSpec, RampShape, Region,
-    Scene, Shape, ShapeFunction, VelocityProfile,
+    BoundarySpec, Domain, FaceBc, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene, Shape,
+    ShapeFunction, VelocityProfile,
 };
+use mpmice_systems::models::linear_elastic::LinearElasticParams;
+use mpmice_systems::models::neo_hookean::NeoHookeanParams;
 use std::f64::consts::PI;
 
 fn scene(
@@ -30,7 +32,7 @@ fn scene(
     )
 }
 
-fn solid(name: &str, density: f64, model: ConstitutiveSpec, regions: Vec<Region>) -> MaterialSpec {
+fn solid(name: &str, density: f64, model: LawSpec, regions: Vec<Region>) -> MaterialSpec {
     MaterialSpec {
         name: name.into(),
         density,
@@ -107,10 +109,11 @@ pub fn vibrating_bar() -> Scene {
     s.materials.push(solid(
         "bar",
         rho,
-        ConstitutiveSpec::LinearElastic {
+        LinearElasticParams {
             youngs_modulus: e,
             poisson_ratio: 0.0,
-        },
+        }
+        .spec(),
         vec![r],
     ));
     s.analysis = table(&[
@@ -160,10 +163,11 @@ pub fn colliding_disks() -> Scene {
     s.materials.push(solid(
         "disks",
         1000.0,
-        ConstitutiveSpec::LinearElastic {
+        LinearElasticParams {
             youngs_modulus: 1000.0,
             poisson_ratio: 0.3,
-        },
+        }
+        .spec(),
         disks,
     ));
     s.analysis = table(&[
@@ -212,11 +216,12 @@ pub fn elastic_drop() -> Scene {
     s.materials.push(solid(
         "block",
         1000.0,
-        ConstitutiveSpec::NeoHookean {
+        NeoHookeanParams {
             youngs_modulus: 3.0e4,
             poisson_ratio: 0.3,
             modified_eos: false,
-        },
+        }
+        .spec(),
         vec![block],
     ));
     s.analysis = table(&[("type", "elastic_drop".into())]);
@@ -259,10 +264,11 @@ pub fn bench_block_n(n: usize) -> Scene {
     s.materials.push(solid(
         "block",
         1.0,
-        ConstitutiveSpec::LinearElastic {
+        LinearElasticParams {
             youngs_modulus: 1.0e3,
             poisson_ratio: 0.2,
-        },
+        }
+        .spec(),
         vec![block],
     ));
     s
@@ -322,11 +328,12 @@ pub fn cylinder_mpm() -> Scene {
     s.materials.push(solid(
         "steel",
         rho,
-        ConstitutiveSpec::NeoHookean {
+        NeoHookeanParams {
             youngs_modulus: 9.0 * k * g / (3.0 * k + g),
             poisson_ratio: (3.0 * k - 2.0 * g) / (2.0 * (3.0 * k + g)),
             modified_eos: true,
-        },
+        }
+        .spec(),
         vec![annulus],
     ));
     s.loads.push(LoadSpec::Pressure {

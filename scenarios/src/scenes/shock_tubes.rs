@@ -15,8 +15,9 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, EosSpec, ExchangeSpec, FaceBc, MaterialSpec, Region, Scene, Shape,
+    BoundarySpec, Domain, ExchangeSpec, FaceBc, MaterialSpec, Region, Scene, Shape,
 };
+use mpmice_systems::eos::ideal_gas::IdealGasParams;
 
 /// c_v of air (J/(kg·K)) in the SI tubes (the reference's value).
 pub const AIR_CV: f64 = 717.5;
@@ -50,7 +51,7 @@ fn gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> MaterialSpec {
         density: regions.first().and_then(|r| r.density).unwrap_or(1.0),
         specific_heat: cv,
         model: None,
-        eos: Some(EosSpec::IdealGas { gamma }),
+        eos: Some(IdealGasParams { gamma }.spec()),
         viscosity: 0.0,
         particles_per_cell: 2,
         regions,

@@ -83,7 +83,7 @@ pub fn material_eos_table(world: &mut World, n_mat: usize) -> Vec<Option<Materia
     let mut q = world.query::<(&Material, Option<&FluidEos>, Option<&SolidEos>)>();
     for (m, fluid, solid) in q.iter(world) {
         table[m.index] = match (fluid, solid) {
-            (Some(f), _) => Some(MaterialEos::Fluid(*f)),
+            (Some(f), _) => Some(MaterialEos::Fluid(f.clone())),
             (None, Some(s)) => Some(MaterialEos::Solid(*s)),
             (None, None) => None,
         };

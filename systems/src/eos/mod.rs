@@ -4,13 +4,15 @@
 //! condition Σθ = 1) asks every material in a cell.
 
 pub mod fluid;
+pub mod ideal_gas;
 pub mod solid;
+pub mod stiffened_gas;
 
-pub use fluid::FluidEos;
+pub use fluid::{FluidEos, FluidEosLaw};
 pub use solid::{SolidEos, SolidEosKind};
 
 /// Any material's volumetric EOS as the equilibration needs it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub enum MaterialEos {
     /// An ICE fluid.
     Fluid(FluidEos),
@@ -50,28 +52,14 @@ impl MaterialEos {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mpmice_engine::scene::EosSpec;
 
     #[test]
-    fn from_spec_and_material_eos_dispatch() {
-        let f = FluidEos::from_spec(
-            &EosSpec::StiffenedGas {
-                gamma: 4.4,
-                p_inf: 6e8,
-            },
-            1816.0,
-        );
-        assert_eq!(
-            f,
-            FluidEos::StiffenedGas {
-                gamma: 4.4,
-                p_inf: 6e8,
-                cv: 1816.0
-            }
-        );
-        assert_eq!(f.cv(), 1816.0);
-        let g = FluidEos::from_spec(&EosSpec::IdealGas { gamma: 1.4 }, 717.5);
-        let m = MaterialEos::Fluid(g);
+    fn material_eos_dispatches_to_its_law() {
+        let g = FluidEos::IdealGas {
+            gamma: 1.4,
+            cv: 717.5,
+        };
+        let m = MaterialEos::Fluid(g.clone());
         let (p, d) = m.pressure(1.2, 300.0, 101325.0);
         assert_eq!(p, g.pressure(1.2, 300.0));
         assert_eq!(d, g.dp_drho(1.2, 300.0));

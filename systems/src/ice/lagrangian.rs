@@ -603,11 +603,14 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 // near-zero pressure next to a stiff solid, say) takes the volume of its
                 // isentrope, V ∝ (p + p∞)^(−1/γ), whose linearisation is the line above
                 // (θκ = θ/(γ(p + p∞)) = M v κ/V): it stays positive however large ΔP is.
-                if let MaterialEos::Fluid(fl) = &eos[m] {
-                    let base = press[c] - dp + fl.p_inf();
+                // (a registered EOS, whose isentropes are not known here, keeps the line)
+                if let MaterialEos::Fluid(fl) = &eos[m]
+                    && let Some((gamma, p_inf)) = fl.stiffened_constants()
+                {
+                    let base = press[c] - dp + p_inf;
                     if dp.abs() > 0.01 * base {
-                        let ratio = base / (press[c] + fl.p_inf());
-                        mv = m_c[m] * v[m] * ratio.powf(1.0 / fl.gamma());
+                        let ratio = base / (press[c] + p_inf);
+                        mv = m_c[m] * v[m] * ratio.powf(1.0 / gamma);
                     }
                 }
                 if nm > 1 {

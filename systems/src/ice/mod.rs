@@ -96,6 +96,20 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             e.unwrap_or_else(|| panic!("material {i} has neither a fluid EOS nor a solid model"))
         })
         .collect();
+    // solids and the other fluid EOSs make this None
+    let ideal_gas_constants = eos
+        .iter()
+        .map(|e| match e {
+            MaterialEos::Fluid(FluidEos::IdealGas { gamma, cv }) => {
+                Some(fields::IdealGasConstants {
+                    r_gas: (gamma - 1.0) * cv,
+                    gamma: *gamma,
+                    inv_gamma: 1.0 / gamma,
+                })
+            }
+            _ => None,
+        })
+        .collect();
     let matrix = |list: &[f64]| -> Vec<f64> {
         let mut k = vec![0.0; n_mat * n_mat];
         let mut idx = 0;
@@ -143,21 +157,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         } else {
             None
         },
-        // solids (no `eos`) make this None
-        ideal_gas_constants: scene
-            .materials
-            .iter()
-            .map(|m| match &m.eos {
-                Some(mpmice_engine::scene::EosSpec::IdealGas { gamma }) => {
-                    Some(fields::IdealGasConstants {
-                        r_gas: (gamma - 1.0) * m.specific_heat,
-                        gamma: *gamma,
-                        inv_gamma: 1.0 / gamma,
-                    })
-                }
-                _ => None,
-            })
-            .collect(),
+        ideal_gas_constants,
     };
     let n = grid.num_cells();
     b.world.insert_resource(IceWork {
@@ -247,13 +247,15 @@ fn region_state(eos: &FluidEos, r: &mpmice_engine::scene::Region, rho0: f64) -> 
 }
 
 /// Initialise the cell fields of fluid material `i` on `entity` from its regions (later
-/// regions paint over earlier ones; shapes tested at cell centres).
+/// regions paint over earlier ones; shapes tested at cell centres), with its EOS `eos`
+/// (inserted on the entity too).
 pub fn spawn_fluid(
     b: &mut SimBuilder,
     scene: &Scene,
     i: usize,
     grid: &Grid,
     entity: Entity,
+    eos: FluidEos,
 ) -> Result<(), SceneErrors> {
     let spec = &scene.materials[i];
     let field = |k: &str| format!("materials[{i}].{k}");
@@ -266,10 +268,6 @@ pub fn spawn_fluid(
             ),
         )]));
     }
-    let eos = FluidEos::from_spec(
-        spec.eos.as_ref().expect("fluid has an EOS"),
-        spec.specific_heat,
-    );
     let l = Layout::new(grid);
     let n = l.len();
     let vol = l.vol;

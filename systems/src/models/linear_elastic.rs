@@ -1,13 +1,36 @@
 //! Small-strain linear elasticity (paper step 7, a solid's stress from its deformation):
 //! σ = λ tr(ε) I + 2μ ε with ε = ½(F + Fᵀ) − I; ψ = ½λ tr(ε)² + μ ε:ε per unit initial volume.
 
-use super::{ConstitutiveModel, lame, update_stress_pointwise};
+use super::{ConstitutiveModel, check_elastic_constants, lame, update_stress_pointwise};
 use crate::eos::{SolidEos, SolidEosKind};
+use crate::law_params::{ParamError, parse_params};
 use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
 use mpmice_engine::par::sum_by;
+use mpmice_engine::scene::{LawSpec, MaterialSpec};
+use serde::{Deserialize, Serialize};
+
+/// The registered name.
+pub const NAME: &str = "linear_elastic";
+
+/// The parameters of `model = { type = "linear_elastic", youngs_modulus = ..., poisson_ratio = ... }`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinearElasticParams {
+    /// Young's modulus E (Pa), > 0.
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν in (−1, 0.5).
+    pub poisson_ratio: f64,
+}
+
+impl LinearElasticParams {
+    /// The scene spec selecting this model with these parameters.
+    pub fn spec(&self) -> LawSpec {
+        LawSpec::with_params(NAME, self)
+    }
+}
 
 /// Linear elastic parameters.
 #[derive(Component, Clone, Debug)]
@@ -19,6 +42,16 @@ pub struct LinearElastic {
 }
 
 impl LinearElastic {
+    /// The model of `material` from its parameter table ([`LinearElasticParams`]), checked.
+    pub fn from_params(_material: &MaterialSpec, params: &toml::Table) -> Result<Self, ParamError> {
+        let LinearElasticParams {
+            youngs_modulus,
+            poisson_ratio,
+        } = parse_params(params)?;
+        check_elastic_constants(youngs_modulus, poisson_ratio)?;
+        Ok(Self::new(youngs_modulus, poisson_ratio))
+    }
+
     /// From Young's modulus E (Pa) and Poisson's ratio ν.
     pub fn new(youngs: f64, poisson: f64) -> Self {
         let (lambda, mu) = lame(youngs, poisson);

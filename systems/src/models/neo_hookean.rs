@@ -7,13 +7,39 @@
 //! Its volumetric part p = −½K(J − 1/J) (relative to p_ref) is the equilibration EOS
 //! ([`SolidEosKind::NeoHookean`](crate::eos::SolidEosKind::NeoHookean)).
 
-use super::{ConstitutiveModel, lame, update_stress_pointwise};
+use super::{ConstitutiveModel, check_elastic_constants, lame, update_stress_pointwise};
 use crate::eos::{SolidEos, SolidEosKind};
+use crate::law_params::{ParamError, parse_params};
 use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
 use mpmice_engine::par::sum_by;
+use mpmice_engine::scene::{LawSpec, MaterialSpec};
+use serde::{Deserialize, Serialize};
+
+/// The registered name.
+pub const NAME: &str = "neo_hookean";
+
+/// The parameters of `model = { type = "neo_hookean", youngs_modulus = ..., poisson_ratio = ..., modified_eos = false }`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NeoHookeanParams {
+    /// Young's modulus E (Pa), > 0.
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν in (−1, 0.5).
+    pub poisson_ratio: f64,
+    /// Use the tension-safe equilibration EOS p = p_ref (ρ/ρ₀)^(K/p_ref) below ρ₀.
+    #[serde(default)]
+    pub modified_eos: bool,
+}
+
+impl NeoHookeanParams {
+    /// The scene spec selecting this model with these parameters.
+    pub fn spec(&self) -> LawSpec {
+        LawSpec::with_params(NAME, self)
+    }
+}
 
 /// Neo-Hookean parameters.
 #[derive(Component, Clone, Debug)]
@@ -29,6 +55,22 @@ pub struct NeoHookean {
 }
 
 impl NeoHookean {
+    /// The model of `material` from its parameter table ([`NeoHookeanParams`]), checked.
+    pub fn from_params(material: &MaterialSpec, params: &toml::Table) -> Result<Self, ParamError> {
+        let NeoHookeanParams {
+            youngs_modulus,
+            poisson_ratio,
+            modified_eos,
+        } = parse_params(params)?;
+        check_elastic_constants(youngs_modulus, poisson_ratio)?;
+        Ok(Self::new(
+            youngs_modulus,
+            poisson_ratio,
+            material.density,
+            modified_eos,
+        ))
+    }
+
     /// From Young's modulus, Poisson's ratio and reference density.
     pub fn new(youngs: f64, poisson: f64, density0: f64, modified_eos: bool) -> Self {
         let (lambda, mu) = lame(youngs, poisson);
