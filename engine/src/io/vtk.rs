@@ -1,8 +1,10 @@
 //! Minimal VTK XML writers that ParaView opens: PolyData (`.vtp`) for particles, ImageData
 //! (`.vti`) for cell-centred fields, and a `.pvd` collection giving the time series.
 //!
-//! Data arrays are written inline as base64-encoded little-endian binary with a UInt64 byte-count
-//! header (`format="binary"`, `header_type="UInt64"`), which is valid XML.
+//! Data arrays are written inline as base64-encoded binary with a UInt64 byte-count header
+//! (`format="binary"`, `header_type="UInt64"`), which is valid XML. The bytes are the columns'
+//! own memory, viewed with `bytemuck` (no per-element conversion), so the file declares the
+//! machine's byte order (little-endian on every platform we build for).
 
 use std::fmt::Write as _;
 use std::io;
@@ -34,17 +36,19 @@ impl DataArray<'_> {
         }
     }
 
-    fn bytes(&self) -> Vec<u8> {
+    /// The values' bytes, in the machine's byte order ([`BYTE_ORDER`]).
+    fn bytes(&self) -> &[u8] {
         match &self.values {
-            ArrayValues::F64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ArrayValues::U32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ArrayValues::F64(v) => bytemuck::cast_slice(v),
+            ArrayValues::U32(v) => bytemuck::cast_slice(v),
         }
     }
 
     fn write(&self, out: &mut String) {
         let data = self.bytes();
-        let mut blob = (data.len() as u64).to_le_bytes().to_vec();
-        blob.extend_from_slice(&data);
+        let mut blob = Vec::with_capacity(8 + data.len());
+        blob.extend_from_slice(&(data.len() as u64).to_ne_bytes());
+        blob.extend_from_slice(data);
         let _ = write!(
             out,
             "<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"binary\">",
@@ -66,9 +70,9 @@ pub fn scalars(name: impl Into<String>, v: Vec<f64>) -> DataArray<'static> {
     }
 }
 
-/// A 3-vector f64 array.
+/// A 3-vector f64 array (x, y, z per tuple: `DVec3` is three packed f64).
 pub fn vectors(name: impl Into<String>, v: &[glam::DVec3]) -> DataArray<'static> {
-    let flat: Vec<f64> = v.iter().flat_map(|x| x.to_array()).collect();
+    let flat: Vec<f64> = bytemuck::cast_slice(v).to_vec();
     DataArray {
         name: name.into(),
         components: 3,
@@ -96,9 +100,17 @@ fn xml_escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// The byte order of the binary data: the machine's, since the arrays are written from the
+/// columns' memory.
+pub const BYTE_ORDER: &str = if cfg!(target_endian = "little") {
+    "LittleEndian"
+} else {
+    "BigEndian"
+};
+
 fn header(kind: &str) -> String {
     format!(
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"{kind}\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n"
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"{kind}\" version=\"1.0\" byte_order=\"{BYTE_ORDER}\" header_type=\"UInt64\">\n"
     )
 }
 
@@ -215,6 +227,54 @@ pub fn base64(data: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The byte view of the columns is exactly the values' bytes in the declared order, the
+    /// count header included (what the per-element conversion used to write).
+    #[test]
+    fn arrays_are_written_as_the_values_bytes_in_the_declared_order() {
+        let f = [1.5, -0.0, f64::MIN_POSITIVE, 1e300];
+        let u = [0u32, 1, 0xdead_beef];
+        let per_element_f: Vec<u8> = if BYTE_ORDER == "LittleEndian" {
+            f.iter().flat_map(|x| x.to_le_bytes()).collect()
+        } else {
+            f.iter().flat_map(|x| x.to_be_bytes()).collect()
+        };
+        let per_element_u: Vec<u8> = if BYTE_ORDER == "LittleEndian" {
+            u.iter().flat_map(|x| x.to_le_bytes()).collect()
+        } else {
+            u.iter().flat_map(|x| x.to_be_bytes()).collect()
+        };
+        let a = scalars("f", f.to_vec());
+        assert_eq!(a.bytes(), &per_element_f[..]);
+        let b = DataArray {
+            name: "u".into(),
+            components: 1,
+            values: ArrayValues::U32(u[..].into()),
+        };
+        assert_eq!(b.bytes(), &per_element_u[..]);
+        let mut out = String::new();
+        a.write(&mut out);
+        let mut blob = (per_element_f.len() as u64).to_ne_bytes().to_vec();
+        blob.extend_from_slice(&per_element_f);
+        assert!(
+            out.contains(&format!(">{}</DataArray>", base64(&blob))),
+            "{out}"
+        );
+    }
+
+    #[test]
+    fn vectors_are_tuple_major() {
+        let v = [
+            glam::DVec3::new(1.0, 2.0, 3.0),
+            glam::DVec3::new(4.0, 5.0, 6.0),
+        ];
+        let a = vectors("v", &v);
+        let ArrayValues::F64(flat) = &a.values else {
+            panic!("f64 array expected")
+        };
+        assert_eq!(&flat[..], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(a.components, 3);
+    }
 
     #[test]
     fn base64_matches_rfc4648_vectors() {
