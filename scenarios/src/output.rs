@@ -18,10 +18,15 @@ pub struct FrameWriter {
     pub frames: usize,
 }
 
+/// `result`, with an error naming `path` (an I/O error alone does not say which file).
+pub fn at_path<T>(path: &Path, result: io::Result<T>) -> io::Result<T> {
+    result.map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", path.display())))
+}
+
 impl FrameWriter {
     /// Writer into `dir` (created if missing).
     pub fn new(dir: &Path) -> io::Result<Self> {
-        std::fs::create_dir_all(dir)?;
+        at_path(dir, std::fs::create_dir_all(dir))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             entries: Vec::new(),
@@ -45,7 +50,8 @@ impl FrameWriter {
         solids.sort_by_key(|s| s.0);
         for (_, name, p) in solids {
             let file = format!("particles_{}_{label}.vtp", sanitize(&name));
-            write_particles(&self.dir.join(&file), p)?;
+            let path = self.dir.join(&file);
+            at_path(&path, write_particles(&path, p))?;
             if tag.is_none() {
                 self.entries.push(PvdEntry { time, part, file });
             }
@@ -60,14 +66,16 @@ impl FrameWriter {
             fluids.sort_by_key(|f| f.0);
             let shared = world.get_resource::<SharedCells>();
             let file = format!("cells_{label}.vti");
-            write_cells(&self.dir.join(&file), &grid, &fluids, shared)?;
+            let path = self.dir.join(&file);
+            at_path(&path, write_cells(&path, &grid, &fluids, shared))?;
             if tag.is_none() {
                 self.entries.push(PvdEntry { time, part, file });
             }
         }
         if tag.is_none() {
             self.frames += 1;
-            vtk::write_pvd(&self.dir.join("series.pvd"), &self.entries)?;
+            let path = self.dir.join("series.pvd");
+            at_path(&path, vtk::write_pvd(&path, &self.entries))?;
         }
         Ok(())
     }

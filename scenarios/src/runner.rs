@@ -136,7 +136,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let mut writer = match (&opts.out_dir, scene.output.vtk) {
         (Some(dir), true) => Some(FrameWriter::new(dir)?),
         (Some(dir), false) => {
-            std::fs::create_dir_all(dir)?;
+            crate::output::at_path(dir, std::fs::create_dir_all(dir))?;
             None
         }
         _ => None,
@@ -221,7 +221,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     if let Some(path) = &opts.checkpoint
         && result.is_ok()
     {
-        mpmice_engine::io::checkpoint::save(&mut sim.world, &scene_toml, path)?;
+        crate::output::at_path(
+            path,
+            mpmice_engine::io::checkpoint::save(&mut sim.world, &scene_toml, path),
+        )?;
     }
     let totals1 = invariants::totals(&mut sim.world);
     let metrics = analysis
@@ -248,9 +251,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         status,
     };
     if let Some(dir) = &opts.out_dir {
-        std::fs::write(
-            dir.join("summary.json"),
-            serde_json::to_string_pretty(&summary).unwrap(),
+        let path = dir.join("summary.json");
+        crate::output::at_path(
+            &path,
+            std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()),
         )?;
     }
     Ok(summary)

@@ -646,7 +646,16 @@ impl Scene {
     /// Parse from TOML text.
     pub fn from_toml(text: &str) -> Result<Scene, SceneErrors> {
         let value: toml::Table = toml::from_str(text).map_err(|e| {
-            SceneErrors(vec![SceneError::new("scene file", e.message().to_string())])
+            let at = e.span().map(|span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.rfind('\n').map_or(before, |i| &before[i + 1..]);
+                format!("line {line}, column {}: ", column.chars().count() + 1)
+            });
+            SceneErrors(vec![SceneError::new(
+                "scene file",
+                format!("{}{}", at.unwrap_or_default(), e.message()),
+            )])
         })?;
         Scene::from_table(value)
     }
@@ -710,31 +719,40 @@ impl Scene {
     }
 }
 
-/// Best-effort dotted path of the key at byte `offset` of `text` (the TOML we serialized).
+/// Best-effort dotted path of the key at byte `offset` of `text` (the TOML we serialized),
+/// with every array-of-tables element indexed: `materials[0].regions[1].velocity`.
 fn locate_field(text: &str, offset: usize) -> String {
     let offset = offset.min(text.len());
     let before = &text[..offset];
-    let mut table = String::new();
+    // elements seen so far of each array of tables (nested counts restart with their parent)
     let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
+    let enter_element = |name: &str, counts: &mut std::collections::BTreeMap<String, usize>| {
+        *counts.entry(name.to_string()).or_insert(0) += 1;
+        let nested = format!("{name}.");
+        counts.retain(|k, _| !k.starts_with(&nested));
+    };
+    // `a.b.c` with each component that is an array of tables followed by its current index
+    let indexed = |name: &str, counts: &std::collections::BTreeMap<String, usize>| -> String {
+        let mut path = String::new();
+        let mut prefix = String::new();
+        for part in name.split('.') {
+            if !prefix.is_empty() {
+                prefix.push('.');
+                path.push('.');
+            }
+            prefix.push_str(part);
+            path.push_str(part);
+            if let Some(k) = counts.get(&prefix) {
+                path.push_str(&format!("[{}]", k - 1));
+            }
+        }
+        path
+    };
+    let mut table = String::new();
     for line in before.lines() {
         let t = line.trim();
-        let indexed = |name: &str, counts: &std::collections::BTreeMap<String, usize>| -> String {
-            // Replace the longest array-of-tables prefix by its current element.
-            let mut best: Option<(&String, usize)> = None;
-            for (arr, k) in counts {
-                if (name == arr || name.starts_with(&format!("{arr}.")))
-                    && best.is_none_or(|(b, _)| arr.len() > b.len())
-                {
-                    best = Some((arr, *k));
-                }
-            }
-            match best {
-                Some((arr, k)) => format!("{arr}[{}]{}", k - 1, &name[arr.len()..]),
-                None => name.to_string(),
-            }
-        };
         if let Some(name) = t.strip_prefix("[[").and_then(|r| r.strip_suffix("]]")) {
-            *counts.entry(name.to_string()).or_insert(0) += 1;
+            enter_element(name, &mut counts);
             table = indexed(name, &counts);
         } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
             table = indexed(name, &counts);
@@ -746,20 +764,9 @@ fn locate_field(text: &str, offset: usize) -> String {
         // The error is about a whole table: name it by its header.
         let name = line.trim_start_matches('[').trim_end_matches(']');
         if line.starts_with("[[") {
-            *counts.entry(name.to_string()).or_insert(0) += 1;
+            enter_element(name, &mut counts);
         }
-        let mut best: Option<(&String, usize)> = None;
-        for (arr, k) in &counts {
-            if (name == arr || name.starts_with(&format!("{arr}.")))
-                && best.is_none_or(|(b, _)| arr.len() > b.len())
-            {
-                best = Some((arr, *k));
-            }
-        }
-        return match best {
-            Some((arr, k)) => format!("{arr}[{}]{}", k - 1, &name[arr.len()..]),
-            None => name.to_string(),
-        };
+        return indexed(name, &counts);
     }
     let key = line
         .split('=')

@@ -82,6 +82,9 @@ impl Scene {
                 format!("must be > 0 Pa, got {}", self.reference_pressure),
             );
         }
+        finite3(&mut bad, "gravity", &self.gravity, "m/s²");
+        finite3(&mut bad, "domain.lower", &self.domain.lower, "m");
+        finite3(&mut bad, "domain.upper", &self.domain.upper, "m");
         for d in 0..self.dimension.min(3) {
             if !(self.domain.upper[d] > self.domain.lower[d]) {
                 bad(
@@ -141,7 +144,7 @@ impl Scene {
                     format!("must be > 0 J/(kg·K), got {}", m.specific_heat),
                 );
             }
-            if m.viscosity < 0.0 {
+            if !(m.viscosity >= 0.0 && m.viscosity.is_finite()) {
                 bad(
                     f("viscosity"),
                     format!("must be ≥ 0 Pa·s, got {}", m.viscosity),
@@ -183,7 +186,18 @@ impl Scene {
             }
             for (j, r) in m.regions.iter().enumerate() {
                 let g = |k: &str| format!("materials[{i}].regions[{j}].{k}");
-                if !(r.temperature > 0.0) {
+                finite3(&mut bad, &g("velocity"), &r.velocity, "m/s");
+                match &r.shape {
+                    Shape::Box { lower, upper } => {
+                        finite3(&mut bad, &g("shape.lower"), lower, "m");
+                        finite3(&mut bad, &g("shape.upper"), upper, "m");
+                    }
+                    Shape::Sphere { center, .. } | Shape::Annulus { center, .. } => {
+                        finite3(&mut bad, &g("shape.center"), center, "m")
+                    }
+                    Shape::Everywhere => {}
+                }
+                if !(r.temperature > 0.0 && r.temperature.is_finite()) {
                     bad(
                         g("temperature"),
                         format!("must be > 0 K, got {}", r.temperature),
@@ -206,17 +220,22 @@ impl Scene {
                     );
                 }
                 match &r.shape {
-                    Shape::Sphere { radius, .. } if !(*radius > 0.0) => {
+                    Shape::Sphere { radius, .. } if !(*radius > 0.0 && radius.is_finite()) => {
                         bad(g("shape.radius"), format!("must be > 0 m, got {radius}"))
                     }
                     Shape::Annulus {
                         inner_radius,
                         outer_radius,
                         ..
-                    } if !(*inner_radius >= 0.0 && outer_radius > inner_radius) => bad(
-                        g("shape.outer_radius"),
-                        "need 0 ≤ inner_radius < outer_radius".into(),
-                    ),
+                    } if !(*inner_radius >= 0.0
+                        && outer_radius > inner_radius
+                        && outer_radius.is_finite()) =>
+                    {
+                        bad(
+                            g("shape.outer_radius"),
+                            "need 0 ≤ inner_radius < outer_radius, finite".into(),
+                        )
+                    }
                     Shape::Box { lower, upper }
                         if (0..self.dimension.min(3)).any(|d| upper[d] <= lower[d]) =>
                     {
@@ -313,6 +332,11 @@ impl Scene {
             );
         }
         errs.extend(self.validate_loads());
+        if errs.is_empty()
+            && let Some(e) = self.memory_check(machine_memory_bytes())
+        {
+            errs.push(e);
+        }
         if errs.is_empty() {
             Ok(())
         } else {
@@ -397,5 +421,143 @@ impl Scene {
             }
         }
         errs
+    }
+}
+
+/// Every component of `v` finite, else an error of `field[d]` (NaN or ±∞ would only fail as
+/// a non-finite state at step 0).
+fn finite3(bad: &mut impl FnMut(String, String), field: &str, v: &[f64; 3], unit: &str) {
+    for (d, x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            bad(
+                format!("{field}[{d}]"),
+                format!("must be a finite number ({unit}), got {x}"),
+            );
+        }
+    }
+}
+
+/// Cell-centred f64 values per cell a fluid material stores at least (state, Lagrangian
+/// values, face velocities, advection scratch).
+const FLUID_F64_PER_CELL: f64 = 20.0;
+/// Shared cell-centred values per cell (pressures, increment, iteration counts).
+const SHARED_F64_PER_CELL: f64 = 3.5;
+/// Node values per node a solid material stores (mass and five vectors).
+const SOLID_F64_PER_NODE: f64 = 16.0;
+
+impl Scene {
+    /// The grid's cells along each axis, as real numbers (so a huge domain does not overflow).
+    fn cells_per_axis(&self) -> [f64; 3] {
+        let mut n = [1.0; 3];
+        for (d, nd) in n.iter_mut().enumerate().take(self.dimension.min(3)) {
+            let extent = self.domain.upper[d] - self.domain.lower[d];
+            *nd = ((extent / self.reference_length) * self.resolution as f64)
+                .round()
+                .max(1.0);
+        }
+        n
+    }
+
+    /// A lower bound of the bytes the grid fields need (cells with their ghost layer, times
+    /// the values every fluid, the shared fields and every solid's nodes store per cell;
+    /// particles not counted).
+    pub fn grid_memory_lower_bound(&self) -> f64 {
+        let n = self.cells_per_axis();
+        let active = self.dimension.min(3);
+        let stored: f64 = (0..3)
+            .map(|d| if d < active { n[d] + 2.0 } else { 1.0 })
+            .product();
+        let fluids = self.materials.iter().filter(|m| m.eos.is_some()).count() as f64;
+        let solids = self.materials.iter().filter(|m| m.model.is_some()).count() as f64;
+        let shared = if fluids > 0.0 {
+            SHARED_F64_PER_CELL
+        } else {
+            0.0
+        };
+        8.0 * stored * (fluids * FLUID_F64_PER_CELL + shared + solids * SOLID_F64_PER_NODE)
+    }
+
+    /// Refuse a grid whose fields cannot fit in `machine_bytes` (before anything is
+    /// allocated), naming the fields that size it.
+    fn memory_check(&self, machine_bytes: Option<f64>) -> Option<SceneError> {
+        let machine = machine_bytes?;
+        let need = self.grid_memory_lower_bound();
+        if need <= machine {
+            return None;
+        }
+        let n = self.cells_per_axis();
+        let extent: Vec<f64> = (0..3)
+            .map(|d| self.domain.upper[d] - self.domain.lower[d])
+            .collect();
+        let gib = |b: f64| b / f64::from(1u32 << 30);
+        Some(SceneError::new(
+            "resolution",
+            format!(
+                "the grid of {:.3e} cells ({} per axis: resolution = {} cells per reference_length = {} m over domain.upper − domain.lower = {:?} m) needs at least {:.3e} GiB; this machine has {:.1} GiB",
+                n.iter().product::<f64>(),
+                n.iter()
+                    .take(self.dimension.min(3))
+                    .map(|x| format!("{x:.3e}"))
+                    .collect::<Vec<_>>()
+                    .join(" × "),
+                self.resolution,
+                self.reference_length,
+                extent,
+                gib(need),
+                gib(machine)
+            ),
+        ))
+    }
+}
+
+/// Physical memory of this machine (bytes), from `/proc/meminfo`; `None` where unknown.
+fn machine_memory_bytes() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{BoundarySpec, Domain};
+
+    #[test]
+    fn a_grid_larger_than_the_memory_is_refused_naming_the_fields() {
+        let mut s = Scene::new(
+            "big",
+            "",
+            2,
+            100,
+            1.0,
+            Domain {
+                lower: [0.0; 3],
+                upper: [1.0, 1.0, 0.0],
+                boundaries: BoundarySpec::default(),
+            },
+            vec![],
+        );
+        // 102² stored cells, no material: no field values, fits anything
+        assert_eq!(s.memory_check(Some(1.0)), None);
+        s.materials.push(crate::scene::MaterialSpec {
+            name: "gas".into(),
+            density: 1.0,
+            specific_heat: 716.0,
+            model: None,
+            eos: Some(crate::scene::LawSpec::new("ideal_gas", toml::Table::new())),
+            viscosity: 0.0,
+            particles_per_cell: 2,
+            regions: Vec::new(),
+        });
+        let need = 8.0 * 102.0 * 102.0 * (FLUID_F64_PER_CELL + SHARED_F64_PER_CELL);
+        assert_eq!(s.grid_memory_lower_bound(), need);
+        assert_eq!(s.memory_check(Some(need)), None);
+        let e = s.memory_check(Some(need / 2.0)).expect("refused");
+        assert_eq!(e.field, "resolution");
+        assert!(
+            e.message.contains("domain.upper") && e.message.contains("GiB"),
+            "{e}"
+        );
     }
 }

@@ -1,0 +1,121 @@
+//! Bad input is refused before anything runs or is allocated: exit code 2, no panic, and a
+//! message that names the field (NaN where a number is needed, TOML syntax errors with their
+//! line and column, nested field paths with every index, grids larger than the machine's
+//! memory). Output that cannot be written names its path.
+
+use std::process::Command;
+
+fn mpmice(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mpmice"))
+        .args(args)
+        .output()
+        .expect("run mpmice");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("mpmice-bad-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn bad_values_exit_2_naming_the_field() {
+    let dir = tmp("values");
+    let syntax = dir.join("syntax.toml");
+    std::fs::write(&syntax, "name = \"x\"\ndimension = 2\nresolution = = 4\n").unwrap();
+    let syntax = syntax.to_str().unwrap().to_string();
+    // (scene, --set values, what stderr must mention)
+    let cases: &[(&str, &[&str], &[&str])] = &[
+        (
+            "elastic-drop",
+            &["gravity=[nan, -9.8, 0.0]"],
+            &["gravity[0]", "finite"],
+        ),
+        (
+            "elastic-drop",
+            &["materials.0.regions.0.velocity=[nan, 0.0, 0.0]"],
+            &["materials[0].regions[0].velocity[0]", "finite"],
+        ),
+        (
+            "sod",
+            &["materials.0.viscosity=nan"],
+            &["materials[0].viscosity", "≥ 0"],
+        ),
+        (
+            "colliding-disks",
+            &["materials.0.regions.1.shape.center=[nan, 0.5, 0.0]"],
+            &["materials[0].regions[1].shape.center[0]", "finite"],
+        ),
+        (
+            "air-helium",
+            &["materials.1.regions.0.velocity=[1.0, 2.0]"],
+            &["materials[1].regions[0].velocity", "length 3"],
+        ),
+        (
+            "elastic-drop",
+            &["materials.0.model.poisson_ratio=0.5"],
+            &["materials[0].model.poisson_ratio", "(-1, 0.5)"],
+        ),
+        (
+            "elastic-drop",
+            &["materials.0.model.poisson_ratio=\"soft\""],
+            &["materials[0].model.poisson_ratio", "f64"],
+        ),
+        (
+            "sod",
+            &["materials.0.eos.gamma=1.0"],
+            &["materials[0].eos.gamma", "> 1"],
+        ),
+        (
+            "elastic-drop",
+            &["domain.upper=[1e30, 1.0, 0.0]"],
+            &["resolution", "domain.upper", "GiB", "this machine has"],
+        ),
+        (
+            "elastic-drop",
+            &["resolution=100000"],
+            &["resolution", "GiB", "this machine has"],
+        ),
+        (&syntax, &[], &["scene file", "line 3, column"]),
+    ];
+    for (scene, sets, needles) in cases {
+        let mut args = vec!["run", scene, "--quiet", "--out", dir.to_str().unwrap()];
+        for s in *sets {
+            args.extend_from_slice(&["--set", s]);
+        }
+        let (code, err) = mpmice(&args);
+        assert_eq!(code, 2, "{scene} {sets:?}: expected exit 2, stderr: {err}");
+        for n in *needles {
+            assert!(
+                err.contains(n),
+                "{scene} {sets:?}: stderr does not mention `{n}`: {err}"
+            );
+        }
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn output_that_cannot_be_written_names_its_path() {
+    let dir = tmp("io");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let out = file.join("out");
+    let (code, err) = mpmice(&[
+        "run",
+        "sod",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "end_time=1e-9",
+    ]);
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains(out.to_str().unwrap()), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
