@@ -3,10 +3,9 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
-use mpmice_systems::ice::eos::{FluidEos, MaterialEos};
+use mpmice_systems::eos::{FluidEos, MaterialEos, SolidEos, SolidEosKind};
 use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
 use mpmice_systems::ice::exchange::{exchange_scalar, exchange_vec3};
-use mpmice_systems::models::{SolidEos, SolidEosKind};
 use std::hint::black_box;
 
 const CELLS: usize = 1024;
@@ -54,14 +53,14 @@ fn bench_equilibrate(c: &mut Criterion) {
     let cases: [Case; 3] = [
         (
             "air+helium",
-            vec![air, helium],
+            vec![air.clone(), helium],
             vec![2e5, 5e4],
             vec![0.4, 0.6],
             vec![300.0, 400.0],
         ),
         (
             "air+water",
-            vec![air, water],
+            vec![air.clone(), water],
             vec![2e5, 1e6],
             vec![0.5, 0.5],
             vec![300.0, 290.0],

@@ -10,7 +10,7 @@ use glam::DVec3;
 use mpmice_engine::components::{CellFields, Material, Particles, Phase};
 use mpmice_engine::par::sum_by;
 use mpmice_engine::resources::{GridRes, Physics};
-use mpmice_systems::ice::eos::FluidEos;
+use mpmice_systems::eos::FluidEos;
 use mpmice_systems::models::StrainEnergyProbe;
 use serde::Serialize;
 
@@ -53,7 +53,7 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
         Option<&CellFields>,
         Option<&StrainEnergyProbe>,
     )>();
-    let eos_of = |world: &World, e: Entity| world.entity(e).get::<FluidEos>().copied();
+    let eos_of = |world: &World, e: Entity| world.entity(e).get::<FluidEos>().cloned();
     let items: Vec<_> = q
         .iter(world)
         .map(|(e, m, _, _, probe)| (e, m.clone(), probe.copied()))

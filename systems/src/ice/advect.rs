@@ -24,11 +24,11 @@
 //! e = e(1/v, T) of the advected v, T (the equilibration of the next step takes ρ = M/V).
 
 use super::bc::{StateMut, fill_gradient_ghosts, fill_state_ghosts};
-use super::eos::FluidEos;
 use super::fields::{
     AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout, NQ,
 };
 use super::split::{PerRow, par_rows};
+use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::CellFields;
@@ -305,7 +305,7 @@ pub fn advect_fluids(
             bcs: &bcs.0,
             courant,
             inv_cv,
-            density_energy: (cfg.n_mat == 1 && eos.p_inf() != 0.0).then_some((*eos, l.vol)),
+            density_energy: (cfg.n_mat == 1 && eos.p_inf() != 0.0).then_some((eos, l.vol)),
             flag,
             fvel: &fv.vel,
         };
@@ -344,7 +344,7 @@ struct MaterialPass<'a> {
     /// A single fluid whose internal energy depends on density (e = e(ρ, T), p∞ ≠ 0), with
     /// the cell volume: its state after advection is (ρ = M/V, T(ρ, e)) (see
     /// [`advect_fluids`]); `None` keeps T as advected.
-    density_energy: Option<(FluidEos, f64)>,
+    density_energy: Option<(&'a FluidEos, f64)>,
     flag: &'a HealthFlag,
     /// Face velocities per axis.
     fvel: &'a [Vec<f64>; 3],

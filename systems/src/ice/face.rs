@@ -15,8 +15,8 @@
 //! face pressures of step 6 accelerated it in the cell, so step 8's flux-form work
 //! (W − Σ K) fell below the kinetic energy given and the gas's temperature went negative.
 
+use super::MAX_MATERIALS;
 use super::bc::face_velocity_bcs;
-use super::eos::MAX_MATERIALS;
 use super::exchange::exchange_scalar;
 use super::fields::{FaceVelocity, IceConfig, Layout};
 use super::split::{PerMat, by_index, par_rows};

@@ -33,13 +33,15 @@
 //! * Solids (coupled scenes): u_L starts from the velocity of their MPM grid update (see
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
-use super::eos::{FluidEos, MAX_MATERIALS, MaterialEos};
+use super::MAX_MATERIALS;
 use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
 use super::pressure::{face_pressures, upwind};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
+use crate::eos::FluidEos;
+use crate::eos::MaterialEos;
 use bevy_ecs::prelude::*;
 use glam::{DVec2, DVec3};
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -667,13 +669,15 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
 /// density-dependent e(ρ, T).
 #[inline(always)]
 fn pressure_volume(fl: &FluidEos, mv0: f64, th_k: f64, dp_vol: f64, press: f64, dp: f64) -> f64 {
-    let base = press - dp + fl.p_inf();
-    if dp.abs() > 0.01 * base {
-        let ratio = base / (press + fl.p_inf());
-        mv0 * ratio.powf(1.0 / fl.gamma())
-    } else {
-        mv0 - th_k * dp_vol
+    // (a registered EOS, whose isentropes are not known here, keeps the linear form)
+    if let Some((gamma, p_inf)) = fl.stiffened_constants() {
+        let base = press - dp + p_inf;
+        if dp.abs() > 0.01 * base {
+            let ratio = base / (press + p_inf);
+            return mv0 * ratio.powf(1.0 / gamma);
+        }
     }
+    mv0 - th_k * dp_vol
 }
 
 /// The cell arrays of every material the fused pass reads, as plain slices.

@@ -52,7 +52,6 @@
 pub mod advect;
 pub mod bc;
 pub mod diagnostics;
-pub mod eos;
 pub mod equilibrium;
 pub mod exchange;
 pub mod face;
@@ -61,9 +60,9 @@ pub mod lagrangian;
 pub mod pressure;
 pub mod split;
 
+use crate::eos::{FluidEos, MaterialEos};
 use bc::{StateMut, fill_state_ghosts};
 use bevy_ecs::entity::Entity;
-use eos::{FluidEos, MAX_MATERIALS, MaterialEos};
 use fields::{
     AdvectionScratch, FaceVelocity, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -74,6 +73,9 @@ use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
 use mpmice_engine::scene::{FaceBc, Scene};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
+
+/// Largest number of materials in one cell the fixed-size kernels handle.
+pub const MAX_MATERIALS: usize = 8;
 
 /// Volume fractions of a cell must sum to one within this tolerance at setup.
 pub const VOL_FRAC_TOL: f64 = 1e-10;
@@ -92,6 +94,20 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         .enumerate()
         .map(|(i, e)| {
             e.unwrap_or_else(|| panic!("material {i} has neither a fluid EOS nor a solid model"))
+        })
+        .collect();
+    // solids and the other fluid EOSs make this None
+    let ideal_gas_constants = eos
+        .iter()
+        .map(|e| match e {
+            MaterialEos::Fluid(FluidEos::IdealGas { gamma, cv }) => {
+                Some(fields::IdealGasConstants {
+                    r_gas: (gamma - 1.0) * cv,
+                    gamma: *gamma,
+                    inv_gamma: 1.0 / gamma,
+                })
+            }
+            _ => None,
         })
         .collect();
     let matrix = |list: &[f64]| -> Vec<f64> {
@@ -142,21 +158,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         } else {
             None
         },
-        // solids (no `eos`) make this None
-        ideal_gas_constants: scene
-            .materials
-            .iter()
-            .map(|m| match &m.eos {
-                Some(mpmice_engine::scene::EosSpec::IdealGas { gamma }) => {
-                    Some(fields::IdealGasConstants {
-                        r_gas: (gamma - 1.0) * m.specific_heat,
-                        gamma: *gamma,
-                        inv_gamma: 1.0 / gamma,
-                    })
-                }
-                _ => None,
-            })
-            .collect(),
+        ideal_gas_constants,
     };
     let n = grid.num_cells();
     b.world.insert_resource(IceWork {
@@ -247,13 +249,15 @@ fn region_state(eos: &FluidEos, r: &mpmice_engine::scene::Region, rho0: f64) -> 
 }
 
 /// Initialise the cell fields of fluid material `i` on `entity` from its regions (later
-/// regions paint over earlier ones; shapes tested at cell centres).
+/// regions paint over earlier ones; shapes tested at cell centres), with its EOS `eos`
+/// (inserted on the entity too).
 pub fn spawn_fluid(
     b: &mut SimBuilder,
     scene: &Scene,
     i: usize,
     grid: &Grid,
     entity: Entity,
+    eos: FluidEos,
 ) -> Result<(), SceneErrors> {
     let spec = &scene.materials[i];
     let field = |k: &str| format!("materials[{i}].{k}");
@@ -266,10 +270,6 @@ pub fn spawn_fluid(
             ),
         )]));
     }
-    let eos = FluidEos::from_spec(
-        spec.eos.as_ref().expect("fluid has an EOS"),
-        spec.specific_heat,
-    );
     let l = Layout::new(grid);
     let n = l.len();
     let vol = l.vol;

@@ -1,28 +1,36 @@
 //! Constitutive models of solids (paper step 7) and how a model plugs into the engine.
+
+// Range checks are written `!(x > 0.0)` on purpose: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 //!
 //! A model is a component on the material entity (its parameters and any per-particle history
 //! it keeps) plus one system that updates the Cauchy stress of that material's particles. The
 //! system runs in [`Step::AdvectSolids`], right after the particle update (update stress
 //! last, as the reference does: see `mpmice_engine::schedule`), and once at setup for σ(F⁰).
-//! Implement [`ConstitutiveModel`] and register it by name with [`ModelRegistry::register`];
-//! a scene then selects it with `model = { type = "custom", name = "...", params = { ... } }`.
-//! Nothing in `engine` or `systems` has to change (the test `tests/custom_model.rs` does
-//! exactly this).
+//! Implement [`ConstitutiveModel`] and register it by name with [`ModelRegistry::register`]
+//! (one file, the model, plus one registration); a scene then selects it with
+//! `model = { type = "<name>", ... }` or `model = { type = "custom", name = "<name>",
+//! params = { ... } }`. The model's factory parses and checks its own parameters (the
+//! built-in ones in [`linear_elastic`] and [`neo_hookean`]). Nothing in `engine` or
+//! `systems` has to change (the test `tests/custom_model.rs` does exactly this). The same
+//! registry holds the fluid EOSs ([`ModelRegistry::register_fluid_eos`]).
 //!
 //! A model must also answer the two questions the fluid–structure coupling asks in the
 //! equilibrium-pressure step (paper step 2): the pressure and dp/dρ at a given density, and the
-//! density at a given pressure. It answers them through a [`SolidEos`].
+//! density at a given pressure. It answers them through a [`SolidEos`] (in [`crate::eos`]).
 
+use crate::eos::{FluidEos, FluidEosLaw, SolidEos, ideal_gas, stiffened_gas};
+use crate::law_params::ParamError;
+use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::component::Mutable;
 use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
-use mpmice_engine::error::SceneError;
+use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::resources::{SimClock, TimeStepControl};
-use mpmice_engine::scene::{ConstitutiveSpec, MaterialSpec};
+use mpmice_engine::scene::{LawSpec, MaterialSpec, Scene};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -57,31 +65,6 @@ pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'st
     fn strain_energy(&self, _particles: &Particles) -> Option<f64> {
         None
     }
-}
-
-/// What a pointwise stress law sees at one particle: the state the particle update of step 13
-/// has just produced, and the stress of the step before.
-#[derive(Clone, Copy, Debug)]
-pub struct PointState<'a> {
-    /// F_p^{n+1}.
-    pub def_grad: &'a DMat3,
-    /// L_p = Σ_i v*_i ⊗ ∇S_ip of this step (zero in the evaluation at setup).
-    pub vel_grad: &'a DMat3,
-    /// σ_p^n.
-    pub stress: &'a DMat3,
-    /// The step that produced F_p^{n+1} (0 at setup).
-    pub dt: f64,
-}
-
-/// A model whose stress at a particle depends only on that particle's F, L, σ^n and Δt (no
-/// other per-particle history). It is evaluated inside the particle update of step 13, in
-/// the same pass over the particles, instead of in a system of its own (one pass over the
-/// particle columns less per step). Register it with [`ModelRegistry::register_pointwise`];
-/// its [`ConstitutiveModel::update_stress`] (used once at setup) can simply call
-/// [`update_stress_pointwise`].
-pub trait PointwiseStress: ConstitutiveModel {
-    /// σ_p^{n+1}.
-    fn stress_at(&self, s: PointState) -> DMat3;
 }
 
 /// [`ConstitutiveModel::update_stress`] of a pointwise model: [`PointwiseStress::stress_at`]
@@ -120,68 +103,22 @@ fn strain_energy_of<M: ConstitutiveModel>(world: &World, e: Entity) -> Option<f6
     m.strain_energy(p)
 }
 
-/// The volumetric (isothermal) equation of state of a solid, in its current micro-density,
-/// as the equilibrium-pressure step needs it. Pressures are absolute: p = p_ref + gauge.
-#[derive(Component, Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SolidEos {
-    /// Which volumetric law.
-    pub kind: SolidEosKind,
-    /// Bulk modulus K (Pa).
-    pub bulk_modulus: f64,
-    /// Reference density ρ₀ (kg/m³).
-    pub density0: f64,
-    /// Below ρ₀, use p = p_ref (ρ/ρ₀)^(K/p_ref) so the pressure stays positive in tension.
-    pub modified: bool,
-}
-
-/// Volumetric laws of [`SolidEos`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum SolidEosKind {
-    /// p = p_ref + K(1 − ρ₀/ρ).
-    Linear,
-    /// p = p_ref + ½K(ρ/ρ₀ − ρ₀/ρ) (compressible neo-Hookean, J = ρ₀/ρ).
-    NeoHookean,
-}
-
-impl SolidEos {
-    /// Absolute pressure p and dp/dρ at micro-density ρ.
-    pub fn pressure(&self, rho: f64, p_ref: f64) -> (f64, f64) {
-        let (k, r0) = (self.bulk_modulus, self.density0);
-        if self.modified && rho < r0 {
-            let n = k / p_ref;
-            let p = p_ref * (rho / r0).powf(n);
-            return (p, n * p / rho);
-        }
-        match self.kind {
-            SolidEosKind::Linear => (p_ref + k * (1.0 - r0 / rho), k * r0 / (rho * rho)),
-            SolidEosKind::NeoHookean => {
-                let j = r0 / rho;
-                (
-                    p_ref + 0.5 * k * (rho / r0 - j),
-                    0.5 * k / r0 * (1.0 + j * j),
-                )
-            }
-        }
+/// Young's modulus E > 0 (finite) and Poisson's ratio ν in (−1, 0.5), as the elastic models
+/// take them.
+pub fn check_elastic_constants(youngs_modulus: f64, poisson_ratio: f64) -> Result<(), ParamError> {
+    if !(youngs_modulus > 0.0 && youngs_modulus.is_finite()) {
+        return Err(ParamError::new(
+            "youngs_modulus",
+            format!("must be > 0 Pa, got {youngs_modulus}"),
+        ));
     }
-
-    /// Micro-density ρ at absolute pressure p (inverse of [`SolidEos::pressure`]).
-    pub fn density(&self, p: f64, p_ref: f64) -> f64 {
-        let (k, r0) = (self.bulk_modulus, self.density0);
-        let g = p - p_ref;
-        if self.modified && g < 0.0 {
-            return r0 * (p.max(0.0) / p_ref).powf(p_ref / k);
-        }
-        match self.kind {
-            SolidEosKind::Linear => r0 / (1.0 - g / k),
-            // ½K(x − 1/x) = g with x = ρ/ρ₀  ⇒  x = (g + √(g² + K²))/K
-            SolidEosKind::NeoHookean => r0 * (g + (g * g + k * k).sqrt()) / k,
-        }
+    if !(poisson_ratio > -1.0 && poisson_ratio < 0.5) {
+        return Err(ParamError::new(
+            "poisson_ratio",
+            format!("must be in (-1, 0.5), got {poisson_ratio}"),
+        ));
     }
-
-    /// Squared sound speed used for compressibility κ = v/c²: K/ρ (as the reference does).
-    pub fn sound_speed_sq(&self, rho: f64) -> f64 {
-        self.bulk_modulus / rho
-    }
+    Ok(())
 }
 
 /// Lamé parameters from Young's modulus and Poisson's ratio.
@@ -226,9 +163,15 @@ pub fn propose_time_step<M: ConstitutiveModel>(
     }
 }
 
-/// Builds a model component from its scene parameters.
-pub type ModelFactory =
-    Arc<dyn Fn(&MaterialSpec, &toml::Table) -> Result<InstalledModel, SceneError> + Send + Sync>;
+/// Builds a material law `T` from its material and parameter table, checking the parameters.
+pub type LawFactory<T> =
+    Arc<dyn Fn(&MaterialSpec, &toml::Table) -> Result<T, ParamError> + Send + Sync>;
+
+/// Builds a model component from its material and parameter table.
+pub type ModelFactory = LawFactory<InstalledModel>;
+
+/// Builds a fluid's EOS from its material and parameter table.
+pub type FluidEosFactory = LawFactory<FluidEos>;
 
 /// Inserts a model component on a material entity and registers its systems (once).
 pub type ModelInstaller = Box<dyn FnOnce(&mut SimBuilder, Entity)>;
@@ -246,50 +189,42 @@ pub struct InstalledModel {
     pub pointwise: bool,
 }
 
-/// Name → constitutive-model factory.
+/// Name → factory of every material law a scene can select: the constitutive models of
+/// solids (`model = { type = ... }`) and the equations of state of fluids
+/// (`eos = { type = ... }`). Each law parses and checks its own parameter table in its
+/// factory; [`ModelRegistry::validate`] runs those checks for a whole scene.
 #[derive(Clone)]
 pub struct ModelRegistry {
     factories: BTreeMap<String, ModelFactory>,
+    fluid_eos: BTreeMap<String, FluidEosFactory>,
 }
 
 impl Default for ModelRegistry {
-    /// The registry with the built-in models (`linear_elastic`, `neo_hookean`).
+    /// The registry with the built-in laws: the models `linear_elastic` and `neo_hookean`,
+    /// the fluid EOSs `ideal_gas` and `stiffened_gas`.
     fn default() -> Self {
         let mut r = Self {
             factories: BTreeMap::new(),
+            fluid_eos: BTreeMap::new(),
         };
-        r.register_pointwise::<LinearElastic>("linear_elastic", |m, _| match &m.model {
-            Some(ConstitutiveSpec::LinearElastic {
-                youngs_modulus,
-                poisson_ratio,
-            }) => Ok(LinearElastic::new(*youngs_modulus, *poisson_ratio)),
-            _ => Err("expected linear_elastic".into()),
-        });
-        r.register_pointwise::<NeoHookean>("neo_hookean", |m, _| match &m.model {
-            Some(ConstitutiveSpec::NeoHookean {
-                youngs_modulus,
-                poisson_ratio,
-                modified_eos,
-            }) => Ok(NeoHookean::new(
-                *youngs_modulus,
-                *poisson_ratio,
-                m.density,
-                *modified_eos,
-            )),
-            _ => Err("expected neo_hookean".into()),
-        });
+        r.register_pointwise::<LinearElastic>(linear_elastic::NAME, LinearElastic::from_params);
+        r.register_pointwise::<NeoHookean>(neo_hookean::NAME, NeoHookean::from_params);
+        r.register_fluid_eos_factory(ideal_gas::NAME, Arc::new(ideal_gas::from_params));
+        r.register_fluid_eos_factory(stiffened_gas::NAME, Arc::new(stiffened_gas::from_params));
         r
     }
 }
 
 impl ModelRegistry {
     /// Register model `M` under `name`. `make` builds it from the material and the scene's
-    /// `params` table; an `Err(message)` is reported as an error of `materials[i].model`.
-    /// Its stress system runs in step 13 after the particle update.
+    /// parameter table and checks the parameters; a [`ParamError`] is reported as an error
+    /// of `materials[i].model.<parameter>` (or of `materials[i].model` as a whole; a
+    /// `String` converts into that). Its stress system runs in step 13 after the particle
+    /// update.
     pub fn register<M: ConstitutiveModel>(
         &mut self,
         name: &str,
-        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, ParamError>,
     ) {
         self.register_with(name, make, false, |b| {
             b.add(Step::AdvectSolids, Part::Solid, update_stress::<M>)
@@ -298,24 +233,45 @@ impl ModelRegistry {
 
     /// Register a pointwise model `M` under `name` (as [`ModelRegistry::register`]); its
     /// stress is evaluated inside the particle update of step 13.
-    pub fn register_pointwise<M: PointwiseStress>(
+    pub fn register_pointwise<M: ConstitutiveModel + PointwiseStress>(
         &mut self,
         name: &str,
-        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, ParamError>,
     ) {
         self.register_with(name, make, true, crate::mpm::g2p::add_with_stress::<M>);
+    }
+
+    /// Register the fluid EOS `L` under `name`: `make` builds it from the material and the
+    /// scene's parameter table and checks the parameters (errors as for
+    /// [`ModelRegistry::register`], of `materials[i].eos`). A scene selects it with
+    /// `eos = { type = "<name>", ... }`.
+    pub fn register_fluid_eos<L: FluidEosLaw>(
+        &mut self,
+        name: &str,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<L, ParamError>,
+    ) {
+        self.register_fluid_eos_factory(
+            name,
+            Arc::new(move |m: &MaterialSpec, p: &toml::Table| {
+                Ok(FluidEos::Custom(Arc::new(make(m, p)?)))
+            }),
+        );
+    }
+
+    fn register_fluid_eos_factory(&mut self, name: &str, factory: FluidEosFactory) {
+        self.fluid_eos.insert(name.to_string(), factory);
     }
 
     fn register_with<M: ConstitutiveModel>(
         &mut self,
         name: &str,
-        make: fn(&MaterialSpec, &toml::Table) -> Result<M, String>,
+        make: fn(&MaterialSpec, &toml::Table) -> Result<M, ParamError>,
         pointwise: bool,
         add_stress_update: fn(&mut SimBuilder),
     ) {
         let key = name.to_string();
         let factory: ModelFactory = Arc::new(move |spec: &MaterialSpec, params: &toml::Table| {
-            let model = make(spec, params).map_err(|m| SceneError::new("model", m))?;
+            let model = make(spec, params)?;
             let mut eos = model.eos();
             if eos.density0 <= 0.0 {
                 eos.density0 = spec.density;
@@ -342,62 +298,97 @@ impl ModelRegistry {
         self.factories.insert(key, factory);
     }
 
-    /// The factory for a material's model.
-    pub fn factory_for(&self, spec: &ConstitutiveSpec) -> Result<&ModelFactory, String> {
-        let name = match spec {
-            ConstitutiveSpec::LinearElastic { .. } => "linear_elastic",
-            ConstitutiveSpec::NeoHookean { .. } => "neo_hookean",
-            ConstitutiveSpec::Custom { name, .. } => name.as_str(),
+    /// The constitutive model of solid material `index` (`materials[index]`), built from its
+    /// `model` spec; errors name the field.
+    pub fn solid_model(
+        &self,
+        index: usize,
+        material: &MaterialSpec,
+    ) -> Result<InstalledModel, SceneError> {
+        let Some(spec) = &material.model else {
+            return Err(SceneError::new(
+                format!("materials[{index}].model"),
+                "a solid needs a `model`",
+            ));
         };
-        self.factories.get(name).ok_or_else(|| {
-            format!(
-                "unknown model `{name}`; registered: {}",
-                self.factories
-                    .keys()
-                    .cloned()
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        })
+        build_law(index, "model", "model", spec, &self.factories, material)
+    }
+
+    /// The EOS of fluid material `index` (`materials[index]`), built from its `eos` spec;
+    /// errors name the field.
+    pub fn fluid_eos(&self, index: usize, material: &MaterialSpec) -> Result<FluidEos, SceneError> {
+        let Some(spec) = &material.eos else {
+            return Err(SceneError::new(
+                format!("materials[{index}].eos"),
+                "a fluid needs an `eos`",
+            ));
+        };
+        build_law(index, "eos", "EOS", spec, &self.fluid_eos, material)
+    }
+
+    /// [`Scene::validate`] and the parameter checks of every material's model and EOS, all
+    /// problems at once.
+    pub fn validate(&self, scene: &Scene) -> Result<(), SceneErrors> {
+        let mut errors = match scene.validate() {
+            Ok(()) => Vec::new(),
+            Err(e) => e.0,
+        };
+        for (i, m) in scene.materials.iter().enumerate() {
+            if m.model.is_some()
+                && let Err(e) = self.solid_model(i, m)
+            {
+                errors.push(e);
+            }
+            if m.eos.is_some()
+                && let Err(e) = self.fluid_eos(i, m)
+            {
+                errors.push(e);
+            }
+        }
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(SceneErrors(errors))
+        }
     }
 
     /// Registered model names.
     pub fn names(&self) -> Vec<String> {
         self.factories.keys().cloned().collect()
     }
+
+    /// Registered fluid EOS names.
+    pub fn fluid_eos_names(&self) -> Vec<String> {
+        self.fluid_eos.keys().cloned().collect()
+    }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn solid_eos_inverts_itself_on_both_branches() {
-        for kind in [SolidEosKind::Linear, SolidEosKind::NeoHookean] {
-            for modified in [false, true] {
-                let eos = SolidEos {
-                    kind,
-                    bulk_modulus: 117e9,
-                    density0: 8900.0,
-                    modified,
-                };
-                for p in [5e4, 2e5, 1e6, 1e9] {
-                    let rho = eos.density(p, 101325.0);
-                    let (p2, dpdrho) = eos.pressure(rho, 101325.0);
-                    assert!(
-                        (p2 - p).abs() <= 1e-9 * p.max(1e5),
-                        "{kind:?} {modified} {p} {p2}"
-                    );
-                    let h = rho * 1e-9;
-                    let fd = (eos.pressure(rho + h, 101325.0).0
-                        - eos.pressure(rho - h, 101325.0).0)
-                        / (2.0 * h);
-                    assert!(
-                        (fd - dpdrho).abs() < 1e-5 * dpdrho,
-                        "{kind:?} {modified} {fd} {dpdrho}"
-                    );
-                }
-            }
-        }
-    }
+/// Look up the law `spec` selects among `factories` and build it for `materials[index]`;
+/// errors are of `materials[index].<key>[.<parameter>]`.
+fn build_law<T>(
+    index: usize,
+    key: &str,
+    what: &str,
+    spec: &LawSpec,
+    factories: &BTreeMap<String, LawFactory<T>>,
+    material: &MaterialSpec,
+) -> Result<T, SceneError> {
+    let field = format!("materials[{index}].{key}");
+    let selected = spec
+        .selected()
+        .map_err(|e| SceneError::new(format!("{field}.{}", e.field), e.message))?;
+    let factory = factories.get(&selected.name).ok_or_else(|| {
+        SceneError::new(
+            field.clone(),
+            format!(
+                "unknown {what} `{}`; registered: {}",
+                selected.name,
+                factories.keys().cloned().collect::<Vec<_>>().join(", ")
+            ),
+        )
+    })?;
+    factory(material, &selected.params).map_err(|e| match e.parameter {
+        Some(p) => SceneError::new(format!("{field}.{}{p}", selected.params_path), e.message),
+        None => SceneError::new(field, e.message),
+    })
 }
