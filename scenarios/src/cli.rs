@@ -3,6 +3,15 @@
 //! Exit codes: 0 success, 1 the run failed (diagnosis printed, last good frames kept),
 //! 2 invalid input (unknown scene, bad parameter, unreadable file).
 
+/// `println!` that ignores a closed pipe (`mpmice schedule cylinder | head`) instead of
+/// panicking.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 use crate::builtin;
 use crate::runner::{self, RunOptions};
 use clap::{Parser, Subcommand};
@@ -147,7 +156,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
     match cli.command {
         Command::List => {
             for b in builtin::all() {
-                println!("{}\t{}", b.name, b.description);
+                out!("{}\t{}", b.name, b.description);
             }
             0
         }
@@ -165,7 +174,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
             };
             match mpmice_systems::setup::build_builder(&s, &Default::default()) {
                 Ok(b) => {
-                    println!(
+                    out!(
                         "# {} — effects: {}",
                         s.name,
                         s.effect_set().names().join(", ")
@@ -173,15 +182,28 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                     // every step of the chain, each system under its part (solid, coupling,
                     // fluid) in run order; a step with no system says so
                     let listing = b.listing();
+                    // steps 6, 9–11 of the fluids are done inside the fused step-8 pass
+                    use mpmice_engine::schedule::Step as S;
+                    let fused = listing.iter().any(|i| {
+                        i.name.starts_with("sources_") && i.name.contains("specific_volume")
+                    });
+                    let fused_steps = [
+                        S::FacePressure,
+                        S::LagrangianValues,
+                        S::Exchange,
+                        S::SpecificVolume,
+                    ];
                     for step in mpmice_engine::schedule::Step::ALL {
-                        println!("{}", step.label());
+                        out!("{}", step.label());
                         let mut any = false;
                         for item in listing.iter().filter(|i| i.step == step) {
-                            println!("    {:<9} {}", item.part.name(), item.name);
+                            out!("    {:<9} {}", item.part.name(), item.name);
                             any = true;
                         }
-                        if !any {
-                            println!("    (nothing in this scene)");
+                        if fused && fused_steps.contains(&step) {
+                            out!("    fluid     (in the step-8 fluid pass)");
+                        } else if !any {
+                            out!("    (nothing in this scene)");
                         }
                     }
                     0
@@ -283,7 +305,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
             };
             match bench(&s, steps, warmup, threads) {
                 Ok(json) => {
-                    println!("{json}");
+                    out!("{json}");
                     0
                 }
                 Err(e) => {
