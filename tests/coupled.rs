@@ -140,3 +140,43 @@ fn viscous_cylinder_keeps_its_time_step_and_its_answer() {
     assert!((e / e0 - 1.0).abs() < 0.1, "viscous {e}, inviscid {e0}");
     assert!(viscous.schedule.iter().any(|s| s == "viscous_stress"));
 }
+
+#[test]
+fn a_solid_leaving_its_cells_and_a_solid_in_tension_stay_healthy() {
+    // the disk crosses 0.1 m (3 cells) at 50 m/s: the cells it leaves go to θ_s → 0; and a
+    // disk stretched along x by v_x = 5 sin(k(x − ½)) m/s goes into tension inside the gas
+    let moving = run(
+        "steel-disk-in-air",
+        &[
+            "materials.0.regions.0.velocity=[50.0, 0.0, 0.0]",
+            "end_time=2e-3",
+        ],
+    );
+    let stretched = run(
+        "steel-disk-in-air",
+        &[
+            "materials.0.regions.0.velocity_profile={ type = \"sine_x\", amplitude = 5.0, \
+             wavenumber = 7.853981633974483, origin = 0.5 }",
+            "end_time=2e-3",
+        ],
+    );
+    for s in [&moving, &stretched] {
+        // Σθ = 1 to the equilibration's tolerance in every cell and every step
+        assert!(s.metric("max_vol_frac_error") < 1e-12, "{:?}", s.metrics);
+        // the solid's particles keep their mass exactly, the gas its mass to round-off
+        let dm = s.metrics["mass_change"].as_array().unwrap();
+        assert_eq!(dm[0].as_f64().unwrap(), 0.0);
+        assert!(dm[1].as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
+    }
+    // nothing pushes the moving disk faster than it started (air only drags it)
+    assert!(
+        moving.metric("max_particle_speed") < 50.5,
+        "{:?}",
+        moving.metrics
+    );
+    assert!(
+        stretched.metric("max_particle_speed") < 6.0,
+        "{:?}",
+        stretched.metrics
+    );
+}
