@@ -15,13 +15,13 @@
 //!
 //! Energy bookkeeping: each material carries its thermal energy M c_v T. Mass and momentum
 //! are moved by exact flux differences; the exchange conserves Σ M u, and Σ M c_v T for heat
-//! exchange. Three choices make the total energy Σ (M c_v T + ½ M |u|²) move only through
-//! faces, so a closed box conserves it to round-off (tested): the step-8 energy source is in
-//! flux form (a material's share f_θ = θκ/Σθκ of the work of the face pressures on the
-//! mixture's volume flux, less the kinetic energy its pressure force added) instead of the
-//! paper's p dV form; advection returns the kinetic energy its momentum remap dissipates as
-//! heat; and the cell momentum exchange returns the kinetic energy its drag dissipates as heat
-//! ([`exchange::frictional_heating`]). With the p dV form, Sod's star state kept a −0.65 %
+//! exchange. Two choices make the total energy Σ (M e + ½ M |u|²) move only through faces, so
+//! a closed box conserves it to round-off (tested): the step-8 energy source is built from the
+//! flux-form work W of the face pressures on the mixture's volume flux (each material gets
+//! f_θ = θκ/Σθκ of the compression part, and the rest less the cell's kinetic-energy change
+//! over steps 8–10, the exchange's drag dissipation included, by mass fraction: see
+//! [`lagrangian`]) instead of the paper's p dV form; and advection returns the kinetic energy
+//! its momentum remap dissipates as heat. With the p dV form, Sod's star state kept a −0.65 %
 //! bias in p* at every resolution and the L1(ρ) order stayed near 0.55.
 //!
 //! Performance notes (all passes are compute-bound; memory traffic is secondary): cross-
