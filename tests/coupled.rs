@@ -56,14 +56,27 @@ fn cylinder_matches_lame_at_24_cells_and_stays_within_2x_of_its_mpm_twin() {
 
 #[test]
 fn steel_disk_at_rest_in_air_stays_at_rest() {
-    let s = run("steel-disk-in-air", &["end_time=5e-4"]);
-    // Nothing drives a motion: round-off only (measured 2.8e-12 m/s) although the solid is
-    // 7500 times denser than the gas and every cell holds every material.
-    assert!(s.metric("max_particle_speed") < 1e-9, "{:?}", s.metrics);
-    assert!(s.metric("max_cell_speed") < 1e-9, "{:?}", s.metrics);
-    assert!(s.metric("max_vol_frac_error") < 1e-12, "{:?}", s.metrics);
-    for dm in s.metrics["mass_change"].as_array().unwrap() {
-        assert!(dm.as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
+    // the 2D disk, and a steel sphere in a 3D box (12³ cells)
+    let flat = run("steel-disk-in-air", &["end_time=5e-4"]);
+    let sphere = run(
+        "steel-disk-in-air",
+        &[
+            "dimension=3",
+            "resolution=12",
+            "domain.upper=[1.0, 1.0, 1.0]",
+            "end_time=2e-4",
+        ],
+    );
+    for s in [&flat, &sphere] {
+        // Nothing drives a motion: round-off only (measured 2.8e-12 m/s in 2D, 4e-14 in 3D)
+        // although the solid is 7500 times denser than the gas and every cell holds every
+        // material.
+        assert!(s.metric("max_particle_speed") < 1e-9, "{:?}", s.metrics);
+        assert!(s.metric("max_cell_speed") < 1e-9, "{:?}", s.metrics);
+        assert!(s.metric("max_vol_frac_error") < 1e-12, "{:?}", s.metrics);
+        for dm in s.metrics["mass_change"].as_array().unwrap() {
+            assert!(dm.as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
+        }
     }
 }
 
