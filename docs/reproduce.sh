@@ -17,7 +17,8 @@ $bin study cylinder-mpm --metric stress_error --resolutions 24,48,96,192 --threa
 $bin run cylinder-mpm --set output.vtk=false --threads 1 --quiet --out out/cylinder-mpm-48
 cp out/cylinder-mpm-48/sigma_profile.csv out/cylinder-mpm-48/sigma_profile.svg "$out/cylinder-mpm/"
 # MPM–ICE: the paper's pressurized cylinder (coupled), E_Σ against Lamé, and its σ profile at 48 cells.
-$bin study cylinder --metric stress_error --resolutions 24,48 --threads 2 --out "$out/cylinder"
+$bin study cylinder --metric stress_error --resolutions 24,48,96 --threads 2 --out "$out/cylinder"
+# (the fourth grid, 12 min: $bin run cylinder --set resolution=192 --set output.vtk=false --threads 2 --quiet --out out/cylinder-192)
 $bin run cylinder --set output.vtk=false --threads 2 --quiet --out out/cylinder-48
 cp out/cylinder-48/sigma_profile.csv out/cylinder-48/sigma_profile.svg "$out/cylinder/"
 # ICE: Sod (non-dimensional), first vs second order advection.
