@@ -126,7 +126,7 @@ pub fn build_builder_on(
         for e in solids {
             crate::coupling::spawn_solid_cells(&mut b.world, &grid, &bcs, e);
         }
-        crate::coupling::check_volume_fractions(&mut b.world, scene, &grid)?;
+        crate::ice::check_volume_fractions(&mut b.world, scene, &grid)?;
     }
     if effects.has(Effect::SolidMechanics) {
         crate::mpm::schedule(&mut b, scene, force_path)?;

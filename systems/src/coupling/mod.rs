@@ -47,7 +47,6 @@ use crate::ice::fields::{FaceVelocity, LagrangianCells, Layout};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
-use mpmice_engine::error::{SceneError, SceneErrors};
 use mpmice_engine::grid::Grid;
 use mpmice_engine::scene::{FaceBc, Scene, ShapeFunction};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
@@ -156,37 +155,6 @@ pub fn spawn_solid_cells(world: &mut World, grid: &Grid, bcs: &[FaceBc; 6], enti
     e.insert((cf, face, lag, SolidCellRate(vec![DVec3::ZERO; n])));
     // the fluid pressure each particle sees (step 7), used by the internal force (step 8)
     e.get_mut::<Particles>().expect("particles").pressure = vec![0.0; np];
-}
-
-/// Σ_m θ_m = 1 ± `tol` in every interior cell of a coupled scene at setup.
-pub fn check_volume_fractions(
-    world: &mut World,
-    scene: &Scene,
-    grid: &Grid,
-) -> Result<(), SceneErrors> {
-    let tol = crate::ice::VOL_FRAC_TOL;
-    let mut q = world.query::<(&Material, &CellFields)>();
-    let mut fracs: Vec<(usize, &CellFields)> = q.iter(world).map(|(m, c)| (m.index, c)).collect();
-    fracs.sort_by_key(|(m, _)| *m);
-    for c in grid.interior_cells() {
-        let sum: f64 = fracs.iter().map(|(_, f)| f.vol_frac[c]).sum();
-        if (sum - 1.0).abs() > tol {
-            let ijk = grid.cell_ijk(c);
-            let parts: Vec<String> = fracs
-                .iter()
-                .map(|(m, f)| format!("`{}` θ = {:.6}", scene.materials[*m].name, f.vol_frac[c]))
-                .collect();
-            return Err(SceneErrors(vec![SceneError::new(
-                "materials[*].regions",
-                format!(
-                    "solids and fluids fill {sum:.6} of cell {ijk:?} at {:?} ({}); the fluids' regions must fill exactly what the solids leave (Σθ = 1 in every cell)",
-                    grid.cell_center(ijk).to_array(),
-                    parts.join(", ")
-                ),
-            )]));
-        }
-    }
-    Ok(())
 }
 
 /// The node weights of the node → cell average: 1/2^D, doubled per symmetry plane a node lies

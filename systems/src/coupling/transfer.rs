@@ -37,6 +37,29 @@ fn corner_offsets<const D: usize>(grid: &Grid) -> ([usize; 8], usize) {
     (off, count)
 }
 
+/// `f(c)` for the 2^D storage cells around node `ijk`: node i touches cells i − 1 and i on
+/// each active axis (clamped to storage at the outer ghost layer).
+#[inline(always)]
+fn for_cells_of_node<const D: usize>(
+    grid: &Grid,
+    cell_dims: [usize; 3],
+    ijk: [usize; 3],
+    mut f: impl FnMut(usize),
+) {
+    for b in 0..(1usize << D) {
+        let mut cell = [0usize; 3];
+        for d in 0..D {
+            let x = if b >> d & 1 == 1 {
+                ijk[d]
+            } else {
+                ijk[d].saturating_sub(1)
+            };
+            cell[d] = x.min(cell_dims[d] - 1);
+        }
+        f(grid.cell_index(cell[0], cell[1], cell[2]));
+    }
+}
+
 /// Run `f(c, node)` on every interior cell c with `node` its lower corner node, one parallel
 /// task per x-row of cells; `f` writes the row's outputs through the slices it is given.
 fn for_interior_rows<T: Send>(
@@ -128,18 +151,8 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
         .for_each(|(r, row)| {
             let (j, k) = (r % node_dims[1], r / node_dims[1]);
             for (i, out) in row.iter_mut().enumerate() {
-                let ijk = [i, j, k];
                 let mut sum = 0.0;
-                for b in 0..(1usize << D) {
-                    let mut cell = [0usize; 3];
-                    for d in 0..D {
-                        // node i touches cells i − 1 and i (clamped to storage)
-                        let lo = ijk[d].saturating_sub(1);
-                        let x = if b >> d & 1 == 1 { ijk[d] } else { lo };
-                        cell[d] = x.min(cell_dims[d] - 1);
-                    }
-                    sum += press[grid.cell_index(cell[0], cell[1], cell[2])];
-                }
+                for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += press[c]);
                 *out = scale * sum;
             }
         });
@@ -248,17 +261,8 @@ pub fn exchange_to_nodes<const D: usize>(
                     if m[i] <= 0.0 {
                         continue;
                     }
-                    let ijk = [i, j, k];
                     let mut sum = DVec3::ZERO;
-                    for b in 0..(1usize << D) {
-                        let mut cell = [0usize; 3];
-                        for d in 0..D {
-                            let lo = ijk[d].saturating_sub(1);
-                            let x = if b >> d & 1 == 1 { ijk[d] } else { lo };
-                            cell[d] = x.min(cell_dims[d] - 1);
-                        }
-                        sum += rate[grid.cell_index(cell[0], cell[1], cell[2])];
-                    }
+                    for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += rate[c]);
                     let dv = scale * sum;
                     vn[i] += dt * dv;
                     a[i] += dv;

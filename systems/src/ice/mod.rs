@@ -426,20 +426,21 @@ pub fn spawn_fluid(
     }
     let last_fluid = scene.materials.iter().rposition(|m| m.eos.is_some());
     if last_fluid == Some(i) && n_fluids == scene.materials.len() {
-        check_volume_fractions(b, scene, grid)?;
+        check_volume_fractions(&mut b.world, scene, grid)?;
     }
     Ok(())
 }
 
-/// Σ_m θ_m = 1 ± [`VOL_FRAC_TOL`] in every interior cell (fluid-only scenes).
-fn check_volume_fractions(
-    b: &mut SimBuilder,
+/// Σ_m θ_m = 1 ± [`VOL_FRAC_TOL`] in every interior cell at setup: fluid-only scenes (their
+/// painted θ) and coupled scenes (the solids' θ from their particles and the fluids' share of
+/// what the solids leave). The message names the first bad cell and every material's θ.
+pub fn check_volume_fractions(
+    world: &mut bevy_ecs::world::World,
     scene: &Scene,
     grid: &Grid,
 ) -> Result<(), SceneErrors> {
-    let mut q = b.world.query::<(&Material, &CellFields)>();
-    let mut fracs: Vec<(usize, &CellFields)> =
-        q.iter(&b.world).map(|(m, c)| (m.index, c)).collect();
+    let mut q = world.query::<(&Material, &CellFields)>();
+    let mut fracs: Vec<(usize, &CellFields)> = q.iter(world).map(|(m, c)| (m.index, c)).collect();
     fracs.sort_by_key(|(m, _)| *m);
     for c in grid.interior_cells() {
         let sum: f64 = fracs.iter().map(|(_, f)| f.vol_frac[c]).sum();
@@ -452,7 +453,7 @@ fn check_volume_fractions(
             return Err(SceneErrors(vec![SceneError::new(
                 "materials[*].regions.volume_fraction",
                 format!(
-                    "volume fractions sum to {sum} in cell {ijk:?} at {:?} ({}); they must sum to 1 in every cell",
+                    "volume fractions sum to {sum} in cell {ijk:?} at {:?} ({}); they must sum to 1 in every cell (Σθ = 1; with solids the fluids fill what the solids leave of their regions)",
                     grid.cell_center(ijk).to_array(),
                     parts.join(", ")
                 ),
