@@ -110,11 +110,10 @@ pub fn ice_time_step(
             .reduce(|| 0.0, f64::max);
         rate = rate.max(r);
     }
-    if mixture_viscosity {
-        rate = rate.max(mixture_viscous_rate(&cfg, &l, sum_inv_dx2, &all));
-    }
-    if mixture_waves {
-        rate = rate.max(mixture_acoustic_rate(&l, cfl_axes, &inv_dx, &all));
+    if mixture_viscosity || mixture_waves {
+        let axes = (cfl_axes, &inv_dx, sum_inv_dx2);
+        let what = (mixture_waves, mixture_viscosity);
+        rate = rate.max(mixture_rate(&cfg, &l, axes, what, &all));
     }
     if rate > 0.0 {
         let dt = ctl.cfl / rate;
@@ -124,53 +123,19 @@ pub fn ice_time_step(
     }
 }
 
-/// max over interior cells and axes of (c_mix + |u_mix,d|)/Δx_d with Wood's mixture sound
-/// speed c_mix² = 1/(Σρ̄ Σθκ) (from the last equilibration's θ and κ) and the mixture velocity u_mix = Σ M u / Σ M.
-fn mixture_acoustic_rate(
+/// The mixture's stable-step rates, max over interior cells, in one pass over the cells of
+/// every material: with `waves`, (c_mix + |u_mix,d|)/Δx_d over the CFL axes, Wood's mixture
+/// sound speed c_mix² = 1/(Σρ̄ Σθκ) (the last equilibration's θ and κ) and the mixture velocity
+/// u_mix = Σ M u / Σ M; with `viscous`, 2 ν Σ_d Δx_d⁻² with ν = Σ_m θ_m μ_m / Σ_m ρ̄_m (the
+/// stable viscous step is ½/(ν Σ_d Δx_d⁻²) per unit CFL).
+fn mixture_rate(
+    cfg: &IceConfig,
     l: &Layout,
-    cfl_axes: usize,
-    inv_dx: &[f64; 3],
+    (cfl_axes, inv_dx, sum_inv_dx2): (usize, &[f64; 3], f64),
+    (waves, viscous): (bool, bool),
     all: &Query<(&Material, &CellFields)>,
 ) -> f64 {
     let vol = l.vol;
-    let mats: Vec<&CellFields> = all.iter().map(|(_, cf)| cf).collect();
-    let rows = l.len() / l.row();
-    (0..rows)
-        .into_par_iter()
-        .map(|row| {
-            let start = row * l.row();
-            let (j, k) = l.row_jk(start);
-            if !l.interior_row(j, k) {
-                return 0.0;
-            }
-            let mut r: f64 = 0.0;
-            for i in l.interior_i() {
-                let c = start + i;
-                let (mut mom, mut mass, mut th_ka) = (glam::DVec3::ZERO, 0.0, 0.0);
-                for cf in &mats {
-                    mom += cf.mass[c] * cf.vel[c];
-                    mass += cf.mass[c];
-                    th_ka += cf.vol_frac[c] * cf.kappa[c];
-                }
-                let u = mom / mass;
-                let c_mix = 1.0 / (mass / vol * th_ka).sqrt();
-                for d in 0..cfl_axes {
-                    r = r.max((c_mix + u[d].abs()) * inv_dx[d]);
-                }
-            }
-            r
-        })
-        .reduce(|| 0.0, f64::max)
-}
-
-/// max over interior cells of 2 ν Σ_d Δx_d⁻², ν = Σ_m θ_m μ_m / Σ_m ρ̄_m over every material
-/// of the cell (the stable viscous step is ½/(ν Σ_d Δx_d⁻²) per unit CFL).
-fn mixture_viscous_rate(
-    cfg: &IceConfig,
-    l: &Layout,
-    sum_inv_dx2: f64,
-    all: &Query<(&Material, &CellFields)>,
-) -> f64 {
     let mats: Vec<(f64, &CellFields)> = all
         .iter()
         .map(|(m, cf)| (cfg.viscosity.get(m.index).copied().unwrap_or(0.0), cf))
@@ -187,12 +152,24 @@ fn mixture_viscous_rate(
             let mut r: f64 = 0.0;
             for i in l.interior_i() {
                 let c = start + i;
-                let (mut th_mu, mut mass) = (0.0, 0.0);
+                let (mut mom, mut mass) = (glam::DVec3::ZERO, 0.0);
+                let (mut th_ka, mut th_mu) = (0.0, 0.0);
                 for (mu, cf) in &mats {
-                    th_mu += cf.vol_frac[c] * mu;
+                    mom += cf.mass[c] * cf.vel[c];
                     mass += cf.mass[c];
+                    th_ka += cf.vol_frac[c] * cf.kappa[c];
+                    th_mu += cf.vol_frac[c] * mu;
                 }
-                r = r.max(2.0 * th_mu * l.vol / mass * sum_inv_dx2);
+                if waves {
+                    let u = mom / mass;
+                    let c_mix = 1.0 / (mass / vol * th_ka).sqrt();
+                    for d in 0..cfl_axes {
+                        r = r.max((c_mix + u[d].abs()) * inv_dx[d]);
+                    }
+                }
+                if viscous {
+                    r = r.max(2.0 * th_mu * vol / mass * sum_inv_dx2);
+                }
             }
             r
         })
