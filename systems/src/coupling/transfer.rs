@@ -64,14 +64,13 @@ fn for_cells_of_node<const D: usize>(
 /// task per x-row of cells; `f` writes the row's outputs through the slices it is given.
 fn for_interior_rows<T: Send>(
     grid: &Grid,
-    rows: Vec<T>,
+    rows: impl IndexedParallelIterator<Item = T>,
     f: impl Fn(&mut T, usize, usize, usize) + Sync,
 ) {
     let l = Layout::new(grid);
     let node_row = grid.node_dims()[0];
     let node_plane = node_row * grid.node_dims()[1];
-    rows.into_par_iter()
-        .enumerate()
+    rows.enumerate()
         .with_min_len((MIN_LEN / l.row()).max(1))
         .for_each(|(r, mut out)| {
             let (j, k) = (r % l.dims[1], r / l.dims[1]);
@@ -107,11 +106,10 @@ pub fn nodes_to_cells<const D: usize>(
         let CellFields {
             mass, vel, sp_vol, ..
         } = &mut *cf;
-        let rows: Vec<_> = mass
-            .chunks_mut(l.row())
-            .zip(vel.chunks_mut(l.row()))
-            .zip(sp_vol.chunks_mut(l.row()))
-            .collect();
+        let rows = mass
+            .par_chunks_mut(l.row())
+            .zip(vel.par_chunks_mut(l.row()))
+            .zip(sp_vol.par_chunks_mut(l.row()));
         for_interior_rows(grid, rows, |((m, u), v), i, c, n0| {
             let (mut mc, mut mv) = (tiny, DVec3::ZERO);
             for &o in &corners[..count] {
@@ -191,7 +189,7 @@ pub fn solid_lagrangian_momentum<const D: usize>(
     for (nodes, mut cf) in &mut q {
         let (nm, nv) = (&nodes.mass[..], &nodes.vel_new[..]);
         let CellFields { mass, vel, .. } = &mut *cf;
-        let rows: Vec<_> = mass.chunks(l.row()).zip(vel.chunks_mut(l.row())).collect();
+        let rows = mass.par_chunks(l.row()).zip(vel.par_chunks_mut(l.row()));
         for_interior_rows(grid, rows, |(m, u), i, _, n0| {
             let mut mv = tiny * u[i];
             for &o in &corners[..count] {
@@ -234,11 +232,10 @@ pub fn exchange_to_nodes<const D: usize>(
         let rate = &mut rate.0;
         {
             let CellFields { vel, temp, .. } = &mut *cf;
-            let rows: Vec<_> = rate
-                .chunks_mut(l.row())
-                .zip(vel.chunks_mut(l.row()))
-                .zip(temp.chunks_mut(l.row()))
-                .collect();
+            let rows = rate
+                .par_chunks_mut(l.row())
+                .zip(vel.par_chunks_mut(l.row()))
+                .zip(temp.par_chunks_mut(l.row()));
             for_interior_rows(grid, rows, |((r, u), t), i, c, _| {
                 r[i] = (lag.vel[c] - u[i]) * inv_dt;
                 u[i] = lag.vel[c];
