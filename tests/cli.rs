@@ -104,12 +104,24 @@ fn run_writes_vtk_series_and_summary_with_contract_keys() {
             < 1e-14
     );
     let pvd = std::fs::read_to_string(out.join("series.pvd")).unwrap();
-    let frames = pvd.matches("<DataSet").count();
-    assert_eq!(frames, 21, "initial frame + 20 frames");
+    let particle_frames = pvd.matches("file=\"particles_block_").count();
+    let cell_frames = pvd.matches("file=\"cells_").count();
+    assert_eq!(particle_frames, 21, "initial frame + 20 frames: {pvd}");
+    assert_eq!(
+        cell_frames, 21,
+        "an MPM-only scene writes the solid's cells too: {pvd}"
+    );
     let first = out.join("particles_block_00000.vtp");
     let vtp = std::fs::read_to_string(first).unwrap();
     assert!(vtp.contains("NumberOfPoints=\"64\""));
     assert!(vtp.contains("Name=\"stress\" NumberOfComponents=\"9\""));
+    let vti = std::fs::read_to_string(out.join("cells_00000.vti")).unwrap();
+    for field in ["block/density", "block/velocity", "block/vol_frac"] {
+        assert!(
+            vti.contains(&format!("Name=\"{field}\"")),
+            "cells_00000.vti lacks {field}"
+        );
+    }
 }
 
 #[test]

@@ -1,6 +1,12 @@
 //! Writing one output frame of a run: a `.vtp` per solid material (particles) and one `.vti`
-//! with the cell fields of every fluid material plus the shared pressure, indexed by a `.pvd`
+//! with the cell fields of every material plus the shared pressure, indexed by a `.pvd`
 //! time series that ParaView opens directly.
+//!
+//! A solid of a coupled scene has its own cell fields (step 1 of the paper's step: its dual
+//! representation on the grid). In an MPM-only scene no system computes them, so a frame bins
+//! the particles into cells when it is written ([`binned_solid_cells`]: ρ = Σ_p m_p / V,
+//! u = Σ_p m_p v_p / Σ_p m_p, θ = Σ_p V_p / V, by the cell holding the particle's centre):
+//! ParaView shows the solid's Eulerian picture at no cost per step.
 
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
@@ -57,17 +63,23 @@ impl FrameWriter {
             }
             part += 1;
         }
+        let mut qs = world.query_filtered::<(&Material, &Particles), Without<CellFields>>();
+        let mut binned: Vec<(usize, String, BinnedCells)> = qs
+            .iter(world)
+            .map(|(m, p)| (m.index, m.name.clone(), binned_solid_cells(&grid, p)))
+            .collect();
+        binned.sort_by_key(|b| b.0);
         let mut qc = world.query::<(&Material, &CellFields)>();
         let mut fluids: Vec<(usize, String, &CellFields)> = qc
             .iter(world)
             .map(|(m, c)| (m.index, m.name.clone(), c))
             .collect();
-        if !fluids.is_empty() {
-            fluids.sort_by_key(|f| f.0);
+        fluids.sort_by_key(|f| f.0);
+        if !fluids.is_empty() || !binned.is_empty() {
             let shared = world.get_resource::<SharedCells>();
             let file = format!("cells_{label}.vti");
             let path = self.dir.join(&file);
-            at_path(&path, write_cells(&path, &grid, &fluids, shared))?;
+            at_path(&path, write_cells(&path, &grid, &fluids, &binned, shared))?;
             if tag.is_none() {
                 self.entries.push(PvdEntry { time, part, file });
             }
@@ -123,10 +135,55 @@ fn interior<T: Copy>(grid: &Grid, v: &[T]) -> Vec<T> {
     grid.interior_cells().map(|c| v[c]).collect()
 }
 
+/// A particle-only solid's cell fields, binned from its particles for output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BinnedCells {
+    /// Solid mass per storage cell (kg).
+    pub mass: Vec<f64>,
+    /// Mass-weighted particle velocity per cell (m/s; zero where the cell is empty).
+    pub vel: Vec<glam::DVec3>,
+    /// Solid volume fraction θ = Σ_p V_p / V (may exceed 1 under compression past the
+    /// particles' share; it is the particles' own volume, not an equilibrated fraction).
+    pub vol_frac: Vec<f64>,
+}
+
+/// Bin the particles of one solid by the cell that holds each particle's centre (particles
+/// outside the physical domain land in ghost cells, which frames do not show).
+pub fn binned_solid_cells(grid: &Grid, p: &Particles) -> BinnedCells {
+    let n = grid.num_cells();
+    let dims = grid.cell_dims();
+    let mut mass = vec![0.0; n];
+    let mut mom = vec![glam::DVec3::ZERO; n];
+    let mut vol = vec![0.0; n];
+    for i in 0..p.len() {
+        let mut ijk = [0usize; 3];
+        for (d, slot) in ijk.iter_mut().enumerate() {
+            *slot = grid.cell_of(p.x[i][d], d).clamp(0, dims[d] as isize - 1) as usize;
+        }
+        let c = grid.cell_index(ijk[0], ijk[1], ijk[2]);
+        mass[c] += p.mass[i];
+        mom[c] += p.mass[i] * p.v[i];
+        vol[c] += p.vol[i];
+    }
+    let cell_vol = grid.cell_volume();
+    let vel = mass
+        .iter()
+        .zip(&mom)
+        .map(|(&m, &q)| if m > 0.0 { q / m } else { glam::DVec3::ZERO })
+        .collect();
+    let vol_frac = vol.iter().map(|v| v / cell_vol).collect();
+    BinnedCells {
+        mass,
+        vel,
+        vol_frac,
+    }
+}
+
 fn write_cells(
     path: &Path,
     grid: &Grid,
     fluids: &[(usize, String, &CellFields)],
+    binned: &[(usize, String, BinnedCells)],
     shared: Option<&SharedCells>,
 ) -> io::Result<()> {
     let vol = grid.cell_volume();
@@ -168,6 +225,22 @@ fn write_cells(
             interior(grid, &c.sound_speed),
         ));
     }
+    for (_, name, b) in binned {
+        let n = sanitize(name);
+        let rho: Vec<f64> = interior(grid, &b.mass)
+            .into_iter()
+            .map(|m| m / vol)
+            .collect();
+        arrays.push(vtk::scalars(format!("{n}/density"), rho));
+        arrays.push(vtk::vectors(
+            format!("{n}/velocity"),
+            &interior(grid, &b.vel),
+        ));
+        arrays.push(vtk::scalars(
+            format!("{n}/vol_frac"),
+            interior(grid, &b.vol_frac),
+        ));
+    }
     let cells = grid.cells;
     vtk::write_vti(
         path,
@@ -176,4 +249,50 @@ fn write_cells(
         cells,
         &arrays,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn binned_solid_cells_keep_mass_momentum_and_volume_per_cell() {
+        // 2D grid of 2×2 cells over [0, 2]², slab thickness 1: cell volume 1 m³.
+        let grid = Grid::new(2, DVec3::ZERO, DVec3::ONE, [2, 2, 1]);
+        let mut p = Particles::default();
+        p.push(
+            DVec3::new(0.25, 0.25, 0.5),
+            DVec3::new(1.0, 0.0, 0.0),
+            2.0,
+            0.25,
+            300.0,
+        );
+        p.push(
+            DVec3::new(0.75, 0.75, 0.5),
+            DVec3::new(-2.0, 3.0, 0.0),
+            1.0,
+            0.5,
+            300.0,
+        );
+        p.push(
+            DVec3::new(1.5, 1.5, 0.5),
+            DVec3::new(0.0, 0.0, 0.0),
+            4.0,
+            0.125,
+            300.0,
+        );
+        let b = binned_solid_cells(&grid, &p);
+        let lower_left = grid.cell_index(1, 1, 0);
+        let upper_right = grid.cell_index(2, 2, 0);
+        assert_eq!(b.mass[lower_left], 3.0);
+        assert_eq!(b.vol_frac[lower_left], 0.75);
+        // (2·(1,0) + 1·(−2,3)) / 3 = (0, 1).
+        assert_eq!(b.vel[lower_left], DVec3::new(0.0, 1.0, 0.0));
+        assert_eq!(b.mass[upper_right], 4.0);
+        assert_eq!(b.vol_frac[upper_right], 0.125);
+        let empty = grid.cell_index(2, 1, 0);
+        assert_eq!((b.mass[empty], b.vol_frac[empty]), (0.0, 0.0));
+        assert_eq!(b.mass.iter().sum::<f64>(), 7.0);
+    }
 }
