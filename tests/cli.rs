@@ -240,3 +240,65 @@ fn an_unstable_run_exits_1_with_a_diagnosis_and_keeps_the_frames_before() {
         "the failing state is written for inspection"
     );
 }
+
+#[test]
+fn study_says_a_metric_is_not_numeric_and_varies_several_keys() {
+    let dir = tmp("study");
+    let out = dir.join("study");
+    let (code, _, err) = mpmice(&[
+        "study",
+        "colliding-disks",
+        "--metric",
+        "rebounded",
+        "--resolutions",
+        "8",
+        "--set",
+        "end_time=1e-3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "stderr: {err}");
+    assert!(
+        err.contains("`rebounded`") && err.contains("not numeric"),
+        "stderr: {err}"
+    );
+    let (code, table, err) = mpmice(&[
+        "study",
+        "sod",
+        "--metric",
+        "l1_density",
+        "--resolutions",
+        "25,50",
+        "--vary",
+        "advection_order=1,2",
+        "--vary",
+        "cfl=0.5,0.25",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "stderr: {err}");
+    for series in [
+        "advection_order=1 cfl=0.5",
+        "advection_order=1 cfl=0.25",
+        "advection_order=2 cfl=0.5",
+        "advection_order=2 cfl=0.25",
+    ] {
+        assert_eq!(
+            table.matches(&format!("| {series} |")).count(),
+            3,
+            "two runs and the order of `{series}`: {table}"
+        );
+    }
+    assert!(err.contains("[8/8]"), "progress per run: {err}");
+    let csv = std::fs::read_to_string(out.join("study.csv")).unwrap();
+    assert!(
+        csv.starts_with(
+            "variant,resolution,cells,particles,steps,wall_seconds,peak_memory_mb,error"
+        )
+    );
+    let svg = std::fs::read_to_string(out.join("study.svg")).unwrap();
+    assert!(
+        svg.contains("advection_order=2 cfl=0.25 (order"),
+        "legend with the fitted order"
+    );
+}

@@ -85,9 +85,10 @@ enum Command {
         /// The metric of summary.json to study (e.g. velocity_error, l1_density).
         #[arg(long)]
         metric: String,
-        /// Also vary one key: KEY=V1,V2,... (one series per value).
+        /// Also vary a key: KEY=V1,V2,... (repeatable: one series per combination of the
+        /// values of every --vary, their cartesian product).
         #[arg(long, value_name = "KEY=V1,V2")]
-        vary: Option<String>,
+        vary: Vec<String>,
         /// Override a field (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
@@ -272,8 +273,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 Ok(s) => s,
                 Err(e) => return fail_input(&e),
             };
-            match crate::study::run_study(&s, &[], &resolutions, &metric, vary.as_deref(), threads)
-            {
+            match crate::study::run_study(&s, &[], &resolutions, &metric, &vary, threads) {
                 Ok(points) => {
                     let dir = out
                         .unwrap_or_else(|| PathBuf::from("out").join(format!("study-{}", s.name)));
@@ -288,7 +288,14 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    if e.contains("no metric") { 2 } else { 1 }
+                    if e.contains("no metric")
+                        || e.contains("not numeric")
+                        || e.starts_with("--vary")
+                    {
+                        2
+                    } else {
+                        1
+                    }
                 }
             }
         }

@@ -17,6 +17,7 @@ pub mod cli;
 pub mod exact;
 pub mod invariants;
 pub mod output;
+pub mod plot;
 pub mod runner;
 pub mod scenes;
 pub mod study;

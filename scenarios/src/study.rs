@@ -1,11 +1,13 @@
 //! What accuracy costs in time: run a scene over a list of resolutions (and optionally over
-//! variants of one key, e.g. `shape_function=linear,gimp`), collect an error metric and the
-//! wall time of each run, fit the order of accuracy, and write a table (Markdown and CSV) and
-//! an SVG plot of error against wall-clock time and against resolution.
+//! the cartesian product of variants of several keys, e.g. `shape_function=linear,gimp` ×
+//! `advection_order=1,2`), collect an error metric, the wall time and the peak memory of each
+//! run, fit the order of accuracy, and write a table (Markdown and CSV) and an SVG plot of
+//! error against wall-clock time and against resolution.
 //!
 //! Order: least-squares slope p of log E = log C − p log h over the runs (h ∝ 1/resolution),
 //! plus the slope between each pair of successive resolutions.
 
+use crate::plot;
 use crate::runner::{self, RunOptions};
 use mpmice_engine::scene::Scene;
 use std::fmt::Write as _;
@@ -26,6 +28,8 @@ pub struct StudyPoint {
     pub steps: u64,
     /// Wall time of the run (s).
     pub wall_seconds: f64,
+    /// Peak resident memory of the run (MiB), where the OS reports it.
+    pub peak_memory_mb: Option<f64>,
     /// The metric.
     pub error: f64,
 }
@@ -52,25 +56,63 @@ pub fn fit_order(points: &[(f64, f64)]) -> (f64, Vec<f64>) {
     (-sxy / sxx, pairwise)
 }
 
-/// Run the study. `variants` is `key=v1,v2,...` or empty.
+/// The variants of a study: the cartesian product of every `--vary key=v1,v2,...`, in the
+/// order given (the last key varies fastest). Each is a label and its `--set` overrides.
+pub fn variant_product(varies: &[String]) -> Result<Vec<(String, Vec<String>)>, String> {
+    let mut product: Vec<(String, Vec<String>)> = vec![(String::new(), Vec::new())];
+    for v in varies {
+        let (key, values) = v
+            .split_once('=')
+            .filter(|(k, vals)| !k.is_empty() && !vals.is_empty())
+            .ok_or_else(|| format!("--vary `{v}`: expected KEY=V1,V2,..."))?;
+        let mut next = Vec::new();
+        for (label, sets) in &product {
+            for val in values.split(',') {
+                let set = format!("{key}={val}");
+                let label = if label.is_empty() {
+                    set.clone()
+                } else {
+                    format!("{label} {set}")
+                };
+                let mut sets = sets.clone();
+                sets.push(set);
+                next.push((label, sets));
+            }
+        }
+        product = next;
+    }
+    Ok(product)
+}
+
+/// Peak resident memory of this process since the last [`reset_peak_memory`] (bytes), from
+/// Linux's `VmHWM`; `None` where the kernel does not say.
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Reset the peak-memory mark to the current resident size (Linux `clear_refs` 5), so that
+/// each run of a study reports its own peak. False where that is not possible: the peak is
+/// then the process's so far, and the table says so.
+pub fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// Run the study: every variant of [`variant_product`] at every resolution, with progress on
+/// stderr (run k of N, the run's result, overall elapsed time).
 pub fn run_study(
     scene: &Scene,
     sets: &[String],
     resolutions: &[usize],
     metric: &str,
-    variants: Option<&str>,
+    varies: &[String],
     threads: usize,
 ) -> Result<Vec<StudyPoint>, String> {
-    let variant_sets: Vec<(String, Vec<String>)> = match variants {
-        None => vec![(String::new(), Vec::new())],
-        Some(v) => {
-            let (key, values) = v.split_once('=').ok_or("--vary expects key=v1,v2,...")?;
-            values
-                .split(',')
-                .map(|val| (format!("{key}={val}"), vec![format!("{key}={val}")]))
-                .collect()
-        }
-    };
+    let variant_sets = variant_product(varies)?;
+    let total = variant_sets.len() * resolutions.len();
+    let started = std::time::Instant::now();
     let mut points = Vec::new();
     for (label, vset) in &variant_sets {
         for &res in resolutions {
@@ -82,24 +124,22 @@ pub fn run_study(
                 overrides: all,
                 ..Default::default()
             };
+            let k = points.len() + 1;
+            let name = if label.is_empty() { "" } else { label.as_str() };
+            eprintln!("[{k}/{total}] {name} resolution {res}: running");
+            let own_peak = reset_peak_memory();
             let s = runner::run(scene, &opts).map_err(|e| e.to_string())?;
             if !s.ok() {
                 return Err(format!("{label} resolution {res}: {}", s.status));
             }
-            let error = s
-                .metrics
-                .get(metric)
-                .and_then(|v| v.as_f64())
-                .ok_or_else(|| {
-                    format!(
-                        "scene `{}` has no metric `{metric}`; metrics: {:?}",
-                        s.scenario,
-                        s.metrics.keys().collect::<Vec<_>>()
-                    )
-                })?;
+            let error = metric_value(&s, metric)?;
+            let peak_memory_mb = peak_memory().map(|b| b as f64 / (1024.0 * 1024.0));
             eprintln!(
-                "{label} resolution {res}: {metric} = {error:.4e}, {:.3} s",
-                s.wall_seconds
+                "[{k}/{total}] {name} resolution {res}: {metric} = {error:.4e}, {:.3} s, peak {}{}; {:.1} s elapsed",
+                s.wall_seconds,
+                peak_memory_mb.map_or("?".into(), |m| format!("{m:.0} MiB")),
+                if own_peak { "" } else { " (process)" },
+                started.elapsed().as_secs_f64()
             );
             points.push(StudyPoint {
                 variant: label.clone(),
@@ -108,6 +148,7 @@ pub fn run_study(
                 particles: s.particles,
                 steps: s.steps,
                 wall_seconds: s.wall_seconds,
+                peak_memory_mb,
                 error,
             });
         }
@@ -115,14 +156,37 @@ pub fn run_study(
     Ok(points)
 }
 
+/// The study's metric from a run's summary: a number, or an error that says whether the
+/// metric is missing or not numeric.
+fn metric_value(s: &runner::Summary, metric: &str) -> Result<f64, String> {
+    let numeric: Vec<&String> = s
+        .metrics
+        .iter()
+        .filter(|(_, v)| v.is_f64() || v.is_i64() || v.is_u64())
+        .map(|(k, _)| k)
+        .collect();
+    match s.metrics.get(metric) {
+        Some(v) => v.as_f64().ok_or_else(|| {
+            format!(
+                "metric `{metric}` of scene `{}` is not numeric (it is {v}); numeric metrics: {numeric:?}",
+                s.scenario
+            )
+        }),
+        None => Err(format!(
+            "scene `{}` has no metric `{metric}`; numeric metrics: {numeric:?}",
+            s.scenario
+        )),
+    }
+}
+
 /// Markdown table with orders per variant.
 pub fn markdown(points: &[StudyPoint], metric: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| variant | resolution | cells | particles | steps | wall (s) | {metric} | order vs previous |"
+        "| variant | resolution | cells | particles | steps | wall (s) | peak memory (MiB) | {metric} | order vs previous |"
     );
-    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for v in variants(points) {
         let pts: Vec<&StudyPoint> = points.iter().filter(|p| p.variant == v).collect();
         let (order, pairwise) = fit_order(
@@ -140,19 +204,20 @@ pub fn markdown(points: &[StudyPoint], metric: &str) -> String {
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {:.3} | {:.4e} | {o} |",
+                "| {} | {} | {} | {} | {} | {:.3} | {} | {:.4e} | {o} |",
                 if v.is_empty() { "-" } else { &v },
                 p.resolution,
                 p.cells,
                 p.particles,
                 p.steps,
                 p.wall_seconds,
+                p.peak_memory_mb.map_or("—".into(), |m| format!("{m:.0}")),
                 p.error
             );
         }
         let _ = writeln!(
             s,
-            "| {} | least-squares order | | | | | | **{order:.2}** |",
+            "| {} | least-squares order | | | | | | | **{order:.2}** |",
             if v.is_empty() { "-" } else { &v }
         );
     }
@@ -161,11 +226,16 @@ pub fn markdown(points: &[StudyPoint], metric: &str) -> String {
 
 /// CSV of the points.
 pub fn csv(points: &[StudyPoint]) -> String {
-    let mut s = String::from("variant,resolution,cells,particles,steps,wall_seconds,error\n");
+    let mut s = String::from(
+        "variant,resolution,cells,particles,steps,wall_seconds,peak_memory_mb,error\n",
+    );
     for p in points {
+        let mem = p
+            .peak_memory_mb
+            .map_or(String::new(), |m| format!("{m:.1}"));
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{mem},{}",
             p.variant, p.resolution, p.cells, p.particles, p.steps, p.wall_seconds, p.error
         );
     }
@@ -182,150 +252,45 @@ fn variants(points: &[StudyPoint]) -> Vec<String> {
     v
 }
 
-/// A plot panel: x-axis label and the x value of a point.
-type Panel = (&'static str, fn(&StudyPoint) -> f64);
-
-/// SVG with two log–log panels: error vs wall time, error vs resolution.
+/// SVG with two log–log panels: error against wall time and against resolution, one series
+/// per variant, each labelled with its least-squares order.
 pub fn svg(points: &[StudyPoint], title: &str, metric: &str) -> String {
-    const W: f64 = 900.0;
-    const H: f64 = 400.0;
-    const COLORS: [&str; 6] = [
-        "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf",
-    ];
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"20\" text-anchor=\"middle\" font-size=\"15\">{}</text>\n",
-        W / 2.0,
-        xml(title)
-    );
-    let panels: [Panel; 2] = [
-        ("wall-clock time (s)", |p| p.wall_seconds),
-        ("resolution (cells per reference length)", |p| {
-            p.resolution as f64
-        }),
-    ];
-    let ys: Vec<f64> = points
-        .iter()
-        .map(|p| p.error)
-        .filter(|e| *e > 0.0)
-        .collect();
-    if ys.is_empty() {
-        s.push_str("</svg>\n");
-        return s;
-    }
-    let (ylo, yhi) = log_range(&ys);
-    for (k, (xlabel, fx)) in panels.iter().enumerate() {
-        let x0 = 70.0 + k as f64 * (W / 2.0);
-        let (pw, ph, y0) = (W / 2.0 - 100.0, H - 110.0, 40.0);
-        let xs: Vec<f64> = points.iter().map(fx).filter(|x| *x > 0.0).collect();
-        let (xlo, xhi) = log_range(&xs);
-        let px = |x: f64| x0 + (x.log10() - xlo) / (xhi - xlo) * pw;
-        let py = |y: f64| y0 + ph - (y.log10() - ylo) / (yhi - ylo) * ph;
-        let _ = writeln!(
-            s,
-            "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
-        );
-        for v in log_ticks(xlo, xhi) {
-            let (x, yb, yt) = (px(v), y0 + ph, y0 + ph + 15.0);
-            let label = tick_label(v);
-            let _ = writeln!(
-                s,
-                "<line x1=\"{x}\" x2=\"{x}\" y1=\"{y0}\" y2=\"{yb}\" stroke=\"#ddd\"/><text x=\"{x}\" y=\"{yt}\" text-anchor=\"middle\">{label}</text>"
-            );
-        }
-        for v in log_ticks(ylo, yhi) {
-            let (xr, y, xt, yt) = (x0 + pw, py(v), x0 - 4.0, py(v) + 4.0);
-            let label = tick_label(v);
-            let _ = writeln!(
-                s,
-                "<line x1=\"{x0}\" x2=\"{xr}\" y1=\"{y}\" y2=\"{y}\" stroke=\"#ddd\"/><text x=\"{xt}\" y=\"{yt}\" text-anchor=\"end\">{label}</text>"
-            );
-        }
-        let _ = writeln!(
-            s,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
-            x0 + pw / 2.0,
-            y0 + ph + 35.0,
-            xml(xlabel)
-        );
-        let _ = writeln!(
-            s,
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 {} {})\">{}</text>",
-            x0 - 50.0,
-            y0 + ph / 2.0,
-            x0 - 50.0,
-            y0 + ph / 2.0,
-            xml(metric)
-        );
-        for (c, v) in variants(points).iter().enumerate() {
-            let color = COLORS[c % COLORS.len()];
-            let pts: Vec<(f64, f64)> = points
-                .iter()
-                .filter(|p| &p.variant == v && p.error > 0.0)
-                .map(|p| (px(fx(p)), py(p.error)))
-                .collect();
-            let path: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
-            let _ = writeln!(
-                s,
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"2\"/>",
-                path.join(" ")
-            );
-            for (x, y) in &pts {
-                let _ = writeln!(
-                    s,
-                    "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{color}\"/>"
+    let series = |x: fn(&StudyPoint) -> f64| -> Vec<plot::Series> {
+        variants(points)
+            .iter()
+            .enumerate()
+            .map(|(c, v)| {
+                let pts: Vec<&StudyPoint> = points.iter().filter(|p| &p.variant == v).collect();
+                let (order, _) = fit_order(
+                    &pts.iter()
+                        .map(|p| (p.resolution as f64, p.error))
+                        .collect::<Vec<_>>(),
                 );
-            }
-            if k == 0 {
-                let label = if v.is_empty() { "runs" } else { v.as_str() };
-                let _ = writeln!(
-                    s,
-                    "<text x=\"{}\" y=\"{}\" fill=\"{color}\">{}</text>",
-                    x0 + 10.0,
-                    y0 + 18.0 + 16.0 * c as f64,
-                    xml(label)
-                );
-            }
-        }
-    }
-    s.push_str("</svg>\n");
-    s
-}
-
-/// Ticks at 1, 2 and 5 × 10^k inside [10^lo, 10^hi] (log10 bounds).
-fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let mut t = Vec::new();
-    for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
-        for m in [1.0, 2.0, 5.0] {
-            let v = m * 10f64.powi(e);
-            if v.log10() >= lo && v.log10() <= hi {
-                t.push(v);
-            }
-        }
-    }
-    t
-}
-
-fn tick_label(v: f64) -> String {
-    let e = v.log10().floor() as i32;
-    let m = (v / 10f64.powi(e)).round();
-    if (-2..=3).contains(&e) {
-        format!("{}", m * 10f64.powi(e))
-    } else {
-        format!("{m}e{e}")
-    }
-}
-
-fn log_range(v: &[f64]) -> (f64, f64) {
-    let lo = v.iter().cloned().fold(f64::INFINITY, f64::min).log10();
-    let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max).log10();
-    let pad = ((hi - lo) * 0.08).max(0.05);
-    (lo - pad, hi + pad)
-}
-
-fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+                let name = if v.is_empty() { "runs" } else { v.as_str() };
+                plot::Series {
+                    label: format!("{name} (order {order:.2})"),
+                    points: pts.iter().map(|p| (x(p), p.error)).collect(),
+                    mark: plot::Mark::LineCircles,
+                    color: c,
+                }
+            })
+            .collect()
+    };
+    let panels = [
+        plot::Panel {
+            x_label: "wall-clock time (s)".into(),
+            y_label: metric.into(),
+            series: series(|p| p.wall_seconds),
+        },
+        plot::Panel {
+            x_label: "resolution (cells per reference length)".into(),
+            y_label: metric.into(),
+            series: series(|p| p.resolution as f64),
+        },
+    ];
+    plot::loglog_panels(title, &panels, (1000, 440)).unwrap_or_else(|e| {
+        format!("<svg xmlns=\"http://www.w3.org/2000/svg\"><text x=\"10\" y=\"20\">plot failed: {e}</text></svg>\n")
+    })
 }
 
 /// Write `study.md`, `study.csv`, `study.svg` into `dir`.
@@ -349,5 +314,44 @@ mod tests {
         let (p, pair) = fit_order(&pts);
         assert!((p - 1.7).abs() < 1e-12);
         assert!(pair.iter().all(|q| (q - 1.7).abs() < 1e-12));
+    }
+
+    #[test]
+    fn variants_are_the_cartesian_product_of_every_vary() {
+        let v = variant_product(&[
+            "shape_function=linear,gimp".into(),
+            "advection_order=1,2,3".into(),
+        ])
+        .unwrap();
+        assert_eq!(v.len(), 6);
+        assert_eq!(v[0].0, "shape_function=linear advection_order=1");
+        assert_eq!(v[5].0, "shape_function=gimp advection_order=3");
+        assert_eq!(
+            v[4].1,
+            vec![
+                "shape_function=gimp".to_string(),
+                "advection_order=2".into()
+            ]
+        );
+        assert_eq!(variant_product(&[]).unwrap().len(), 1);
+        assert!(variant_product(&["shape_function".into()]).is_err());
+    }
+
+    #[test]
+    fn peak_memory_sees_an_allocation_after_a_reset() {
+        let linux = cfg!(target_os = "linux");
+        let resettable = reset_peak_memory();
+        assert!(
+            resettable || !linux,
+            "Linux lets a process reset its own peak-memory mark"
+        );
+        let Some(before) = peak_memory() else {
+            assert!(!linux, "Linux reports VmHWM");
+            return;
+        };
+        let big = vec![1u8; 256 << 20];
+        std::hint::black_box(&big);
+        let after = peak_memory().unwrap();
+        assert!(after >= before + (200 << 20), "{before} → {after}");
     }
 }

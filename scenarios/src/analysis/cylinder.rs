@@ -29,6 +29,7 @@
 
 use super::Analysis;
 use crate::exact::lame::LameCylinder;
+use crate::plot;
 use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, ParticleLayout, Particles};
@@ -368,173 +369,54 @@ pub fn profile_csv(rows: &[ProfileRow]) -> String {
     s
 }
 
-/// A "nice" tick step (1, 2 or 5 × 10^k) giving about `n` ticks over `span`.
-fn nice_step(span: f64, n: f64) -> f64 {
-    let raw = span / n;
-    let k = 10f64.powf(raw.log10().floor());
-    let m = raw / k;
-    k * if m < 1.5 {
-        1.0
-    } else if m < 3.5 {
-        2.0
-    } else if m < 7.5 {
-        5.0
-    } else {
-        10.0
-    }
-}
-
 /// The profile as an SVG plot: particle σ_r and σ_θ (MPa, markers) against r, with the Lamé
 /// curves for bore pressure `pressure` over [r_i, r_o]; axes, ticks and a legend.
 pub fn profile_svg(rows: &[ProfileRow], spec: &CylinderSpec, pressure: f64, title: &str) -> String {
-    const W: f64 = 640.0;
-    const H: f64 = 440.0;
-    let (x0, y0, pw, ph) = (80.0, 40.0, W - 110.0, H - 100.0);
     let ex = spec.exact(pressure);
     let (ri, ro) = (spec.inner_radius, spec.outer_radius);
     let mpa = 1e-6;
-    let mut lo = ex.sigma_r(ri).min(0.0) * mpa;
-    let mut hi = ex.sigma_theta(ri) * mpa;
-    for p in rows {
-        lo = lo.min(p.sigma_r.min(p.sigma_theta) * mpa);
-        hi = hi.max(p.sigma_r.max(p.sigma_theta) * mpa);
-    }
-    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
-        hi = lo + 1.0;
-    }
-    let pad = 0.06 * (hi - lo);
-    let (lo, hi) = (lo - pad, hi + pad);
-    let (xl, xh) = (ri - 0.03 * (ro - ri), ro + 0.03 * (ro - ri));
-    let px = |r: f64| x0 + (r - xl) / (xh - xl) * pw;
-    let py = |s: f64| y0 + ph - (s - lo) / (hi - lo) * ph;
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
-        x0 + pw / 2.0,
-        title.replace('&', "&amp;").replace('<', "&lt;")
-    );
-    let _ = writeln!(
-        s,
-        "<rect x=\"{x0}\" y=\"{y0}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
-    );
-    let xs = nice_step(xh - xl, 6.0);
-    let mut v = (xl / xs).ceil() * xs;
-    while v <= xh + 1e-12 {
-        let x = px(v);
-        let _ = writeln!(
-            s,
-            "<line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{y0}\" y2=\"{}\" stroke=\"#ddd\"/><line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{}\" y2=\"{}\" stroke=\"black\"/><text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
-            y0 + ph,
-            y0 + ph,
-            y0 + ph + 5.0,
-            y0 + ph + 19.0,
-            trim(v)
-        );
-        v += xs;
-    }
-    let ys = nice_step(hi - lo, 8.0);
-    let mut v = (lo / ys).ceil() * ys;
-    while v <= hi + 1e-12 {
-        let y = py(v);
-        let _ = writeln!(
-            s,
-            "<line x1=\"{x0}\" x2=\"{}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><line x1=\"{}\" x2=\"{x0}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"black\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
-            x0 + pw,
-            x0 - 5.0,
-            x0 - 8.0,
-            y + 4.0,
-            trim(v)
-        );
-        v += ys;
-    }
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">radius r (m)</text>",
-        x0 + pw / 2.0,
-        y0 + ph + 40.0
-    );
-    let _ = writeln!(
-        s,
-        "<text x=\"20\" y=\"{}\" text-anchor=\"middle\" transform=\"rotate(-90 20 {})\">stress (MPa)</text>",
-        y0 + ph / 2.0,
-        y0 + ph / 2.0
-    );
-    let (blue, red) = ("#1f77b4", "#d62728");
-    for (color, f) in [
-        (blue, &(|r: f64| ex.sigma_r(r)) as &dyn Fn(f64) -> f64),
-        (red, &|r: f64| ex.sigma_theta(r)),
-    ] {
-        let pts: Vec<String> = (0..=100)
+    let curve = |f: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+        (0..=100)
             .map(|k| {
                 let r = ri + (ro - ri) * k as f64 / 100.0;
-                format!("{:.1},{:.1}", px(r), py(f(r) * mpa))
+                (r, f(r) * mpa)
             })
-            .collect();
-        let _ = writeln!(
-            s,
-            "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"1.5\"/>",
-            pts.join(" ")
-        );
-    }
-    for p in rows {
-        let (x, yr, yt) = (px(p.r), py(p.sigma_r * mpa), py(p.sigma_theta * mpa));
-        let _ = writeln!(
-            s,
-            "<circle cx=\"{x:.1}\" cy=\"{yr:.1}\" r=\"3\" fill=\"none\" stroke=\"{blue}\"/><rect x=\"{:.1}\" y=\"{:.1}\" width=\"6\" height=\"6\" fill=\"none\" stroke=\"{red}\"/>",
-            x - 3.0,
-            yt - 3.0
-        );
-    }
-    // Legend (upper right).
-    let (lx, ly) = (x0 + pw - 200.0, y0 + 12.0);
-    let _ = writeln!(
-        s,
-        "<rect x=\"{lx}\" y=\"{ly}\" width=\"190\" height=\"78\" fill=\"white\" stroke=\"#999\"/>"
-    );
-    let entries: [(&str, &str, bool); 4] = [
-        (blue, "σ_r, Lamé", true),
-        (red, "σ_θ, Lamé", true),
-        (blue, "σ_r, particles", false),
-        (red, "σ_θ, particles", false),
-    ];
-    for (k, (color, label, line)) in entries.iter().enumerate() {
-        let y = ly + 16.0 + 17.0 * k as f64;
-        if *line {
-            let _ = writeln!(
-                s,
-                "<line x1=\"{}\" x2=\"{}\" y1=\"{y}\" y2=\"{y}\" stroke=\"{color}\" stroke-width=\"1.5\"/>",
-                lx + 8.0,
-                lx + 32.0
-            );
-        } else if k == 2 {
-            let _ = writeln!(
-                s,
-                "<circle cx=\"{}\" cy=\"{y}\" r=\"3\" fill=\"none\" stroke=\"{color}\"/>",
-                lx + 20.0
-            );
-        } else {
-            let _ = writeln!(
-                s,
-                "<rect x=\"{}\" y=\"{}\" width=\"6\" height=\"6\" fill=\"none\" stroke=\"{color}\"/>",
-                lx + 17.0,
-                y - 3.0
-            );
-        }
-        let _ = writeln!(
-            s,
-            "<text x=\"{}\" y=\"{}\">{label}</text>",
-            lx + 40.0,
-            y + 4.0
-        );
-    }
-    s.push_str("</svg>\n");
-    s
-}
-
-/// A tick value without float noise.
-fn trim(v: f64) -> String {
-    let r = (v * 1e6).round() / 1e6;
-    let r = if r == 0.0 { 0.0 } else { r };
-    format!("{r}")
+            .collect()
+    };
+    let series = |label: &str, points: Vec<(f64, f64)>, mark, color| plot::Series {
+        label: label.into(),
+        points,
+        mark,
+        color,
+    };
+    let panel = plot::Panel {
+        x_label: "radius r (m)".into(),
+        y_label: "stress (MPa)".into(),
+        series: vec![
+            series("σ_r, Lamé", curve(&|r| ex.sigma_r(r)), plot::Mark::Line, 0),
+            series(
+                "σ_θ, Lamé",
+                curve(&|r| ex.sigma_theta(r)),
+                plot::Mark::Line,
+                1,
+            ),
+            series(
+                "σ_r, particles",
+                rows.iter().map(|p| (p.r, p.sigma_r * mpa)).collect(),
+                plot::Mark::Circles,
+                0,
+            ),
+            series(
+                "σ_θ, particles",
+                rows.iter().map(|p| (p.r, p.sigma_theta * mpa)).collect(),
+                plot::Mark::Squares,
+                1,
+            ),
+        ],
+    };
+    plot::linear_plot(title, &panel, (640, 440)).unwrap_or_else(|e| {
+        format!("<svg xmlns=\"http://www.w3.org/2000/svg\"><text x=\"10\" y=\"20\">plot failed: {e}</text></svg>\n")
+    })
 }
 
 /// The `cylinder` analysis of the MPM twin (`cylinder-mpm`: bore pressure from the scene's
