@@ -302,3 +302,49 @@ fn study_says_a_metric_is_not_numeric_and_varies_several_keys() {
         "legend with the fitted order"
     );
 }
+
+/// Peak memory of `bench-gas` at 512² over two steps, with or without a VTK frame per step.
+fn peak_memory_mb(dir: &Path, vtk: bool) -> f64 {
+    let out = dir.join(format!("vtk-{vtk}"));
+    let (code, _, err) = mpmice(&[
+        "run",
+        "bench-gas",
+        "--set",
+        "resolution=512",
+        "--set",
+        &format!("output.vtk={vtk}"),
+        "--set",
+        "output.frames=1",
+        "--set",
+        "end_time=2e-6",
+        "--threads",
+        "1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "stderr: {err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["steps"].as_u64().unwrap() >= 2, "{summary}");
+    summary["peak_memory_mb"]
+        .as_f64()
+        .expect("Linux reports the peak")
+}
+
+/// Writing frames streams the columns into the files: no whole-file string, no copies of
+/// stored columns (it used to add ~1.5× the state's memory).
+#[test]
+fn vtk_frames_add_little_to_the_peak_memory() {
+    let dir = tmp("memory");
+    let without = peak_memory_mb(&dir, false);
+    let with = peak_memory_mb(&dir, true);
+    let frame = std::fs::metadata(dir.join("vtk-true/cells_00000.vti"))
+        .unwrap()
+        .len() as f64
+        / (1024.0 * 1024.0);
+    assert!(
+        with - without < 0.25 * frame,
+        "peak {without:.0} MiB without frames, {with:.0} MiB with frames of {frame:.0} MiB"
+    );
+}

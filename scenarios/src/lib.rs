@@ -16,6 +16,7 @@ pub mod builtin;
 pub mod cli;
 pub mod exact;
 pub mod invariants;
+pub mod memory;
 pub mod output;
 pub mod plot;
 pub mod runner;

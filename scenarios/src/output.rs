@@ -114,13 +114,13 @@ fn write_particles(path: &Path, p: &Particles) -> io::Result<()> {
         .collect();
     let mut arrays: Vec<DataArray> = vec![
         vtk::vectors("velocity", &p.v),
-        vtk::scalars("mass", p.mass.clone()),
-        vtk::scalars("volume", p.vol.clone()),
+        vtk::scalars("mass", &p.mass[..]),
+        vtk::scalars("volume", &p.vol[..]),
         vtk::scalars("J", j),
         vtk::scalars("mean_pressure", pressure),
         vtk::tensors("stress", &p.stress),
         vtk::tensors("deformation_gradient", &p.def_grad),
-        vtk::scalars("temperature", p.temp.clone()),
+        vtk::scalars("temperature", &p.temp[..]),
         vtk::vectors("reference_position", &p.x0),
     ];
     arrays.push(DataArray {
@@ -131,8 +131,38 @@ fn write_particles(path: &Path, p: &Particles) -> io::Result<()> {
     vtk::write_vtp(path, &p.x, &arrays)
 }
 
-fn interior<T: Copy>(grid: &Grid, v: &[T]) -> Vec<T> {
-    grid.interior_cells().map(|c| v[c]).collect()
+/// The interior cells of a cell column, x fastest: one run per interior row (no copy).
+fn interior_rows<'a, T: bytemuck::Pod, U: bytemuck::Pod>(grid: &Grid, v: &'a [T]) -> Vec<&'a [U]> {
+    let g = [0, 1, 2].map(|d| grid.ghost(d));
+    let c = grid.cells;
+    let mut rows = Vec::with_capacity(c[1] * c[2]);
+    for k in 0..c[2] {
+        for j in 0..c[1] {
+            let start = grid.cell_index(g[0], j + g[1], k + g[2]);
+            rows.push(bytemuck::cast_slice(&v[start..start + c[0]]));
+        }
+    }
+    rows
+}
+
+/// A cell column's interior as a VTK array of `components` f64 per cell.
+fn interior<'a, T: bytemuck::Pod>(
+    grid: &Grid,
+    name: String,
+    components: usize,
+    v: &'a [T],
+) -> DataArray<'a> {
+    vtk::runs(name, components, interior_rows(grid, v))
+}
+
+/// ρ = m / V over the interior cells (computed: one column).
+fn interior_density(grid: &Grid, mass: &[f64]) -> Vec<f64> {
+    let vol = grid.cell_volume();
+    interior_rows::<f64, f64>(grid, mass)
+        .into_iter()
+        .flatten()
+        .map(|m| m / vol)
+        .collect()
 }
 
 /// A particle-only solid's cell fields, binned from its particles for output.
@@ -186,60 +216,42 @@ fn write_cells(
     binned: &[(usize, String, BinnedCells)],
     shared: Option<&SharedCells>,
 ) -> io::Result<()> {
-    let vol = grid.cell_volume();
     let mut arrays = Vec::new();
     if let Some(s) = shared {
-        arrays.push(vtk::scalars("pressure", interior(grid, &s.press)));
-        arrays.push(vtk::scalars("press_eq", interior(grid, &s.press_eq)));
-        let iters: Vec<f64> = interior(grid, &s.press_eq_iters)
+        arrays.push(interior(grid, "pressure".into(), 1, &s.press));
+        arrays.push(interior(grid, "press_eq".into(), 1, &s.press_eq));
+        let iters: Vec<f64> = interior_rows::<u32, u32>(grid, &s.press_eq_iters)
             .into_iter()
-            .map(f64::from)
+            .flatten()
+            .map(|&i| f64::from(i))
             .collect();
         arrays.push(vtk::scalars("press_eq_iterations", iters));
     }
     for (_, name, c) in fluids {
         let n = sanitize(name);
-        let rho: Vec<f64> = interior(grid, &c.mass)
-            .into_iter()
-            .map(|m| m / vol)
-            .collect();
-        arrays.push(vtk::scalars(format!("{n}/density"), rho));
-        arrays.push(vtk::vectors(
-            format!("{n}/velocity"),
-            &interior(grid, &c.vel),
-        ));
         arrays.push(vtk::scalars(
-            format!("{n}/temperature"),
-            interior(grid, &c.temp),
+            format!("{n}/density"),
+            interior_density(grid, &c.mass),
         ));
-        arrays.push(vtk::scalars(
-            format!("{n}/vol_frac"),
-            interior(grid, &c.vol_frac),
-        ));
-        arrays.push(vtk::scalars(
-            format!("{n}/rho_micro"),
-            interior(grid, &c.rho_micro),
-        ));
-        arrays.push(vtk::scalars(
+        arrays.push(interior(grid, format!("{n}/velocity"), 3, &c.vel));
+        arrays.push(interior(grid, format!("{n}/temperature"), 1, &c.temp));
+        arrays.push(interior(grid, format!("{n}/vol_frac"), 1, &c.vol_frac));
+        arrays.push(interior(grid, format!("{n}/rho_micro"), 1, &c.rho_micro));
+        arrays.push(interior(
+            grid,
             format!("{n}/sound_speed"),
-            interior(grid, &c.sound_speed),
+            1,
+            &c.sound_speed,
         ));
     }
     for (_, name, b) in binned {
         let n = sanitize(name);
-        let rho: Vec<f64> = interior(grid, &b.mass)
-            .into_iter()
-            .map(|m| m / vol)
-            .collect();
-        arrays.push(vtk::scalars(format!("{n}/density"), rho));
-        arrays.push(vtk::vectors(
-            format!("{n}/velocity"),
-            &interior(grid, &b.vel),
-        ));
         arrays.push(vtk::scalars(
-            format!("{n}/vol_frac"),
-            interior(grid, &b.vol_frac),
+            format!("{n}/density"),
+            interior_density(grid, &b.mass),
         ));
+        arrays.push(interior(grid, format!("{n}/velocity"), 3, &b.vel));
+        arrays.push(interior(grid, format!("{n}/vol_frac"), 1, &b.vol_frac));
     }
     let cells = grid.cells;
     vtk::write_vti(

@@ -55,6 +55,9 @@ pub struct Summary {
     pub sim_time: f64,
     /// Wall time of the stepping loop including output (s).
     pub wall_seconds: f64,
+    /// Peak resident memory of the process when the run ended (MiB; Linux `VmHWM`, null
+    /// where the OS does not report it).
+    pub peak_memory_mb: Option<f64>,
     /// Worker threads.
     pub threads: usize,
     /// Interior cells.
@@ -242,6 +245,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         steps: clock.step,
         sim_time: clock.time,
         wall_seconds: wall,
+        peak_memory_mb: crate::memory::peak_memory().map(|b| b as f64 / (1024.0 * 1024.0)),
         threads: sim.threads(),
         cells: grid.num_interior_cells(),
         particles,

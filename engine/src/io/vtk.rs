@@ -5,10 +5,24 @@
 //! (`format="binary"`, `header_type="UInt64"`), which is valid XML. The bytes are the columns'
 //! own memory, viewed with `bytemuck` (no per-element conversion), so the file declares the
 //! machine's byte order (little-endian on every platform we build for).
+//!
+//! Frames are streamed: each array is base64-encoded (the `base64` crate's streaming
+//! encoder) straight from the columns into a buffered file, so writing a frame allocates no
+//! whole-file string and no copy of a column that is written as stored: interior rows of a
+//! field with ghost cells are written as runs of the column ([`ArrayValues::F64Runs`]), and
+//! tensors are transposed to ParaView's row-major order a few at a time
+//! ([`ArrayValues::Tensors`]). Every file goes to a temporary name in the same directory
+//! first and is renamed into place when complete, so a reader (or a killed run) never sees a
+//! truncated file.
 
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD;
+use base64::write::EncoderWriter;
+use std::borrow::Cow;
 use std::fmt::Write as _;
-use std::io;
-use std::path::Path;
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
 
 /// One named data array: `components` values per tuple, stored flat.
 pub struct DataArray<'a> {
@@ -23,46 +37,75 @@ pub struct DataArray<'a> {
 /// Array element storage.
 pub enum ArrayValues<'a> {
     /// 64-bit floats.
-    F64(std::borrow::Cow<'a, [f64]>),
+    F64(Cow<'a, [f64]>),
     /// 32-bit unsigned integers.
-    U32(std::borrow::Cow<'a, [u32]>),
+    U32(Cow<'a, [u32]>),
+    /// 64-bit floats written as the concatenation of these runs (no copy).
+    F64Runs(Vec<&'a [f64]>),
+    /// 3×3 tensors, written row-major (xx, xy, xz, yx, ...) as ParaView expects.
+    Tensors(&'a [glam::DMat3]),
 }
 
 impl DataArray<'_> {
     fn type_name(&self) -> &'static str {
         match self.values {
-            ArrayValues::F64(_) => "Float64",
             ArrayValues::U32(_) => "UInt32",
+            _ => "Float64",
         }
     }
 
-    /// The values' bytes, in the machine's byte order ([`BYTE_ORDER`]).
-    fn bytes(&self) -> &[u8] {
+    /// Length of the values in bytes.
+    fn byte_len(&self) -> usize {
         match &self.values {
-            ArrayValues::F64(v) => bytemuck::cast_slice(v),
-            ArrayValues::U32(v) => bytemuck::cast_slice(v),
+            ArrayValues::F64(v) => v.len() * 8,
+            ArrayValues::U32(v) => v.len() * 4,
+            ArrayValues::F64Runs(runs) => runs.iter().map(|r| r.len() * 8).sum(),
+            ArrayValues::Tensors(t) => t.len() * 72,
         }
     }
 
-    fn write(&self, out: &mut String) {
-        let data = self.bytes();
-        let mut blob = Vec::with_capacity(8 + data.len());
-        blob.extend_from_slice(&(data.len() as u64).to_ne_bytes());
-        blob.extend_from_slice(data);
-        let _ = write!(
+    /// Stream the values' bytes, in the machine's byte order ([`BYTE_ORDER`]), into `out`.
+    fn write_values(&self, out: &mut impl Write) -> io::Result<()> {
+        match &self.values {
+            ArrayValues::F64(v) => out.write_all(bytemuck::cast_slice(v)),
+            ArrayValues::U32(v) => out.write_all(bytemuck::cast_slice(v)),
+            ArrayValues::F64Runs(runs) => runs
+                .iter()
+                .try_for_each(|r| out.write_all(bytemuck::cast_slice(r))),
+            ArrayValues::Tensors(t) => {
+                let mut rows = [0.0f64; 9 * 64];
+                for chunk in t.chunks(64) {
+                    for (dst, m) in rows.chunks_exact_mut(9).zip(chunk) {
+                        dst.copy_from_slice(&m.transpose().to_cols_array());
+                    }
+                    out.write_all(bytemuck::cast_slice(&rows[..9 * chunk.len()]))?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// The `<DataArray>` element: count header and values, base64-encoded together.
+    fn write(&self, out: &mut impl Write) -> io::Result<()> {
+        write!(
             out,
             "<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"binary\">",
             self.type_name(),
             xml_escape(&self.name),
             self.components
-        );
-        out.push_str(&base64(&blob));
-        out.push_str("</DataArray>\n");
+        )?;
+        {
+            let mut enc = EncoderWriter::new(&mut *out, &STANDARD);
+            enc.write_all(&(self.byte_len() as u64).to_ne_bytes())?;
+            self.write_values(&mut enc)?;
+            enc.finish()?;
+        }
+        out.write_all(b"</DataArray>\n")
     }
 }
 
 /// A scalar f64 array.
-pub fn scalars(name: impl Into<String>, v: Vec<f64>) -> DataArray<'static> {
+pub fn scalars<'a>(name: impl Into<String>, v: impl Into<Cow<'a, [f64]>>) -> DataArray<'a> {
     DataArray {
         name: name.into(),
         components: 1,
@@ -70,26 +113,30 @@ pub fn scalars(name: impl Into<String>, v: Vec<f64>) -> DataArray<'static> {
     }
 }
 
-/// A 3-vector f64 array (x, y, z per tuple: `DVec3` is three packed f64).
-pub fn vectors(name: impl Into<String>, v: &[glam::DVec3]) -> DataArray<'static> {
-    let flat: Vec<f64> = bytemuck::cast_slice(v).to_vec();
+/// A 3-vector f64 array (x, y, z per tuple: `DVec3` is three packed f64), not copied.
+pub fn vectors(name: impl Into<String>, v: &[glam::DVec3]) -> DataArray<'_> {
     DataArray {
         name: name.into(),
         components: 3,
-        values: ArrayValues::F64(flat.into()),
+        values: ArrayValues::F64(Cow::Borrowed(bytemuck::cast_slice(v))),
     }
 }
 
 /// A 3×3 tensor array, written row-major (xx, xy, xz, yx, ...) as ParaView expects.
-pub fn tensors(name: impl Into<String>, v: &[glam::DMat3]) -> DataArray<'static> {
-    let flat: Vec<f64> = v
-        .iter()
-        .flat_map(|m| m.transpose().to_cols_array())
-        .collect();
+pub fn tensors(name: impl Into<String>, v: &[glam::DMat3]) -> DataArray<'_> {
     DataArray {
         name: name.into(),
         components: 9,
-        values: ArrayValues::F64(flat.into()),
+        values: ArrayValues::Tensors(v),
+    }
+}
+
+/// An f64 array of `components` values per tuple gathered from runs of a column.
+pub fn runs<'a>(name: impl Into<String>, components: usize, runs: Vec<&'a [f64]>) -> DataArray<'a> {
+    DataArray {
+        name: name.into(),
+        components,
+        values: ArrayValues::F64Runs(runs),
     }
 }
 
@@ -114,37 +161,67 @@ fn header(kind: &str) -> String {
     )
 }
 
+/// Write a file atomically: `body` writes into a buffered temporary file next to `path`,
+/// which is flushed, synced and renamed to `path` only if `body` succeeds.
+pub fn write_atomically(
+    path: &Path,
+    body: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> io::Result<()> {
+    let tmp = temporary_path(path);
+    let result = (|| {
+        let mut out = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
+        body(&mut out)?;
+        let file = out.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// `dir/.name.tmp` for `dir/name`: hidden, in the same directory (so the rename is atomic).
+fn temporary_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
 /// Write particles as PolyData vertices.
 pub fn write_vtp(path: &Path, points: &[glam::DVec3], arrays: &[DataArray]) -> io::Result<()> {
     let n = points.len();
-    let mut s = header("PolyData");
-    let _ = writeln!(
-        s,
-        "<PolyData>\n<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\">"
-    );
-    s.push_str("<PointData>\n");
-    for a in arrays {
-        a.write(&mut s);
-    }
-    s.push_str("</PointData>\n<Points>\n");
-    vectors("Points", points).write(&mut s);
-    s.push_str("</Points>\n<Verts>\n");
-    let conn: Vec<u32> = (0..n as u32).collect();
-    let offs: Vec<u32> = (1..=n as u32).collect();
-    DataArray {
-        name: "connectivity".into(),
-        components: 1,
-        values: ArrayValues::U32(conn.into()),
-    }
-    .write(&mut s);
-    DataArray {
-        name: "offsets".into(),
-        components: 1,
-        values: ArrayValues::U32(offs.into()),
-    }
-    .write(&mut s);
-    s.push_str("</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    write_atomically(path, |out| {
+        out.write_all(header("PolyData").as_bytes())?;
+        writeln!(
+            out,
+            "<PolyData>\n<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\">"
+        )?;
+        out.write_all(b"<PointData>\n")?;
+        for a in arrays {
+            a.write(out)?;
+        }
+        out.write_all(b"</PointData>\n<Points>\n")?;
+        vectors("Points", points).write(out)?;
+        out.write_all(b"</Points>\n<Verts>\n")?;
+        let conn: Vec<u32> = (0..n as u32).collect();
+        DataArray {
+            name: "connectivity".into(),
+            components: 1,
+            values: ArrayValues::U32(conn.into()),
+        }
+        .write(out)?;
+        let offs: Vec<u32> = (1..=n as u32).collect();
+        DataArray {
+            name: "offsets".into(),
+            components: 1,
+            values: ArrayValues::U32(offs.into()),
+        }
+        .write(out)?;
+        out.write_all(b"</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n")
+    })
 }
 
 /// Write cell-centred fields on a uniform grid as ImageData (`cells` per axis, ≥ 1).
@@ -156,17 +233,18 @@ pub fn write_vti(
     arrays: &[DataArray],
 ) -> io::Result<()> {
     let ext = format!("0 {} 0 {} 0 {}", cells[0], cells[1], cells[2]);
-    let mut s = header("ImageData");
-    let _ = writeln!(
-        s,
-        "<ImageData WholeExtent=\"{ext}\" Origin=\"{} {} {}\" Spacing=\"{} {} {}\">\n<Piece Extent=\"{ext}\">\n<CellData>",
-        origin[0], origin[1], origin[2], spacing[0], spacing[1], spacing[2]
-    );
-    for a in arrays {
-        a.write(&mut s);
-    }
-    s.push_str("</CellData>\n</Piece>\n</ImageData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    write_atomically(path, |out| {
+        out.write_all(header("ImageData").as_bytes())?;
+        writeln!(
+            out,
+            "<ImageData WholeExtent=\"{ext}\" Origin=\"{} {} {}\" Spacing=\"{} {} {}\">\n<Piece Extent=\"{ext}\">\n<CellData>",
+            origin[0], origin[1], origin[2], spacing[0], spacing[1], spacing[2]
+        )?;
+        for a in arrays {
+            a.write(out)?;
+        }
+        out.write_all(b"</CellData>\n</Piece>\n</ImageData>\n</VTKFile>\n")
+    })
 }
 
 /// One entry of a `.pvd` collection.
@@ -194,72 +272,77 @@ pub fn write_pvd(path: &Path, entries: &[PvdEntry]) -> io::Result<()> {
         );
     }
     s.push_str("</Collection>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    write_atomically(path, |out| out.write_all(s.as_bytes()))
 }
 
 /// Standard base64 (RFC 4648) with padding.
 pub fn base64(data: &[u8]) -> String {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(data.len().div_ceil(3) * 4);
-    for chunk in data.chunks(3) {
-        let b = [
-            chunk[0],
-            *chunk.get(1).unwrap_or(&0),
-            *chunk.get(2).unwrap_or(&0),
-        ];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        out.push(T[(n >> 18) as usize & 63] as char);
-        out.push(T[(n >> 12) as usize & 63] as char);
-        out.push(if chunk.len() > 1 {
-            T[(n >> 6) as usize & 63] as char
-        } else {
-            '='
-        });
-        out.push(if chunk.len() > 2 {
-            T[n as usize & 63] as char
-        } else {
-            '='
-        });
-    }
-    out
+    STANDARD.encode(data)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The byte view of the columns is exactly the values' bytes in the declared order, the
-    /// count header included (what the per-element conversion used to write).
+    fn written(a: &DataArray) -> String {
+        let mut out = Vec::new();
+        a.write(&mut out).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    fn encoded(values: &[u8]) -> String {
+        let mut blob = (values.len() as u64).to_ne_bytes().to_vec();
+        blob.extend_from_slice(values);
+        format!(">{}</DataArray>", base64(&blob))
+    }
+
+    fn ne_bytes_f64(v: &[f64]) -> Vec<u8> {
+        if BYTE_ORDER == "LittleEndian" {
+            v.iter().flat_map(|x| x.to_le_bytes()).collect()
+        } else {
+            v.iter().flat_map(|x| x.to_be_bytes()).collect()
+        }
+    }
+
+    /// The streamed array is the count header and the values' bytes in the declared order,
+    /// base64-encoded together (what the per-element conversion used to write).
     #[test]
     fn arrays_are_written_as_the_values_bytes_in_the_declared_order() {
         let f = [1.5, -0.0, f64::MIN_POSITIVE, 1e300];
         let u = [0u32, 1, 0xdead_beef];
-        let per_element_f: Vec<u8> = if BYTE_ORDER == "LittleEndian" {
-            f.iter().flat_map(|x| x.to_le_bytes()).collect()
-        } else {
-            f.iter().flat_map(|x| x.to_be_bytes()).collect()
-        };
         let per_element_u: Vec<u8> = if BYTE_ORDER == "LittleEndian" {
             u.iter().flat_map(|x| x.to_le_bytes()).collect()
         } else {
             u.iter().flat_map(|x| x.to_be_bytes()).collect()
         };
-        let a = scalars("f", f.to_vec());
-        assert_eq!(a.bytes(), &per_element_f[..]);
+        let a = scalars("f", &f[..]);
+        assert!(written(&a).contains(&encoded(&ne_bytes_f64(&f))));
         let b = DataArray {
             name: "u".into(),
             components: 1,
             values: ArrayValues::U32(u[..].into()),
         };
-        assert_eq!(b.bytes(), &per_element_u[..]);
-        let mut out = String::new();
-        a.write(&mut out);
-        let mut blob = (per_element_f.len() as u64).to_ne_bytes().to_vec();
-        blob.extend_from_slice(&per_element_f);
-        assert!(
-            out.contains(&format!(">{}</DataArray>", base64(&blob))),
-            "{out}"
-        );
+        assert!(written(&b).contains(&encoded(&per_element_u)));
+    }
+
+    #[test]
+    fn runs_and_tensors_stream_the_same_bytes_as_their_copies() {
+        let col: Vec<f64> = (0..20).map(|i| i as f64 * 0.5).collect();
+        let gathered: Vec<f64> = col[2..6].iter().chain(&col[12..19]).copied().collect();
+        let a = runs("r", 1, vec![&col[2..6], &col[12..19]]);
+        assert!(written(&a).contains(&encoded(&ne_bytes_f64(&gathered))));
+        // 130 tensors: more than one chunk of the transposing buffer.
+        let t: Vec<glam::DMat3> = (0..130)
+            .map(|i| glam::DMat3::from_cols_array(&std::array::from_fn(|k| (9 * i + k) as f64)))
+            .collect();
+        let row_major: Vec<f64> = t
+            .iter()
+            .flat_map(|m| {
+                let c = m.to_cols_array();
+                [c[0], c[3], c[6], c[1], c[4], c[7], c[2], c[5], c[8]]
+            })
+            .collect();
+        assert!(written(&tensors("t", &t)).contains(&encoded(&ne_bytes_f64(&row_major))));
     }
 
     #[test]
@@ -274,6 +357,23 @@ mod tests {
         };
         assert_eq!(&flat[..], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         assert_eq!(a.components, 3);
+    }
+
+    #[test]
+    fn a_failed_write_leaves_neither_the_file_nor_its_temporary() {
+        let dir = std::env::temp_dir().join(format!("mpmice-vtk-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("frame.vtp");
+        let r = write_atomically(&path, |out| {
+            out.write_all(b"<?xml")?;
+            Err(io::Error::other("disk full"))
+        });
+        assert!(r.is_err());
+        assert!(!path.exists() && !temporary_path(&path).exists());
+        write_atomically(&path, |out| out.write_all(b"done")).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"done");
+        assert!(!temporary_path(&path).exists());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
