@@ -57,6 +57,22 @@ fn color(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
+/// A tick label without float noise: integers as integers, small values in e-notation.
+fn tick_label(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-2..1e5).contains(&a) {
+        let s = format!("{v:.1e}");
+        s.replace(".0e", "e")
+    } else if (v - v.round()).abs() < 1e-9 * a.max(1.0) {
+        format!("{}", v.round())
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 /// Range of the positive values of `v` on a log axis, padded by a few percent per side.
 fn log_range(v: impl Iterator<Item = f64>) -> Range<f64> {
     let (lo, hi) = v
@@ -169,8 +185,8 @@ pub fn loglog_panels(title: &str, panels: &[Panel], size: (u32, u32)) -> Result<
                 .configure_mesh()
                 .x_desc(panel.x_label.as_str())
                 .y_desc(panel.y_label.as_str())
-                .x_label_formatter(&|v| format!("{v:.3}"))
-                .y_label_formatter(&|v| format!("{v:.1e}"))
+                .x_label_formatter(&|v| tick_label(*v))
+                .y_label_formatter(&|v| tick_label(*v))
                 .draw()
                 .map_err(|e| e.to_string())?;
             for s in &panel.series {
@@ -178,7 +194,7 @@ pub fn loglog_panels(title: &str, panels: &[Panel], size: (u32, u32)) -> Result<
             }
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(SeriesLabelPosition::LowerLeft)
                 .background_style(WHITE.mix(0.9))
                 .border_style(BLACK)
                 .draw()
@@ -257,6 +273,15 @@ mod tests {
         }
         // Three markers of the series.
         assert_eq!(svg.matches("<circle").count(), 3, "{svg}");
+    }
+
+    #[test]
+    fn tick_labels_carry_no_float_noise() {
+        assert_eq!(tick_label(100.0), "100");
+        assert_eq!(tick_label(0.25), "0.25");
+        assert_eq!(tick_label(0.001), "1e-3");
+        assert_eq!(tick_label(2.5e-4), "2.5e-4");
+        assert_eq!(tick_label(-19.4), "-19.4");
     }
 
     #[test]
