@@ -22,3 +22,4 @@ pub mod plot;
 pub mod runner;
 pub mod scenes;
 pub mod study;
+pub mod watch;

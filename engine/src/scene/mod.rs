@@ -69,6 +69,12 @@ pub struct Scene {
     /// default (no wave crosses an unresolved axis).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub cfl_all_axes: bool,
+    /// Check the invariants of validation.md §3.0 (finiteness, positivity, Σθ = 1, mass in a
+    /// closed domain, no pressure clamp, no equilibration at its cap, no Δt collapse) after
+    /// every step and stop at the first violation with a diagnosis. Every built-in
+    /// `hard-case:` scene turns it on; it costs a pass over the state per step.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub watch_invariants: bool,
     /// The physical effects simulated; only their systems are scheduled.
     pub effects: Vec<Effect>,
     /// Gravity (m/s²); used only with the `gravity` effect.
@@ -629,6 +635,7 @@ impl Scene {
             fixed_dt_resolution: None,
             max_dt: None,
             cfl_all_axes: false,
+            watch_invariants: false,
             effects,
             gravity: [0.0; 3],
             damping: 0.0,
