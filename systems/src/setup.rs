@@ -193,7 +193,10 @@ fn spawn_solid(
 }
 
 /// Particles on a regular lattice of `particles_per_cell`^dim points per cell, kept where a
-/// region of the material contains them (the first such region sets their initial state).
+/// region of the material contains them (the first such region sets their initial state). A
+/// region's `volume_fraction` θ_r is the share of the lattice volume its particles fill,
+/// V_p = θ_r V/ppc^D (1: a dense solid; below 1 a dilute solid mixed with fluids in every
+/// cell, as in the uniform exchange boxes).
 pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles, SceneError> {
     let spec = &scene.materials[i];
     let dim = grid.dim;
@@ -239,6 +242,17 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
             }
         }
     }
+    for (j, r) in spec.regions.iter().enumerate() {
+        if !(r.volume_fraction > 0.0) {
+            return Err(SceneError::new(
+                format!("materials[{i}].regions[{j}].volume_fraction"),
+                format!(
+                    "a solid region's volume fraction (the share of its particle lattice the solid fills) must be in (0, 1], got {}",
+                    r.volume_fraction
+                ),
+            ));
+        }
+    }
     let n = spec.particles_per_cell;
     let per_cell = n.pow(dim as u32);
     let vol = grid.cell_volume() / per_cell as f64;
@@ -266,7 +280,9 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
                         if let Some(prof) = &r.velocity_profile {
                             v += prof.at(x);
                         }
-                        p.push(x, v, spec.density * vol, vol, r.temperature);
+                        // a dilute solid (θ_r < 1) fills θ_r of its lattice volume
+                        let vp = r.volume_fraction * vol;
+                        p.push(x, v, spec.density * vp, vp, r.temperature);
                     }
                 }
             }

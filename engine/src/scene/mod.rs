@@ -409,7 +409,9 @@ pub struct Region {
     /// Fluid micro-density (kg/m³); with `pressure` it sets the temperature.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density: Option<f64>,
-    /// Fluid volume fraction in the region, in [0, 1].
+    /// Volume fraction in the region, in [0, 1]: a fluid's share of the cell; for a solid
+    /// (in (0, 1]) the share of its particle lattice it fills (below 1: a dilute solid mixed
+    /// with the fluids of every cell).
     #[serde(default = "unit")]
     pub volume_fraction: f64,
     /// A smooth variation added to `volume_fraction` (fluids), e.g. a bump to advect.

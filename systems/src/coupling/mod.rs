@@ -30,9 +30,17 @@
 //! * **Step 10** ([`transfer::exchange_to_nodes`]): the solid's cell velocity change that the
 //!   MPM grid has not seen, du/dt = (u_L^ME − u_L^MPM)/Δt (pressure source plus exchange),
 //!   returns to the nodes with flat weights 1/2^D: v*_i += Δt ⟨du/dt⟩, a_i += ⟨du/dt⟩; the
-//!   particle update of step 13 then carries it to the particles. The solid's cell temperature
-//!   keeps its exchanged value (the particles' temperature is not transported: solids are
-//!   isothermal here, as the reference's solid EOS is).
+//!   particle update of step 13 then carries it to the particles.
+//! * **Heat** (only in scenes with heat exchange; otherwise the solid's cell temperature just
+//!   keeps its exchanged value and the particles' temperature never changes: the solid EOS is
+//!   isothermal, as the reference's). Step 1 ([`transfer::temperature_to_cells`]): node
+//!   temperature T_i = Σ_p S_ip m_p T_p / m_i, cell temperature T_c = (m_tiny T_c +
+//!   Σ_i w_i m_i T_i)/M_c, like the velocity. Step 10 ([`transfer::heat_to_particles`]): the
+//!   exchange's dT/dt = (T^ME − T_L)/Δt to the nodes with the flat weights 1/2^D of du/dt,
+//!   and the particles' T_p += Δt Σ_i S_ip ⟨dT/dt⟩_i (step 13's temperature update, made
+//!   where the rate is known, with the same S_ip(x^n)). The mass-weighted node → cell average
+//!   and the flat cell → node return are adjoint, so Σ_p m_p c_s T_p gains exactly the
+//!   solid's Σ_c M_c c_s ΔT_c less its m_tiny part.
 //!
 //! Setup ([`spawn_solid_cells`]): a solid's initial cell fields come from its particles
 //! (θ_s = Σ_p V_p / V per cell), fluids fill the rest of each cell (their volume fraction is
@@ -44,9 +52,11 @@ pub mod transfer;
 use crate::eos::SolidEos;
 use crate::eos::{FluidEos, MaterialEos};
 use crate::ice::fields::{FaceVelocity, LagrangianCells, Layout};
+use crate::mpm::MpmScratch;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
-use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
+use mpmice_engine::components::{CellFields, Material, NodeFields, Particles, SharedCells};
+use mpmice_engine::effects::Effect;
 use mpmice_engine::grid::Grid;
 use mpmice_engine::scene::{FaceBc, Scene, ShapeFunction};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
@@ -74,6 +84,20 @@ pub struct NodePressure(pub Vec<f64>);
 /// Per-solid work array: the cell velocity rate du/dt of step 10 (m/s²), every storage cell.
 #[derive(Component, Clone, Debug, Default)]
 pub struct SolidCellRate(pub Vec<DVec3>);
+
+/// Per-solid work arrays of the heat path (scenes with heat exchange only), allocated at
+/// setup.
+#[derive(Component, Clone, Debug)]
+pub struct SolidHeat {
+    /// Slab buffers of the scatter Σ_p S_ip m_p T_p (one value per node).
+    pub slab: Vec<[f64; 1]>,
+    /// Node temperature T_i of step 1 (K; 0 where the node has no mass).
+    pub node_temp: Vec<f64>,
+    /// Cell temperature rate dT/dt of the exchange (K/s), every storage cell.
+    pub cell_rate: Vec<f64>,
+    /// Node temperature rate ⟨dT/dt⟩_i (K/s).
+    pub node_rate: Vec<f64>,
+}
 
 /// The per-material EOS table of the equilibration (step 2), in material order: a fluid's EOS
 /// and a solid's constitutive model's volumetric EOS.
@@ -198,6 +222,27 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         ShapeFunction::Linear => 2,
         ShapeFunction::Gimp => 3,
     };
+    // the solids' temperature path, only with heat exchange (effect-driven)
+    let heat = scene.effect_set().has(Effect::HeatExchange);
+    if heat {
+        let mut q = b.world.query::<(Entity, &MpmScratch, &NodeFields)>();
+        let solids: Vec<(Entity, SolidHeat)> = q
+            .iter(&b.world)
+            .map(|(e, scratch, nodes)| {
+                let n_nodes = nodes.mass.len();
+                let heat = SolidHeat {
+                    slab: scratch.slabs.buffer::<1>(),
+                    node_temp: vec![0.0; n_nodes],
+                    cell_rate: vec![0.0; grid.num_cells()],
+                    node_rate: vec![0.0; n_nodes],
+                };
+                (e, heat)
+            })
+            .collect();
+        for (e, h) in solids {
+            b.world.entity_mut(e).insert(h);
+        }
+    }
     macro_rules! add_all {
         ($d:literal, $n:literal) => {{
             b.add(
@@ -205,6 +250,13 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
                 Part::Coupling,
                 transfer::nodes_to_cells::<$d>,
             );
+            if heat {
+                b.add(
+                    Step::ParticlesToGrid,
+                    Part::Coupling,
+                    transfer::temperature_to_cells::<$d, $n>,
+                );
+            }
             b.add(
                 Step::MaterialStresses,
                 Part::Coupling,
@@ -215,6 +267,13 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
                 Part::Coupling,
                 transfer::solid_lagrangian_momentum::<$d>,
             );
+            if heat {
+                b.add(
+                    Step::Exchange,
+                    Part::Coupling,
+                    transfer::heat_to_particles::<$d, $n>,
+                );
+            }
             b.add(
                 Step::Exchange,
                 Part::Coupling,

@@ -3,11 +3,14 @@
 //! particles, step 8 the solids' Lagrangian cell momentum from v*, step 10 the exchange
 //! increment cells → nodes.
 //!
+//! With heat exchange, also the solids' temperature: step 1 particles → nodes → cells, step
+//! 10 the exchange's temperature rate cells → nodes → particles.
+//!
 //! Node ↔ cell transfers use the plain corner averages of the reference, not the MPM shape
 //! functions: cell c (storage index (i, j, k)) has the corner nodes (i..=i+1, j..=j+1,
 //! k..=k+1) on the active axes, and node (i, j, k) touches the cells (i−1..=i, …).
 
-use super::{CouplingConfig, NodePressure, SolidCellRate};
+use super::{CouplingConfig, NodePressure, SolidCellRate, SolidHeat};
 use crate::eos::SolidEos;
 use crate::ice::bc::for_face;
 use crate::ice::fields::{LagrangianCells, Layout};
@@ -87,8 +90,8 @@ fn for_interior_rows<T: Send>(
 /// Step 1: each solid's cell mass, velocity and specific-volume guess from its nodes:
 /// M_c = m_tiny + Σ_i w_i m_i, u_c = Σ_i w_i m_i v_i / M_c, v_c = 1/ρ_CM(P^n_c) (the
 /// equilibration's starting guess: the constitutive model's density at the last pressure).
-/// The temperature keeps its cell value (solids carry no nodal temperature). Ghost cells by
-/// the domain BCs.
+/// The temperature is [`temperature_to_cells`]'s with heat exchange, else it keeps its cell
+/// value. Ghost cells by the domain BCs.
 pub fn nodes_to_cells<const D: usize>(
     grid: Res<GridRes>,
     cfg: Res<CouplingConfig>,
@@ -316,4 +319,150 @@ fn mirrored(mut v: DVec3, bc: &FaceBc, d: usize) -> DVec3 {
         _ => {}
     }
     v
+}
+
+/// Step 1 (scenes with heat exchange): each solid's node temperature, mass-weighted from its
+/// particles, T_i = Σ_p S_ip m_p T_p / m_i (one deterministic slab scatter on the binning the
+/// P2G of this step made), then its cell temperature from the nodes as its velocity is:
+/// T_c = (m_tiny T_c + Σ_i w_i m_i T_i)/M_c (the old cell value carries the m_tiny floor, so a
+/// cell without solid keeps its temperature). Ghost cells by the domain BCs.
+pub fn temperature_to_cells<const D: usize, const N: usize>(
+    grid: Res<GridRes>,
+    cfg: Res<CouplingConfig>,
+    bcs: Res<Boundaries>,
+    mut q: Query<(
+        &Particles,
+        &MpmScratch,
+        &NodeFields,
+        &mut SolidHeat,
+        &mut CellFields,
+    )>,
+) {
+    let grid = &grid.0;
+    let l = Layout::new(grid);
+    let (corners, count) = corner_offsets::<D>(grid);
+    let (w, tiny) = (&cfg.node_weight[..], cfg.tiny_mass);
+    for (p, scratch, nodes, mut heat, mut cf) in &mut q {
+        let SolidHeat {
+            slab, node_temp, ..
+        } = &mut *heat;
+        let (mass, temp) = (&p.mass[..], &p.temp[..]);
+        let slabs = &scratch.slabs;
+        slabs.scatter::<D, N, 1, _>(
+            slab,
+            &scratch.geom,
+            &p.x,
+            |i| mass[i] * temp[i],
+            |mt, s, _, e| e[0] += s * mt,
+        );
+        let ps = slabs.plane_size;
+        let (nm, slab) = (&nodes.mass[..], &slab[..]);
+        node_temp
+            .par_chunks_mut(ps)
+            .enumerate()
+            .with_min_len((MIN_LEN / ps).max(1))
+            .for_each(|(k, row)| {
+                row.fill(0.0);
+                let m = &nm[k * ps..(k + 1) * ps];
+                slabs.sources(slab, k).for_each_node(|i, s| {
+                    if m[i] > 0.0 {
+                        row[i] = s[0] / m[i];
+                    }
+                });
+            });
+        let node_temp = &node_temp[..];
+        let CellFields { mass, temp, .. } = &mut *cf;
+        let rows = mass.par_chunks(l.row()).zip(temp.par_chunks_mut(l.row()));
+        for_interior_rows(grid, rows, |(m, t), i, _, n0| {
+            let mut mt = tiny * t[i];
+            for &o in &corners[..count] {
+                let n = n0 + o;
+                mt += w[n] * nm[n] * node_temp[n];
+            }
+            t[i] = mt / m[i];
+        });
+        fill_scalar_ghosts(&l, &bcs.0, temp);
+    }
+}
+
+/// Step 10 (scenes with heat exchange), before [`exchange_to_nodes`]: the solid's cell
+/// temperature rate of the exchange, dT/dt = (T^ME − T_L)/Δt (T_L: its step-1 value, which
+/// the fused pass leaves unchanged for a solid; ghosts by the BCs), averaged onto each node with
+/// the flat weights 1/2^D of du/dt, and the particles' part of step 13,
+/// T_p += Δt Σ_i S_ip ⟨dT/dt⟩_i. It is done here, where the rate is known: the particles have
+/// not moved since step 1, so S_ip is the one the particle update of step 13 uses, and no
+/// nodal rate has to be kept until then.
+pub fn heat_to_particles<const D: usize, const N: usize>(
+    grid: Res<GridRes>,
+    clock: Res<SimClock>,
+    bcs: Res<Boundaries>,
+    mut q: Query<(
+        &LagrangianCells,
+        &CellFields,
+        &mut SolidHeat,
+        &mut Particles,
+        &MpmScratch,
+    )>,
+) {
+    let grid = &grid.0;
+    let l = Layout::new(grid);
+    let dt = clock.dt;
+    if dt.is_nan() || dt <= 0.0 {
+        return;
+    }
+    let inv_dt = 1.0 / dt;
+    let cell_dims = grid.cell_dims();
+    let node_dims = grid.node_dims();
+    let scale = 0.5f64.powi(D as i32);
+    for (lag, cf, mut heat, mut p, scratch) in &mut q {
+        let SolidHeat {
+            cell_rate,
+            node_rate,
+            ..
+        } = &mut *heat;
+        let temp = &cf.temp[..];
+        for_interior_rows(grid, cell_rate.par_chunks_mut(l.row()), |r, i, c, _| {
+            r[i] = (lag.temp[c] - temp[c]) * inv_dt;
+        });
+        fill_scalar_ghosts(&l, &bcs.0, cell_rate);
+        let cell_rate = &cell_rate[..];
+        node_rate
+            .par_chunks_mut(node_dims[0])
+            .enumerate()
+            .with_min_len((MIN_LEN / node_dims[0]).max(1))
+            .for_each(|(r, row)| {
+                let (j, k) = (r % node_dims[1], r / node_dims[1]);
+                for (i, out) in row.iter_mut().enumerate() {
+                    let mut sum = 0.0;
+                    for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += cell_rate[c]);
+                    *out = scale * sum;
+                }
+            });
+        let node_rate = &node_rate[..];
+        let geom = scratch.geom;
+        let Particles { x, temp, .. } = &mut *p;
+        temp.par_iter_mut()
+            .zip(x.par_iter())
+            .with_min_len(MIN_LEN)
+            .for_each(|(tp, x)| {
+                let s = Stencil::<N>::new::<D>(*x, &geom);
+                let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
+                let mut acc = 0.0;
+                s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_rate[base + o]);
+                *tp += dt * acc;
+            });
+    }
+}
+
+/// Ghost cells of a cell scalar field (a copy of the adjacent interior cell, of the partner
+/// across a periodic axis).
+pub fn fill_scalar_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [f64]) {
+    for d in 0..l.dim {
+        for upper in [false, true] {
+            let bc = &bcs[2 * d + usize::from(upper)];
+            for_face(l, d, upper, |g, ic, _, pc| {
+                a[g] = a[if *bc == FaceBc::Periodic { pc } else { ic }];
+            });
+        }
+    }
 }

@@ -534,11 +534,13 @@ fn hydrostatic_balance(
 /// Where solids are in a coupled scene at setup: the lattice of particle seeds per cell
 /// (`particles_per_cell`^D points, the finest of the solids) and the solids' regions. A
 /// fluid's initial volume fraction in a cell is the mean over those points of its painted θ
-/// where no solid seeds a particle, so that with the solids' θ = Σ_p V_p/V the cell is
-/// exactly full (Σθ = 1) at the start.
+/// times what the solids leave of the point (1 − Σ θ_r of the solid regions seeding it: 0
+/// under a dense solid), so that with the solids' θ = Σ_p V_p/V the cell is exactly full
+/// (Σθ = 1) at the start.
 struct SolidShare<'a> {
     per_axis: usize,
-    regions: Vec<&'a mpmice_engine::scene::Region>,
+    /// Every solid's regions (the first one containing a point seeds it).
+    solids: Vec<&'a [mpmice_engine::scene::Region]>,
 }
 
 impl<'a> SolidShare<'a> {
@@ -558,7 +560,7 @@ impl<'a> SolidShare<'a> {
                 .max()
                 .unwrap_or(1)
                 .max(1),
-            regions: solids.iter().flat_map(|m| m.regions.iter()).collect(),
+            solids: solids.iter().map(|m| &m.regions[..]).collect(),
         })
     }
 
@@ -585,10 +587,18 @@ impl<'a> SolidShare<'a> {
                 x[d] = grid.lower[d]
                     + ((ijk[d] - 1) as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
             }
-            if self.regions.iter().any(|r| r.shape.contains(x, grid.dim)) {
+            // the solids' share of the point: θ_r of the region seeding it (1: dense)
+            let solid: f64 = self
+                .solids
+                .iter()
+                .filter_map(|regions| regions.iter().find(|r| r.shape.contains(x, grid.dim)))
+                .map(|r| r.volume_fraction)
+                .sum();
+            if solid >= 1.0 {
                 continue;
             }
             if let Some(th) = theta_at(x) {
+                let th = if solid > 0.0 { th * (1.0 - solid) } else { th };
                 sum += th;
                 if th > 0.0 && state_at.is_none() {
                     state_at = Some(x);
