@@ -28,6 +28,16 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::coupled::steel_disk_in_air,
         },
         Builtin {
+            name: "solid-gas-heat-exchange",
+            description: "uniform dilute steel/air box relaxing by solid–gas heat exchange through the particles, exact discrete decay",
+            make: scenes::coupled_exchange::solid_gas_heat_exchange,
+        },
+        Builtin {
+            name: "solid-gas-drag",
+            description: "uniform dilute steel/air box, u_s ≠ u_g relaxing by momentum exchange through the particles, exact discrete decay",
+            make: scenes::coupled_exchange::solid_gas_drag,
+        },
+        Builtin {
             name: "vibrating-bar",
             description: "1D fixed-free elastic bar, exact solution",
             make: scenes::mpm::vibrating_bar,

@@ -3,6 +3,7 @@
 //! scene's metrics for `summary.json`.
 
 pub mod coupled;
+pub mod coupled_exchange;
 pub mod cylinder;
 pub mod ice;
 
@@ -46,6 +47,9 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
         "cylinder" => Ok(Some(Box::new(cylinder::Cylinder::new(scene)?))),
         "coupled_health" => Ok(Some(Box::<coupled::CoupledHealth>::default())),
+        "solid_gas_relaxation" => Ok(Some(Box::new(coupled_exchange::SolidGasRelaxation::new(
+            scene,
+        )?))),
         other => Err(SceneError::new(
             "analysis.type",
             format!("unknown analysis `{other}`"),

@@ -29,7 +29,7 @@ pub fn youngs_poisson(k: f64, g: f64) -> (f64, f64) {
 }
 
 /// Steel as a compressible neo-Hookean solid with the tension-safe equilibration EOS.
-fn steel(regions: Vec<mpmice_engine::scene::Region>) -> MaterialSpec {
+pub fn steel(regions: Vec<mpmice_engine::scene::Region>) -> MaterialSpec {
     let (k, g, rho) = STEEL;
     let (e, nu) = youngs_poisson(k, g);
     MaterialSpec {

@@ -1,6 +1,7 @@
 //! Constructors of the built-in scenes, one module per area.
 
 pub mod coupled;
+pub mod coupled_exchange;
 pub mod ice;
 pub mod mpm;
 pub mod shock_tubes;

@@ -1,0 +1,360 @@
+//! The uniform solid–gas exchange boxes (`type = "solid_gas_relaxation"`, validation.md §2C
+//! F4 and F5): one solid (MPM) and one gas in every cell of a window, where only the implicit
+//! exchange of step 10 acts. The solid's state is read from its particles (binned by cell),
+//! not from its cell fields, so the test covers the way there and back: nodes → cells in
+//! step 1, the exchange increment cells → nodes → particles in steps 10 and 13.
+//!
+//! Backward Euler on the two-material exchange, q'_s = q_s + β_sg (q'_g − q'_s) and
+//! q'_g = q_g + β_gs (q'_s − q'_g), gives for the gap (subtract the two)
+//! (q'_s − q'_g)(1 + β_sg + β_gs) = q_s − q_g: the gap shrinks by exactly 1/(1 + λΔt) per
+//! step, with λΔt = β_sg + β_gs. For momentum (exchange K per unit volume, K θ_s θ_g Δu, on
+//! the phase's bulk density θ/v) β_sg = Δt K θ_g v_s, so λ = K(θ_g v_s + θ_s v_g); for heat
+//! (H θ_s θ_g ΔT on ρ̄ c) λ = H(θ_g v_s/c_s + θ_s v_g/c_g) = H(θ_g/(ρ_s c_s) + θ_s/(ρ_g c_g)).
+//! θ and v are those of the equilibration at the start of the step, recomputed here from the
+//! observed state (the particles' mass per cell, the gas's cell fields) with the
+//! equilibration kernel. One exchange at a time (momentum or heat; with both, the drag heat
+//! would enter the temperature gap).
+//!
+//! Metrics: `decay_factor_error` = max over steps and window cells of
+//! |Δq_{n+1} − Δq_n/(1 + λ_n Δt_n)|/|Δq_0|, `overshoot` (largest gap of reversed sign),
+//! `monotone_violation` (largest growth of |Δq| in a step), `bound_violation` (largest
+//! excursion of either material outside the initial [q_min, q_max]), all relative to |Δq_0|;
+//! `final_gap_ratio`; `momentum_relative_change` (Σ over the window of m_s u_s + M_g u_g,
+//! relative to Σ|m u|), `energy_relative_change` (the whole box: Σ_p m_p (c_s T_p + ½u_p²) +
+//! Σ_c M_g (c_g T_g + ½u_g²)), `internal_energy_relative_change` (the c T part only), and the
+//! window's uniformity over the run, `window_gap_spread` (max − min of Δq over the window,
+//! relative to |Δq_0|) and `window_pressure_spread` (relative to the mean).
+
+use super::{Analysis, params};
+use bevy_ecs::world::World;
+use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
+use mpmice_engine::error::SceneError;
+use mpmice_engine::resources::{GridRes, SimClock};
+use mpmice_engine::scene::Scene;
+use mpmice_systems::eos::MaterialEos;
+use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
+use mpmice_systems::models::ModelRegistry;
+use serde::Deserialize;
+use serde_json::{Map, Value, json};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RelaxationParams {
+    solid: usize,
+    gas: usize,
+    /// [x_lo, x_hi] (m): the cells whose centres lie inside are checked (default: all).
+    #[serde(default)]
+    window: Option<[f64; 2]>,
+}
+
+/// Which exchange the box relaxes by.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Momentum,
+    Heat,
+}
+
+/// One observation of the window cells.
+struct State {
+    /// Per window cell: (q_s, q_g) — velocity along x or temperature.
+    q: Vec<[f64; 2]>,
+    /// Per window cell: λ from the equilibration of this state (NaN if it failed).
+    lambda: Vec<f64>,
+    /// Σ over the window of m_s u_s + M_g u_g, and of |m_s u_s| + |M_g u_g|.
+    momentum: (f64, f64),
+    /// Σ_p m_p (c_s T_p + ½u²) + Σ_c M (c_g T + ½u²), and its internal part.
+    energy: (f64, f64),
+    /// Largest and smallest pressure over the window, and the mean.
+    press: (f64, f64, f64),
+}
+
+/// Uniform solid–gas relaxation (see the module doc).
+pub struct SolidGasRelaxation {
+    solid: usize,
+    gas: usize,
+    window: Option<[f64; 2]>,
+    kind: Kind,
+    coef: f64,
+    cv: [f64; 2],
+    eos: Vec<MaterialEos>,
+    p_ref: f64,
+    first: Option<State>,
+    prev: Option<State>,
+    err: f64,
+    overshoot: f64,
+    monotone: f64,
+    bound: f64,
+    gap_spread: f64,
+    press_spread: f64,
+    steps: u64,
+    failures: usize,
+}
+
+impl SolidGasRelaxation {
+    /// From the scene: a solid and a gas material, one exchange coefficient.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let p: RelaxationParams = params(scene)?;
+        let mats = &scene.materials;
+        if mats.len() != 2 || p.solid > 1 || p.gas > 1 || p.solid == p.gas {
+            return Err(SceneError::new(
+                "analysis",
+                "solid_gas_relaxation needs two materials: `solid` and `gas` are 0 and 1",
+            ));
+        }
+        let reg = ModelRegistry::default();
+        if mats[p.solid].model.is_none() {
+            return Err(SceneError::new(
+                format!("materials[{}].model", p.solid),
+                "solid_gas_relaxation: `solid` must be a solid",
+            ));
+        }
+        let mut eos = vec![MaterialEos::Solid(
+            reg.solid_model(p.solid, &mats[p.solid])?.eos,
+        )];
+        eos.push(MaterialEos::Fluid(reg.fluid_eos(p.gas, &mats[p.gas])?));
+        let coef = |v: &Vec<f64>| v.first().copied().unwrap_or(0.0);
+        let effects = scene.effect_set();
+        let k = if effects.has(mpmice_engine::effects::Effect::MomentumExchange) {
+            coef(&scene.exchange.momentum)
+        } else {
+            0.0
+        };
+        let h = if effects.has(mpmice_engine::effects::Effect::HeatExchange) {
+            coef(&scene.exchange.heat)
+        } else {
+            0.0
+        };
+        let (kind, coef) = match (k > 0.0, h > 0.0) {
+            (true, false) => (Kind::Momentum, k),
+            (false, true) => (Kind::Heat, h),
+            _ => {
+                return Err(SceneError::new(
+                    "exchange",
+                    "solid_gas_relaxation checks one exchange: exactly one of momentum and heat must be on and > 0",
+                ));
+            }
+        };
+        Ok(Self {
+            solid: p.solid,
+            gas: p.gas,
+            window: p.window,
+            kind,
+            coef,
+            cv: [mats[p.solid].specific_heat, mats[p.gas].specific_heat],
+            eos,
+            p_ref: scene.reference_pressure,
+            first: None,
+            prev: None,
+            err: 0.0,
+            overshoot: 0.0,
+            monotone: 0.0,
+            bound: 0.0,
+            gap_spread: 0.0,
+            press_spread: 0.0,
+            steps: 0,
+            failures: 0,
+        })
+    }
+
+    /// The state of the window now (None before the materials exist).
+    fn observe_state(&mut self, world: &World) -> Option<State> {
+        let grid = &world.get_resource::<GridRes>()?.0;
+        let (mut particles, mut solid_cells, mut gas) = (None, None, None);
+        for e in world.iter_entities() {
+            let Some(m) = e.get::<Material>() else {
+                continue;
+            };
+            if m.index == self.solid {
+                particles = e.get::<Particles>();
+                solid_cells = e.get::<CellFields>();
+            } else if m.index == self.gas {
+                gas = e.get::<CellFields>();
+            }
+        }
+        let (p, sc, g) = (particles?, solid_cells?, gas?);
+        let press = &world.get_resource::<SharedCells>()?.press;
+        let n = grid.num_cells();
+        // the solid per cell from its particles: Σ m, Σ m u, Σ m T
+        let mut ms = vec![[0.0; 3]; n];
+        let [cs, cg] = self.cv;
+        let (mut e_tot, mut e_int) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let mut ijk = [0usize; 3];
+            for (d, v) in ijk.iter_mut().enumerate().take(grid.dim) {
+                *v = grid.cell_of(p.x[i][d], d).clamp(1, grid.cells[d] as isize) as usize;
+            }
+            let c = grid.cell_index(ijk[0], ijk[1], ijk[2]);
+            let (m, u) = (p.mass[i], p.v[i]);
+            ms[c][0] += m;
+            ms[c][1] += m * u.x;
+            ms[c][2] += m * p.temp[i];
+            e_int += m * cs * p.temp[i];
+            e_tot += m * (cs * p.temp[i] + 0.5 * u.length_squared());
+        }
+        for c in grid.interior_cells() {
+            let (m, u) = (g.mass[c], g.vel[c]);
+            e_int += m * cg * g.temp[c];
+            e_tot += m * (cg * g.temp[c] + 0.5 * u.length_squared());
+        }
+        let vol = grid.cell_volume();
+        let mut st = State {
+            q: Vec::new(),
+            lambda: Vec::new(),
+            momentum: (0.0, 0.0),
+            energy: (e_tot, e_int),
+            press: (f64::NEG_INFINITY, f64::INFINITY, 0.0),
+        };
+        let mut count = 0usize;
+        for c in grid.interior_cells() {
+            let x = grid.cell_center(grid.cell_ijk(c)).x;
+            if let Some([lo, hi]) = self.window
+                && !(x >= lo && x <= hi)
+            {
+                continue;
+            }
+            let [m_s, mu_s, mt_s] = ms[c];
+            if m_s <= 0.0 {
+                continue;
+            }
+            let (u_s, t_s) = (mu_s / m_s, mt_s / m_s);
+            let (m_g, u_g, t_g) = (g.mass[c], g.vel[c].x, g.temp[c]);
+            st.q.push(match self.kind {
+                Kind::Momentum => [u_s, u_g],
+                Kind::Heat => [t_s, t_g],
+            });
+            st.momentum.0 += mu_s + m_g * u_g;
+            st.momentum.1 += mu_s.abs() + (m_g * u_g).abs();
+            let pc = press[c];
+            st.press = (st.press.0.max(pc), st.press.1.min(pc), st.press.2 + pc);
+            count += 1;
+            let mass = [m_s, m_g];
+            let sp_vol = [sc.sp_vol[c], g.sp_vol[c]];
+            let temp = [t_s, t_g];
+            let cell = EquilibriumCell {
+                eos: &self.eos,
+                mass: &mass,
+                sp_vol: &sp_vol,
+                temp: &temp,
+                cell_volume: vol,
+                p_ref: self.p_ref,
+            };
+            st.lambda.push(match equilibrate(&cell, pc) {
+                Ok(r) => {
+                    let (th_s, th_g) = (r.vol_frac[0], r.vol_frac[1]);
+                    let (v_s, v_g) = (1.0 / r.rho_micro[0], 1.0 / r.rho_micro[1]);
+                    match self.kind {
+                        Kind::Momentum => self.coef * (th_g * v_s + th_s * v_g),
+                        Kind::Heat => self.coef * (th_g * v_s / cs + th_s * v_g / cg),
+                    }
+                }
+                Err(_) => {
+                    self.failures += 1;
+                    f64::NAN
+                }
+            });
+        }
+        st.press.2 /= count.max(1) as f64;
+        Some(st)
+    }
+}
+
+/// Largest minus smallest of `x`.
+fn spread(x: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = x.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    hi - lo
+}
+
+impl Analysis for SolidGasRelaxation {
+    fn observe(&mut self, world: &World) {
+        let Some(now) = self.observe_state(world) else {
+            return;
+        };
+        let dt = world.resource::<SimClock>().dt;
+        let gap0 = match &self.first {
+            Some(f) => f.q.iter().fold(0.0_f64, |a, q| a.max((q[0] - q[1]).abs())),
+            None => now
+                .q
+                .iter()
+                .fold(0.0_f64, |a, q| a.max((q[0] - q[1]).abs())),
+        };
+        let scale = gap0.max(f64::MIN_POSITIVE);
+        self.gap_spread = self
+            .gap_spread
+            .max(spread(now.q.iter().map(|q| q[0] - q[1])) / scale);
+        self.press_spread = self
+            .press_spread
+            .max((now.press.0 - now.press.1) / now.press.2.abs());
+        if let (Some(prev), Some(first)) = (&self.prev, &self.first) {
+            self.steps += 1;
+            for i in 0..now.q.len().min(prev.q.len()) {
+                let (gap, gap_prev) = (now.q[i][0] - now.q[i][1], prev.q[i][0] - prev.q[i][1]);
+                let factor = 1.0 / (1.0 + prev.lambda[i] * dt);
+                self.err = self.err.max((gap - factor * gap_prev).abs() / scale);
+                if gap != 0.0 && gap_prev != 0.0 && gap.signum() != gap_prev.signum() {
+                    self.overshoot = self.overshoot.max(gap.abs() / scale);
+                }
+                self.monotone = self.monotone.max((gap.abs() - gap_prev.abs()) / scale);
+                let q0 = first.q[i];
+                let (lo, hi) = (q0[0].min(q0[1]), q0[0].max(q0[1]));
+                for q in now.q[i] {
+                    self.bound = self.bound.max((lo - q).max(q - hi) / scale);
+                }
+            }
+        }
+        if self.first.is_none() {
+            self.first = Some(State {
+                q: now.q.clone(),
+                lambda: now.lambda.clone(),
+                momentum: now.momentum,
+                energy: now.energy,
+                press: now.press,
+            });
+        }
+        self.prev = Some(now);
+    }
+
+    fn finish(&mut self, _world: &World) -> Map<String, Value> {
+        let mut m = Map::new();
+        let (Some(first), Some(last)) = (&self.first, &self.prev) else {
+            return m;
+        };
+        let gap = |s: &State| s.q.iter().fold(0.0_f64, |a, q| a.max((q[0] - q[1]).abs()));
+        let err = if self.failures > 0 {
+            f64::NAN
+        } else {
+            self.err
+        };
+        m.insert("decay_factor_error".into(), json!(err));
+        m.insert("overshoot".into(), json!(self.overshoot));
+        m.insert("monotone_violation".into(), json!(self.monotone.max(0.0)));
+        m.insert("bound_violation".into(), json!(self.bound.max(0.0)));
+        m.insert("initial_gap".into(), json!(gap(first)));
+        m.insert(
+            "final_gap_ratio".into(),
+            json!(gap(last) / gap(first).max(f64::MIN_POSITIVE)),
+        );
+        m.insert(
+            "momentum_relative_change".into(),
+            json!(
+                (last.momentum.0 - first.momentum.0).abs()
+                    / first.momentum.1.max(f64::MIN_POSITIVE)
+            ),
+        );
+        m.insert(
+            "energy_relative_change".into(),
+            json!((last.energy.0 - first.energy.0) / first.energy.0),
+        );
+        m.insert(
+            "internal_energy_relative_change".into(),
+            json!((last.energy.1 - first.energy.1) / first.energy.1),
+        );
+        m.insert("window_gap_spread".into(), json!(self.gap_spread));
+        m.insert("window_pressure_spread".into(), json!(self.press_spread));
+        m.insert("window_cells".into(), json!(last.q.len()));
+        m.insert("steps_observed".into(), json!(self.steps));
+        m.insert("equilibration_failures".into(), json!(self.failures));
+        m
+    }
+}

@@ -1,0 +1,126 @@
+//! Built-in uniform MPM–ICE exchange boxes (validation.md §2C): a dilute steel (θ_s = 0.4 of
+//! every cell, particles on the whole lattice) mixed with air in a 1D box closed by symmetry
+//! planes, where only the cell-centred exchange of step 10 acts.
+//!
+//! * `solid-gas-heat-exchange` (F4): T_s = 400 K, T_g = 300 K, at rest, heat exchange H. The
+//!   gap T_s − T_g must shrink by exactly 1/(1 + λΔt) per step, λ = H(θ_g/(ρ_s c_s) +
+//!   θ_s/(ρ_g c_g)), with the solid's temperature read from its particles, and Σ m c_v T
+//!   (particles + gas) must be conserved.
+//! * `solid-gas-drag` (F5): u_s = +10 m/s, u_g = −5 m/s, momentum exchange K. The gap
+//!   u_s − u_g must shrink by 1/(1 + λΔt), λ = K(θ_g v_s + θ_s v_g), the solid's velocity read
+//!   from its particles, with each cell's momentum conserved. The symmetry planes stop both
+//!   materials at the ends; the analysis reads a window of cells in the middle that no
+//!   signal from the ends reaches in the run (it checks that the window stays uniform).
+
+use super::coupled::{AIR, steel};
+use super::ice::{P_ATM, ideal_gas, region};
+use mpmice_engine::effects::Effect;
+use mpmice_engine::scene::{BoundarySpec, Domain, ExchangeSpec, Scene, Shape, ShapeFunction};
+
+/// Solid volume fraction of the uniform boxes.
+pub const SOLID_FRACTION: f64 = 0.4;
+
+/// Specific heat of the boxes' steel (J/(kg·K)).
+pub const STEEL_CV: f64 = 460.0;
+
+/// The uniform box: dilute steel (θ_s = [`SOLID_FRACTION`], velocity `u_s`, temperature
+/// `t_s`) and air (1 atm, `u_g`, `t_g`) filling every cell of [0, 1] m, symmetry at both
+/// ends.
+#[allow(clippy::too_many_arguments)]
+fn uniform_box(
+    name: &str,
+    description: &str,
+    resolution: usize,
+    end_time: f64,
+    effects: Vec<Effect>,
+    (u_s, t_s): (f64, f64),
+    (u_g, t_g): (f64, f64),
+) -> Scene {
+    let mut s = Scene::new(
+        name,
+        description,
+        1,
+        resolution,
+        end_time,
+        Domain {
+            lower: [0.0; 3],
+            upper: [1.0, 0.0, 0.0],
+            boundaries: BoundarySpec::default(),
+        },
+        effects,
+    );
+    s.shape_function = ShapeFunction::Gimp;
+    s.cfl = 0.25;
+    s.reference_pressure = P_ATM;
+    let mut solid_region = region(Shape::Everywhere);
+    solid_region.volume_fraction = SOLID_FRACTION;
+    solid_region.velocity = [u_s, 0.0, 0.0];
+    solid_region.temperature = t_s;
+    let mut solid = steel(vec![solid_region]);
+    solid.specific_heat = STEEL_CV;
+    let (gamma, cv, _) = AIR;
+    let mut air_region = region(Shape::Everywhere);
+    air_region.velocity = [u_g, 0.0, 0.0];
+    air_region.temperature = t_g;
+    air_region.pressure = Some(P_ATM);
+    s.materials = vec![solid, ideal_gas("air", gamma, cv, vec![air_region])];
+    s.output.frames = 0;
+    s
+}
+
+/// `solid-gas-heat-exchange` (F4): see the module doc. H = 3e7 W/(m³·K) (λΔt ≈ 0.05 at the
+/// default 16 cells), 50-odd steps.
+pub fn solid_gas_heat_exchange() -> Scene {
+    let mut s = uniform_box(
+        "solid-gas-heat-exchange",
+        "uniform dilute steel/air box relaxing by solid–gas heat exchange through the particles, exact discrete decay",
+        16,
+        2.0e-4,
+        vec![
+            Effect::SolidMechanics,
+            Effect::FluidFlow,
+            Effect::HeatExchange,
+        ],
+        (0.0, 400.0),
+        (0.0, 300.0),
+    );
+    s.exchange = ExchangeSpec {
+        momentum: Vec::new(),
+        heat: vec![3.0e7],
+    };
+    s.analysis = toml::toml! {
+        type = "solid_gas_relaxation"
+        solid = 0
+        gas = 1
+    };
+    s
+}
+
+/// `solid-gas-drag` (F5): see the module doc. K = 1e5 kg/(m³·s) (λΔt ≈ 0.015 at the default
+/// 256 cells), 12-odd steps; the window is the middle 16 cells.
+pub fn solid_gas_drag() -> Scene {
+    let mut s = uniform_box(
+        "solid-gas-drag",
+        "uniform dilute steel/air box, u_s ≠ u_g relaxing by momentum exchange through the particles, exact discrete decay",
+        256,
+        5.0e-6,
+        vec![
+            Effect::SolidMechanics,
+            Effect::FluidFlow,
+            Effect::MomentumExchange,
+        ],
+        (10.0, 300.0),
+        (-5.0, 300.0),
+    );
+    s.exchange = ExchangeSpec {
+        momentum: vec![1.0e5],
+        heat: Vec::new(),
+    };
+    s.analysis = toml::toml! {
+        type = "solid_gas_relaxation"
+        solid = 0
+        gas = 1
+        window = [0.46875, 0.53125]
+    };
+    s
+}
