@@ -81,6 +81,19 @@ fn bad_values_exit_2_naming_the_field() {
             &["resolution=100000"],
             &["resolution", "GiB", "this machine has"],
         ),
+        (
+            "solid-gas-heat-exchange",
+            &["materials.0.regions.0.volume_fraction=0.0"],
+            &["materials[0].regions[0].volume_fraction", "(0, 1]"],
+        ),
+        (
+            "solid-gas-drag",
+            &[
+                "exchange.heat=[1e3]",
+                "effects=[\"solid_mechanics\", \"fluid_flow\", \"momentum_exchange\", \"heat_exchange\"]",
+            ],
+            &["exchange", "one exchange"],
+        ),
         (&syntax, &[], &["scene file", "line 3, column"]),
     ];
     for (scene, sets, needles) in cases {
