@@ -9,7 +9,8 @@
 //! * **Step 1** ([`transfer::nodes_to_cells`]): each solid's nodal mass and velocity go to the
 //!   cell centres with the plain corner average of the reference (weights 1/2^D per corner,
 //!   doubled on symmetry planes: the mirror half of such a node's support is outside the
-//!   domain): M_c = m_tiny + Σ_i w_i m_i, u_c = Σ_i w_i m_i v_i / M_c. The solid's specific
+//!   domain): M_c = m_tiny + Σ_i w_i m_i, u_c = (m_tiny u_c + Σ_i w_i m_i v_i)/M_c (the floor keeps the
+//!   cell's last velocity, which the exchange has brought to the fluids' where the solid is absent). The solid's specific
 //!   volume guess for step 2 is 1/ρ_CM(P^n) from its constitutive model, never the
 //!   interpolated particle volume (reference notes §2, pitfall 2).
 //! * **Step 2**: the solids take part in the equilibration through their model's volumetric

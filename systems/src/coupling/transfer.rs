@@ -88,7 +88,7 @@ fn for_interior_rows<T: Send>(
 }
 
 /// Step 1: each solid's cell mass, velocity and specific-volume guess from its nodes:
-/// M_c = m_tiny + Σ_i w_i m_i, u_c = Σ_i w_i m_i v_i / M_c, v_c = 1/ρ_CM(P^n_c) (the
+/// M_c = m_tiny + Σ_i w_i m_i, u_c = (m_tiny u_c + Σ_i w_i m_i v_i)/M_c, v_c = 1/ρ_CM(P^n_c) (the
 /// equilibration's starting guess: the constitutive model's density at the last pressure).
 /// The temperature is [`temperature_to_cells`]'s with heat exchange, else it keeps its cell
 /// value. Ghost cells by the domain BCs.
@@ -114,7 +114,10 @@ pub fn nodes_to_cells<const D: usize>(
             .zip(vel.par_chunks_mut(l.row()))
             .zip(sp_vol.par_chunks_mut(l.row()));
         for_interior_rows(grid, rows, |((m, u), v), i, c, n0| {
-            let (mut mc, mut mv) = (tiny, DVec3::ZERO);
+            // the m_tiny floor carries the cell's last velocity (as in step 8's blend): with
+            // zero velocity it would be re-accelerated by the exchange every step, a momentum
+            // sink of m_tiny u per empty cell and step
+            let (mut mc, mut mv) = (tiny, tiny * u[i]);
             for &o in &corners[..count] {
                 let n = n0 + o;
                 let wm = w[n] * nm[n];
