@@ -2,7 +2,8 @@
 //! only the implicit solid–gas exchange acts. The solid's temperature and velocity are read
 //! from its particles, so these check the way through the grid as well as the cell kernel:
 //! heat (F4) and momentum (F5) gaps shrink by the exact discrete factor 1/(1 + λΔt) of the
-//! backward-Euler exchange, with the conserved sums kept to round-off.
+//! backward-Euler exchange, with the conserved sums kept to round-off; and a steel block
+//! translating with the air through an inflow/outflow tube (F3) keeps the uniform state.
 
 use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{self, RunOptions};
@@ -109,5 +110,58 @@ fn the_heat_path_is_scheduled_only_with_heat_exchange() {
             !has(&l, "temperature_to_cells") && !has(&l, "heat_to_particles"),
             "{name}: {l:?}"
         );
+    }
+}
+
+#[test]
+fn a_steel_block_translating_with_the_air_keeps_the_uniform_state() {
+    // F3: block and air at u₀ = 100 m/s, inflow/outflow tube, K = 1e15, two cells of travel;
+    // and with the first-order advection and with linear shape functions
+    for sets in [
+        vec![],
+        vec!["advection_order=1".to_string()],
+        vec!["shape_function=linear".to_string()],
+    ] {
+        let s = run("solid-translation", &sets);
+        let m = |k: &str| s.metric(k);
+        assert!(
+            (m("translation") - 2.0 / 64.0).abs() < 1e-12,
+            "{:?}",
+            s.metrics
+        );
+        // velocities at u₀ (measured 3.7e-14 on the particles, 8.5e-13 in the cells; before
+        // the solid's m_tiny floor kept its velocity in step 1 the air lost m_tiny u₀ per
+        // empty cell and step to it: 3.1e-10)
+        assert!(
+            m("max_particle_velocity_error") < 1e-12,
+            "{sets:?} {:?}",
+            s.metrics
+        );
+        assert!(
+            m("max_cell_velocity_error") < 1e-10,
+            "{sets:?} {:?}",
+            s.metrics
+        );
+        // the centroid moves by u₀t to round-off of the translation (measured 1.7e-13)
+        assert!(
+            m("centroid_relative_error") < 1e-11,
+            "{sets:?} {:?}",
+            s.metrics
+        );
+        // the pressure where the air holds ≥ 1e-3 of a cell: 1e-8 (measured 8.1e-9, 6.2e-10
+        // first order); everywhere, including the cells just inside the block where the air is
+        // a trace (θ 1e-5..1e-9) and Σθκ ≈ κ_steel = 1/117 GPa, so that δp = δθ/Σθκ turns a
+        // volume mismatch of 1e-13 of a cell into 1.2e-7 p: 1e-7 (measured 3.0e-8)
+        assert!(
+            m("max_pressure_error_fluid_cells") < 1e-8,
+            "{sets:?} {:?}",
+            s.metrics
+        );
+        assert!(m("max_pressure_error") < 1e-7, "{sets:?} {:?}", s.metrics);
+        // masses and momentum: what flows in flows out (measured 3.5e-14 and 1.2e-14)
+        let dm = s.metrics["mass_change"].as_array().unwrap();
+        assert_eq!(dm[0].as_f64().unwrap(), 0.0, "{:?}", s.metrics);
+        assert!(dm[1].as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
+        assert!(m("momentum_relative_change") < 1e-12, "{:?}", s.metrics);
     }
 }

@@ -38,6 +38,11 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::coupled_exchange::solid_gas_drag,
         },
         Builtin {
+            name: "solid-translation",
+            description: "steel block and air translating together at 100 m/s through an inflow/outflow tube (uniform u, p, exact translation)",
+            make: scenes::coupled_exchange::solid_translation,
+        },
+        Builtin {
             name: "vibrating-bar",
             description: "1D fixed-free elastic bar, exact solution",
             make: scenes::mpm::vibrating_bar,

@@ -1,4 +1,4 @@
-//! The uniform solid–gas exchange boxes (`type = "solid_gas_relaxation"`, validation.md §2C
+//! [`UniformTranslation`] (F3) and the uniform solid–gas exchange boxes (`type = "solid_gas_relaxation"`, validation.md §2C
 //! F4 and F5): one solid (MPM) and one gas in every cell of a window, where only the implicit
 //! exchange of step 10 acts. The solid's state is read from its particles (binned by cell),
 //! not from its cell fields, so the test covers the way there and back: nodes → cells in
@@ -356,5 +356,210 @@ impl Analysis for SolidGasRelaxation {
         m.insert("steps_observed".into(), json!(self.steps));
         m.insert("equilibration_failures".into(), json!(self.failures));
         m
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TranslationParams {
+    /// The common velocity u₀ (m/s).
+    velocity: [f64; 3],
+    /// The solid whose centroid must translate by u₀t.
+    solid: usize,
+}
+
+/// Uniform translation of solids and fluids at one velocity (`type = "uniform_translation"`,
+/// validation.md §2C F3): over every observation, `max_particle_velocity_error` (max_p
+/// |v_p − u₀|/|u₀|), `max_cell_velocity_error` (every fluid cell, and every cell where a
+/// solid has more than 1e-6 of a full cell's mass), `max_pressure_error` (max |P − P̄₀|/P̄₀
+/// over interior cells, P̄₀ the initial mean; where and when: `max_pressure_error_x`,
+/// `max_pressure_error_time`; `max_pressure_error_fluid_cells` over the cells where the
+/// fluids hold at least 1e-3 of the volume); at the end `centroid_error` (m: the solid's
+/// particle centroid against x̄₀ + u₀t) and `centroid_relative_error` (over |u₀|t),
+/// `mass_change` per material (particles of a solid, interior cells of a fluid) and
+/// `momentum_relative_change` (particles + fluid cells).
+pub struct UniformTranslation {
+    u0: glam::DVec3,
+    solid: usize,
+    p0: Option<f64>,
+    x0: Option<glam::DVec3>,
+    start: Option<(Vec<f64>, glam::DVec3)>,
+    particle_err: f64,
+    cell_err: f64,
+    press_err: f64,
+    /// Where and when the largest pressure error was seen: (x (m), t (s)).
+    press_err_at: (f64, f64),
+    /// The largest pressure error over cells where the fluids hold ≥ 1e-3 of the volume.
+    press_err_fluid: f64,
+    /// Per cell, Σ θ of the fluids (work array of `observe`).
+    fluid_theta: Vec<f64>,
+}
+
+impl UniformTranslation {
+    /// From the scene's `[analysis]` table.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let p: TranslationParams = params(scene)?;
+        let u0 = glam::DVec3::from_array(p.velocity);
+        if !(u0.length() > 0.0) {
+            return Err(SceneError::new(
+                "analysis.velocity",
+                "uniform_translation needs a non-zero, finite velocity",
+            ));
+        }
+        if scene
+            .materials
+            .get(p.solid)
+            .is_none_or(|m| m.model.is_none())
+        {
+            return Err(SceneError::new(
+                "analysis.solid",
+                "uniform_translation: `solid` must be the index of a solid material",
+            ));
+        }
+        Ok(Self {
+            u0,
+            solid: p.solid,
+            p0: None,
+            x0: None,
+            start: None,
+            particle_err: 0.0,
+            cell_err: 0.0,
+            press_err: 0.0,
+            press_err_at: (f64::NAN, f64::NAN),
+            press_err_fluid: 0.0,
+            fluid_theta: Vec::new(),
+        })
+    }
+
+    /// (mass per material, total momentum) and the solid's particle centroid.
+    fn totals(&self, world: &World) -> (Vec<f64>, glam::DVec3, glam::DVec3) {
+        let grid = &world.resource::<GridRes>().0;
+        let (mut masses, mut mom, mut centroid) = (Vec::new(), glam::DVec3::ZERO, None);
+        for e in world.iter_entities() {
+            let Some(mat) = e.get::<Material>() else {
+                continue;
+            };
+            if masses.len() <= mat.index {
+                masses.resize(mat.index + 1, 0.0);
+            }
+            if let Some(p) = e.get::<Particles>() {
+                let (mut m, mut mx) = (0.0, glam::DVec3::ZERO);
+                for i in 0..p.len() {
+                    m += p.mass[i];
+                    mx += p.mass[i] * p.x[i];
+                    mom += p.mass[i] * p.v[i];
+                }
+                masses[mat.index] = m;
+                if mat.index == self.solid {
+                    centroid = Some(mx / m);
+                }
+            } else if let Some(cf) = e.get::<CellFields>() {
+                let mut m = 0.0;
+                for c in grid.interior_cells() {
+                    m += cf.mass[c];
+                    mom += cf.mass[c] * cf.vel[c];
+                }
+                masses[mat.index] = m;
+            }
+        }
+        (masses, mom, centroid.unwrap_or(glam::DVec3::NAN))
+    }
+}
+
+impl Analysis for UniformTranslation {
+    fn observe(&mut self, world: &World) {
+        let Some(grid) = world.get_resource::<GridRes>() else {
+            return;
+        };
+        let grid = &grid.0;
+        let Some(press) = world.get_resource::<SharedCells>().map(|s| &s.press) else {
+            return;
+        };
+        let u_scale = self.u0.length();
+        self.fluid_theta.iter_mut().for_each(|t| *t = 0.0);
+        let full = 1e-6 * grid.cell_volume();
+        for e in world.iter_entities() {
+            let Some(mat) = e.get::<Material>() else {
+                continue;
+            };
+            if let Some(p) = e.get::<Particles>() {
+                for v in &p.v {
+                    self.particle_err = self.particle_err.max((*v - self.u0).length() / u_scale);
+                }
+            }
+            if let Some(cf) = e.get::<CellFields>() {
+                let solid = e.get::<Particles>().is_some();
+                if !solid {
+                    self.fluid_theta.resize(grid.num_cells(), 0.0);
+                    for c in grid.interior_cells() {
+                        self.fluid_theta[c] += cf.vol_frac[c];
+                    }
+                }
+                for c in grid.interior_cells() {
+                    if !solid || cf.mass[c] > full * mat.density {
+                        let err = (cf.vel[c] - self.u0).length() / u_scale;
+                        self.cell_err = self.cell_err.max(err);
+                    }
+                }
+            }
+        }
+        let p0 = *self.p0.get_or_insert_with(|| {
+            grid.interior_cells().map(|c| press[c]).sum::<f64>() / grid.num_interior_cells() as f64
+        });
+        let t = world.resource::<SimClock>().time;
+        for c in grid.interior_cells() {
+            let err = (press[c] - p0).abs() / p0;
+            if self.fluid_theta.get(c).is_some_and(|&t| t >= 1e-3) {
+                self.press_err_fluid = self.press_err_fluid.max(err);
+            }
+            if err > self.press_err {
+                self.press_err = err;
+                self.press_err_at = (grid.cell_center(grid.cell_ijk(c)).x, t);
+            }
+        }
+        if self.start.is_none() {
+            let (m, mom, x) = self.totals(world);
+            self.start = Some((m, mom));
+            self.x0 = Some(x);
+        }
+    }
+
+    fn finish(&mut self, world: &World) -> Map<String, Value> {
+        let mut out = Map::new();
+        let t = world.resource::<SimClock>().time;
+        let (masses, mom, x) = self.totals(world);
+        let (m0, mom0) = self.start.clone().unwrap_or((masses.clone(), mom));
+        let x0 = self.x0.unwrap_or(x);
+        let shift = self.u0 * t;
+        let centroid_err = (x - x0 - shift).length();
+        out.insert(
+            "max_particle_velocity_error".into(),
+            json!(self.particle_err),
+        );
+        out.insert("max_cell_velocity_error".into(), json!(self.cell_err));
+        out.insert("max_pressure_error".into(), json!(self.press_err));
+        out.insert(
+            "max_pressure_error_fluid_cells".into(),
+            json!(self.press_err_fluid),
+        );
+        out.insert("max_pressure_error_x".into(), json!(self.press_err_at.0));
+        out.insert("max_pressure_error_time".into(), json!(self.press_err_at.1));
+        out.insert("centroid_error".into(), json!(centroid_err));
+        out.insert(
+            "centroid_relative_error".into(),
+            json!(centroid_err / shift.length().max(f64::MIN_POSITIVE)),
+        );
+        out.insert("translation".into(), json!(shift.length()));
+        let dm: Vec<f64> = masses
+            .iter()
+            .zip(&m0)
+            .map(|(m, m0)| (m - m0) / m0)
+            .collect();
+        out.insert("mass_change".into(), json!(dm));
+        out.insert(
+            "momentum_relative_change".into(),
+            json!((mom - mom0).length() / mom0.length().max(f64::MIN_POSITIVE)),
+        );
+        out
     }
 }

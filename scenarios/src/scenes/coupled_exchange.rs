@@ -11,11 +11,15 @@
 //!   from its particles, with each cell's momentum conserved. The symmetry planes stop both
 //!   materials at the ends; the analysis reads a window of cells in the middle that no
 //!   signal from the ends reaches in the run (it checks that the window stays uniform).
+//! * `solid-translation` (F3): a dense steel block and the air around it translating together
+//!   through an inflow/outflow tube; nothing may change but the block's position.
 
 use super::coupled::{AIR, steel};
 use super::ice::{P_ATM, ideal_gas, region};
 use mpmice_engine::effects::Effect;
-use mpmice_engine::scene::{BoundarySpec, Domain, ExchangeSpec, Scene, Shape, ShapeFunction};
+use mpmice_engine::scene::{
+    BoundarySpec, Domain, ExchangeSpec, FaceBc, Scene, Shape, ShapeFunction,
+};
 
 /// Solid volume fraction of the uniform boxes.
 pub const SOLID_FRACTION: f64 = 0.4;
@@ -121,6 +125,72 @@ pub fn solid_gas_drag() -> Scene {
         solid = 0
         gas = 1
         window = [0.46875, 0.53125]
+    };
+    s
+}
+
+/// Velocity of `solid-translation` (m/s).
+pub const TRANSLATION_SPEED: f64 = 100.0;
+
+/// `solid-translation` (F3): a dense steel block (x in [0.25, 0.5] m) and the air around it,
+/// all at u₀ = 100 m/s, 1 atm and 300 K, on [0, 1] m; air flows in at x = 0 (u₀, 1 atm,
+/// 300 K) and out at x = 1 (zero gradient); momentum exchange K = 1e15. Everything must keep
+/// moving at u₀ with the pressure uniform while the block translates by u₀t (two cells at the
+/// default 64 cells).
+pub fn solid_translation() -> Scene {
+    let u0 = TRANSLATION_SPEED;
+    let inflow = FaceBc::Dirichlet {
+        pressure: Some(P_ATM),
+        velocity: Some([u0, 0.0, 0.0]),
+        temperature: Some(300.0),
+        density: None,
+    };
+    let mut s = Scene::new(
+        "solid-translation",
+        "steel block and air translating together at 100 m/s through an inflow/outflow tube (uniform u, p, exact translation)",
+        1,
+        64,
+        2.0 / 64.0 / u0,
+        Domain {
+            lower: [0.0; 3],
+            upper: [1.0, 0.0, 0.0],
+            boundaries: BoundarySpec {
+                x_lower: inflow,
+                x_upper: FaceBc::ZeroGradient,
+                ..BoundarySpec::default()
+            },
+        },
+        vec![
+            Effect::SolidMechanics,
+            Effect::FluidFlow,
+            Effect::MomentumExchange,
+        ],
+    );
+    s.shape_function = ShapeFunction::Gimp;
+    s.cfl = 0.25;
+    s.reference_pressure = P_ATM;
+    let block = Shape::Box {
+        lower: [0.25, 0.0, 0.0],
+        upper: [0.5, 0.0, 0.0],
+    };
+    let mut solid_region = region(block.clone());
+    solid_region.velocity = [u0, 0.0, 0.0];
+    let mut solid = steel(vec![solid_region]);
+    solid.specific_heat = STEEL_CV;
+    let (gamma, cv, _) = AIR;
+    let mut air_region = region(Shape::Everywhere);
+    air_region.velocity = [u0, 0.0, 0.0];
+    air_region.pressure = Some(P_ATM);
+    s.materials = vec![solid, ideal_gas("air", gamma, cv, vec![air_region])];
+    s.exchange = ExchangeSpec {
+        momentum: vec![1e15],
+        heat: Vec::new(),
+    };
+    s.output.frames = 0;
+    s.analysis = toml::toml! {
+        type = "uniform_translation"
+        velocity = [100.0, 0.0, 0.0]
+        solid = 0
     };
     s
 }
