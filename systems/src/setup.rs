@@ -243,7 +243,7 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
         }
     }
     for (j, r) in spec.regions.iter().enumerate() {
-        if !(r.volume_fraction > 0.0) {
+        if r.volume_fraction.is_nan() || r.volume_fraction <= 0.0 {
             return Err(SceneError::new(
                 format!("materials[{i}].regions[{j}].volume_fraction"),
                 format!(

@@ -400,7 +400,7 @@ impl UniformTranslation {
     pub fn new(scene: &Scene) -> Result<Self, SceneError> {
         let p: TranslationParams = params(scene)?;
         let u0 = glam::DVec3::from_array(p.velocity);
-        if !(u0.length() > 0.0) {
+        if !u0.is_finite() || u0.length() == 0.0 {
             return Err(SceneError::new(
                 "analysis.velocity",
                 "uniform_translation needs a non-zero, finite velocity",
