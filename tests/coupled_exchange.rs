@@ -3,7 +3,8 @@
 //! from its particles, so these check the way through the grid as well as the cell kernel:
 //! heat (F4) and momentum (F5) gaps shrink by the exact discrete factor 1/(1 + λΔt) of the
 //! backward-Euler exchange, with the conserved sums kept to round-off; and a steel block
-//! translating with the air through an inflow/outflow tube (F3) keeps the uniform state.
+//! translating with the air through an inflow/outflow tube (F3) keeps the uniform state, and
+//! an air column compressed slowly by a heavy piston (F1) follows the isentrope.
 
 use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{self, RunOptions};
@@ -164,4 +165,35 @@ fn a_steel_block_translating_with_the_air_keeps_the_uniform_state() {
         assert!(dm[1].as_f64().unwrap().abs() < 1e-12, "{:?}", s.metrics);
         assert!(m("momentum_relative_change") < 1e-12, "{:?}", s.metrics);
     }
+}
+
+#[test]
+fn an_air_column_compressed_by_a_heavy_piston_follows_the_isentrope() {
+    // F1: ~9 % compression over 20 ms (the column's acoustic time is 1.4 ms); the air's own
+    // volume V against the piston's face L: the same compression ratio
+    let coarse = run("adiabatic-piston", &["resolution=32".to_string()]);
+    let fine = run("adiabatic-piston", &[]);
+    for s in [&coarse, &fine] {
+        let m = |k: &str| s.metric(k);
+        assert!(m("volume_ratio") < 0.92, "{:?}", s.metrics);
+        // V/V₀ and L/L₀ agree (measured 1.7e-5 at 32 cells, 3.7e-6 at 64)
+        assert!(m("length_mismatch") < 1e-4, "{:?}", s.metrics);
+    }
+    // T̄ and p̄ against T₀(V₀/V)^(γ−1), p₀(V₀/V)^γ over the whole run: measured 2.3e-4 and
+    // 1.1e-3 at 32 cells, 8.3e-5 and 3.8e-4 at 64 (3.5e-5 and 1.4e-4 at 128)
+    let (t32, p32) = (
+        coarse.metric("temperature_error"),
+        coarse.metric("pressure_error"),
+    );
+    let (t64, p64) = (
+        fine.metric("temperature_error"),
+        fine.metric("pressure_error"),
+    );
+    assert!(t32 < 5e-4 && p32 < 2e-3, "{:?}", coarse.metrics);
+    assert!(t64 < 2e-4 && p64 < 1e-3, "{:?}", fine.metrics);
+    // and they fall with the grid
+    assert!(
+        t64 < 0.6 * t32 && p64 < 0.6 * p32,
+        "T {t32} → {t64}, p {p32} → {p64}"
+    );
 }

@@ -43,6 +43,11 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::coupled_exchange::solid_translation,
         },
         Builtin {
+            name: "adiabatic-piston",
+            description: "air column compressed by a heavy steel piston driven by 3 atm, against the isentrope p₀(L₀/L)^γ, T₀(L₀/L)^(γ−1)",
+            make: scenes::coupled_exchange::adiabatic_piston,
+        },
+        Builtin {
             name: "vibrating-bar",
             description: "1D fixed-free elastic bar, exact solution",
             make: scenes::mpm::vibrating_bar,

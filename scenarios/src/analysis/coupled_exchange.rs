@@ -1,4 +1,4 @@
-//! [`UniformTranslation`] (F3) and the uniform solid–gas exchange boxes (`type = "solid_gas_relaxation"`, validation.md §2C
+//! [`AdiabaticCompression`] (F1), [`UniformTranslation`] (F3) and the uniform solid–gas exchange boxes (`type = "solid_gas_relaxation"`, validation.md §2C
 //! F4 and F5): one solid (MPM) and one gas in every cell of a window, where only the implicit
 //! exchange of step 10 acts. The solid's state is read from its particles (binned by cell),
 //! not from its cell fields, so the test covers the way there and back: nodes → cells in
@@ -561,5 +561,143 @@ impl Analysis for UniformTranslation {
             json!((mom - mom0).length() / mom0.length().max(f64::MIN_POSITIVE)),
         );
         out
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CompressionParams {
+    /// The compressed ideal gas.
+    gas: usize,
+    /// Its γ.
+    gamma: f64,
+    /// The piston (a solid): its face gives the column length from the particles.
+    solid: usize,
+}
+
+/// Slow compression of an ideal-gas column (`type = "adiabatic_compression"`, validation.md
+/// §2C F1). Every step: the gas's volume V = Σ_c M v, its mass-weighted temperature T̄ and
+/// pressure p̄ = Σ_c M (γ − 1) c_v T/v / Σ M, against the isentrope through the initial state,
+/// T₀(V₀/V)^(γ−1) and p₀(V₀/V)^γ. Metrics: `temperature_error`, `pressure_error` (max over
+/// the run of |T̄/T_s − 1|, |p̄/p_s − 1|), `final_temperature_error`, `final_pressure_error`,
+/// `volume_ratio` (V/V₀ at the end), `piston_length_ratio` (L/L₀ from the piston's lowest
+/// particle face, x_min − half a particle spacing) and `length_mismatch` (|V/V₀ − L/L₀|).
+pub struct AdiabaticCompression {
+    gas: usize,
+    gamma: f64,
+    solid: usize,
+    cv: f64,
+    half_spacing: f64,
+    initial: Option<(f64, f64, f64, f64)>,
+    last: (f64, f64, f64, f64),
+    t_err: f64,
+    p_err: f64,
+}
+
+impl AdiabaticCompression {
+    /// From the scene's `[analysis]` table.
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let p: CompressionParams = params(scene)?;
+        let gas = scene.materials.get(p.gas).filter(|m| m.eos.is_some());
+        let Some(gas) = gas else {
+            return Err(SceneError::new(
+                "analysis.gas",
+                "adiabatic_compression: `gas` must be the index of a fluid material",
+            ));
+        };
+        let Some(solid) = scene.materials.get(p.solid).filter(|m| m.model.is_some()) else {
+            return Err(SceneError::new(
+                "analysis.solid",
+                "adiabatic_compression: `solid` must be the index of a solid material",
+            ));
+        };
+        if !(p.gamma > 1.0 && p.gamma.is_finite()) {
+            return Err(SceneError::new(
+                "analysis.gamma",
+                format!("must be > 1, got {}", p.gamma),
+            ));
+        }
+        let grid = scene.grid();
+        Ok(Self {
+            gas: p.gas,
+            gamma: p.gamma,
+            solid: p.solid,
+            cv: gas.specific_heat,
+            half_spacing: 0.5 * grid.dx.x / solid.particles_per_cell as f64,
+            initial: None,
+            last: (f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+            t_err: 0.0,
+            p_err: 0.0,
+        })
+    }
+
+    /// (V, T̄, p̄, L) now.
+    fn state(&self, world: &World) -> Option<(f64, f64, f64, f64)> {
+        let grid = &world.get_resource::<GridRes>()?.0;
+        let (mut cells, mut parts) = (None, None);
+        for e in world.iter_entities() {
+            match e.get::<Material>() {
+                Some(m) if m.index == self.gas => cells = e.get::<CellFields>(),
+                Some(m) if m.index == self.solid => parts = e.get::<Particles>(),
+                _ => {}
+            }
+        }
+        let (cf, p) = (cells?, parts?);
+        let (mut m, mut vol, mut mt, mut mp) = (0.0, 0.0, 0.0, 0.0);
+        let r = (self.gamma - 1.0) * self.cv;
+        for c in grid.interior_cells() {
+            let (mc, v, t) = (cf.mass[c], cf.sp_vol[c], cf.temp[c]);
+            m += mc;
+            vol += mc * v;
+            mt += mc * t;
+            mp += mc * r * t / v;
+        }
+        let x_min = p.x.iter().fold(f64::INFINITY, |a, x| a.min(x.x));
+        Some((
+            vol,
+            mt / m,
+            mp / m,
+            x_min - self.half_spacing - grid.lower.x,
+        ))
+    }
+}
+
+impl Analysis for AdiabaticCompression {
+    fn observe(&mut self, world: &World) {
+        let Some(now) = self.state(world) else {
+            return;
+        };
+        let (v0, t0, p0, _) = *self.initial.get_or_insert(now);
+        let ratio = v0 / now.0;
+        let t_s = t0 * ratio.powf(self.gamma - 1.0);
+        let p_s = p0 * ratio.powf(self.gamma);
+        self.t_err = self.t_err.max((now.1 / t_s - 1.0).abs());
+        self.p_err = self.p_err.max((now.2 / p_s - 1.0).abs());
+        self.last = now;
+    }
+
+    fn finish(&mut self, _world: &World) -> Map<String, Value> {
+        let mut m = Map::new();
+        let Some((v0, t0, p0, l0)) = self.initial else {
+            return m;
+        };
+        let (v, t, p, l) = self.last;
+        let ratio = v0 / v;
+        m.insert("temperature_error".into(), json!(self.t_err));
+        m.insert("pressure_error".into(), json!(self.p_err));
+        m.insert(
+            "final_temperature_error".into(),
+            json!(t / (t0 * ratio.powf(self.gamma - 1.0)) - 1.0),
+        );
+        m.insert(
+            "final_pressure_error".into(),
+            json!(p / (p0 * ratio.powf(self.gamma)) - 1.0),
+        );
+        m.insert("volume_ratio".into(), json!(v / v0));
+        m.insert("piston_length_ratio".into(), json!(l / l0));
+        m.insert("length_mismatch".into(), json!((v / v0 - l / l0).abs()));
+        m.insert("final_temperature".into(), json!(t));
+        m.insert("final_pressure".into(), json!(p));
+        m
     }
 }

@@ -47,6 +47,9 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "hydrostatic" => Ok(Some(Box::<ice::Hydrostatic>::default())),
         "cylinder" => Ok(Some(Box::new(cylinder::Cylinder::new(scene)?))),
         "coupled_health" => Ok(Some(Box::<coupled::CoupledHealth>::default())),
+        "adiabatic_compression" => Ok(Some(Box::new(coupled_exchange::AdiabaticCompression::new(
+            scene,
+        )?))),
         "uniform_translation" => Ok(Some(Box::new(coupled_exchange::UniformTranslation::new(
             scene,
         )?))),

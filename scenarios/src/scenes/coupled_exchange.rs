@@ -13,6 +13,8 @@
 //!   signal from the ends reaches in the run (it checks that the window stays uniform).
 //! * `solid-translation` (F3): a dense steel block and the air around it translating together
 //!   through an inflow/outflow tube; nothing may change but the block's position.
+//! * `adiabatic-piston` (F1): an air column compressed slowly by a heavy steel piston, against
+//!   the isentrope.
 
 use super::coupled::{AIR, steel};
 use super::ice::{P_ATM, ideal_gas, region};
@@ -190,6 +192,79 @@ pub fn solid_translation() -> Scene {
     s.analysis = toml::toml! {
         type = "uniform_translation"
         velocity = [100.0, 0.0, 0.0]
+        solid = 0
+    };
+    s
+}
+
+/// `adiabatic-piston` (F1): a closed column of air (x in [0, 0.5] m, 1 atm, 300 K) behind a
+/// heavy steel piston ([0.5, 0.6] m, 890 kg/m², at rest), driven by air at 3 atm on its other
+/// side, held at 3 atm at x = 1 m. The piston accelerates at ~225 m/s² and compresses the
+/// column slowly compared with its acoustic time (1.4 ms), so the column must follow the
+/// isentrope: p = p₀(V₀/V)^γ, T = T₀(V₀/V)^(γ−1) (V: the column air's volume, L = V/A).
+/// Momentum exchange K = 1e15, no heat exchange; 20 ms (about 8 % compression).
+pub fn adiabatic_piston() -> Scene {
+    let drive = 3.0 * P_ATM;
+    let far = FaceBc::Dirichlet {
+        pressure: Some(drive),
+        velocity: None,
+        temperature: Some(300.0),
+        density: None,
+    };
+    let mut s = Scene::new(
+        "adiabatic-piston",
+        "air column compressed by a heavy steel piston driven by 3 atm, against the isentrope p₀(L₀/L)^γ, T₀(L₀/L)^(γ−1)",
+        1,
+        64,
+        2.0e-2,
+        Domain {
+            lower: [0.0; 3],
+            upper: [1.0, 0.0, 0.0],
+            boundaries: BoundarySpec {
+                x_upper: far,
+                ..BoundarySpec::default()
+            },
+        },
+        vec![
+            Effect::SolidMechanics,
+            Effect::FluidFlow,
+            Effect::MomentumExchange,
+        ],
+    );
+    s.shape_function = ShapeFunction::Gimp;
+    s.cfl = 0.25;
+    s.reference_pressure = P_ATM;
+    let piston = Shape::Box {
+        lower: [0.5, 0.0, 0.0],
+        upper: [0.6, 0.0, 0.0],
+    };
+    let mut solid = steel(vec![region(piston)]);
+    solid.specific_heat = STEEL_CV;
+    let (gamma, cv, _) = AIR;
+    let mut column = region(Shape::Box {
+        lower: [0.0; 3],
+        upper: [0.5, 0.0, 0.0],
+    });
+    column.pressure = Some(P_ATM);
+    let mut outside = region(Shape::Box {
+        lower: [0.6, 0.0, 0.0],
+        upper: [1.0, 0.0, 0.0],
+    });
+    outside.pressure = Some(drive);
+    s.materials = vec![
+        solid,
+        ideal_gas("column air", gamma, cv, vec![column]),
+        ideal_gas("driving air", gamma, cv, vec![outside]),
+    ];
+    s.exchange = ExchangeSpec {
+        momentum: vec![1e15; 3],
+        heat: Vec::new(),
+    };
+    s.output.frames = 0;
+    s.analysis = toml::toml! {
+        type = "adiabatic_compression"
+        gas = 1
+        gamma = 1.4
         solid = 0
     };
     s
