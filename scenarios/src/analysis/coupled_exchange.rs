@@ -20,7 +20,7 @@
 //! `monotone_violation` (largest growth of |Δq| in a step), `bound_violation` (largest
 //! excursion of either material outside the initial [q_min, q_max]), all relative to |Δq_0|;
 //! `final_gap_ratio`; `momentum_relative_change` (Σ over the window of m_s u_s + M_g u_g,
-//! relative to Σ|m u|), `energy_relative_change` (the whole box: Σ_p m_p (c_s T_p + ½u_p²) +
+//! relative to the initial Σ|m u|; null if that is 0), `energy_relative_change` (the whole box: Σ_p m_p (c_s T_p + ½u_p²) +
 //! Σ_c M_g (c_g T_g + ½u_g²)), `internal_energy_relative_change` (the c T part only), and the
 //! window's uniformity over the run, `window_gap_spread` (max − min of Δq over the window,
 //! relative to |Δq_0|) and `window_pressure_spread` (relative to the mean).
@@ -335,13 +335,13 @@ impl Analysis for SolidGasRelaxation {
             "final_gap_ratio".into(),
             json!(gap(last) / gap(first).max(f64::MIN_POSITIVE)),
         );
-        m.insert(
-            "momentum_relative_change".into(),
-            json!(
-                (last.momentum.0 - first.momentum.0).abs()
-                    / first.momentum.1.max(f64::MIN_POSITIVE)
-            ),
-        );
+        // null where nothing moved at the start (no momentum scale)
+        let momentum_change = if first.momentum.1 > 0.0 {
+            (last.momentum.0 - first.momentum.0).abs() / first.momentum.1
+        } else {
+            f64::NAN
+        };
+        m.insert("momentum_relative_change".into(), json!(momentum_change));
         m.insert(
             "energy_relative_change".into(),
             json!((last.energy.0 - first.energy.0) / first.energy.0),
