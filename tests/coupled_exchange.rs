@@ -55,6 +55,34 @@ fn solid_gas_heat_exchange_decays_at_the_exact_discrete_rate_through_the_particl
         assert!(m("window_gap_spread") < ROUND_OFF, "{:?}", s.metrics);
         assert!(m("window_pressure_spread") < ROUND_OFF, "{:?}", s.metrics);
     }
+    // the same through the 2D and 3D transfers (GIMP), and with linear shape functions
+    // (measured 1.7e-15 and 2.9e-15)
+    let variants: [&[&str]; 3] = [
+        &[
+            "dimension=2",
+            "domain.upper=[1.0, 0.25, 0.0]",
+            "resolution=8",
+        ],
+        &[
+            "dimension=3",
+            "domain.upper=[1.0, 0.25, 0.25]",
+            "resolution=8",
+        ],
+        &["shape_function=linear"],
+    ];
+    for sets in variants {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let s = run("solid-gas-heat-exchange", &sets);
+        let m = |k: &str| s.metric(k);
+        assert!(m("decay_factor_error") < 1e-12, "{sets:?}: {:?}", s.metrics);
+        assert!(m("final_gap_ratio") < 0.1, "{sets:?}: {:?}", s.metrics);
+        assert!(
+            m("energy_relative_change").abs() < ROUND_OFF,
+            "{sets:?}: {:?}",
+            s.metrics
+        );
+        assert!(m("overshoot") < ROUND_OFF, "{sets:?}: {:?}", s.metrics);
+    }
 }
 
 #[test]
