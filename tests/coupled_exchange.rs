@@ -225,3 +225,32 @@ fn an_air_column_compressed_by_a_heavy_piston_follows_the_isentrope() {
         "T {t32} → {t64}, p {p32} → {p64}"
     );
 }
+
+#[test]
+fn the_heat_path_and_the_translation_do_not_depend_on_the_thread_count() {
+    let with_threads = |name: &str, sets: &[&str], threads: usize| {
+        let opts = RunOptions {
+            threads,
+            overrides: sets.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        let scene = (builtin::find(name).unwrap().make)();
+        runner::run(&scene, &opts).expect("runs").metrics
+    };
+    let cases: [(&str, &[&str]); 2] = [
+        (
+            "solid-gas-heat-exchange",
+            &[
+                "dimension=2",
+                "domain.upper=[1.0, 0.25, 0.0]",
+                "resolution=8",
+            ],
+        ),
+        ("solid-translation", &["end_time=5e-5"]),
+    ];
+    for (name, sets) in cases {
+        let (one, two) = (with_threads(name, sets, 1), with_threads(name, sets, 2));
+        // every metric to the last bit (serde_json compares the f64 values exactly)
+        assert_eq!(one, two, "{name}");
+    }
+}
