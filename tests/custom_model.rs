@@ -263,3 +263,114 @@ fn initial_stress_is_the_models_stress_at_setup() {
             .all(|s| s.x_axis.x == -3.5 && s.z_axis.z == -3.5)
     );
 }
+
+/// A model with per-particle history: σ = σ_elastic(F) − h_p I with h_p = Σ_steps κ Δt |L_p|
+/// accumulated in the model component (not in the particle columns). Only a checkpoint that
+/// carries the model's own state ([`ConstitutiveModel::save_state`]) can restart it bit for bit.
+#[derive(Component)]
+struct HistoryModel {
+    elastic: LinearElastic,
+    kappa: f64,
+    history: Vec<f64>,
+}
+
+impl ConstitutiveModel for HistoryModel {
+    fn update_stress(&mut self, p: &mut Particles, dt: f64) {
+        self.history.resize(p.len(), 0.0);
+        for i in 0..p.len() {
+            let l = p.vel_grad[i];
+            let rate = l.to_cols_array().iter().map(|x| x * x).sum::<f64>().sqrt();
+            self.history[i] += self.kappa * dt * rate;
+            p.stress[i] = self.elastic.stress(&p.def_grad[i])
+                - glam::DMat3::from_diagonal(glam::DVec3::splat(self.history[i]));
+        }
+    }
+
+    fn wave_speed(&self, density: f64) -> f64 {
+        self.elastic.wave_speed(density)
+    }
+
+    fn eos(&self) -> SolidEos {
+        self.elastic.eos()
+    }
+
+    fn needs_velocity_gradient(&self) -> bool {
+        true
+    }
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        Some(self.history.iter().flat_map(|h| h.to_le_bytes()).collect())
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        if !bytes.len().is_multiple_of(8) {
+            return Err(format!("{} bytes is not a list of f64", bytes.len()));
+        }
+        self.history = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        Ok(())
+    }
+}
+
+fn history_scene() -> (Scene, ModelRegistry) {
+    let mut r = ModelRegistry::default();
+    r.register::<HistoryModel>("history", |_, _| {
+        Ok(HistoryModel {
+            elastic: LinearElastic::new(100.0, 0.0),
+            kappa: 5.0,
+            history: Vec::new(),
+        })
+    });
+    let mut s = vibrating_bar()
+        .with_overrides(&["materials.0.model = { type = \"custom\", name = \"history\" }".into()])
+        .unwrap();
+    s.resolution = 16;
+    (s, r)
+}
+
+fn history_bits(sim: &mut mpmice_engine::sim::Simulation) -> Vec<u64> {
+    let mut q = sim.world.query::<(&Particles, &HistoryModel)>();
+    let (p, m) = q.single(&sim.world).unwrap();
+    let vecs = p.x.iter().chain(p.v.iter()).flat_map(|v| v.to_array());
+    let stress = p.stress.iter().flat_map(|m| m.to_cols_array());
+    vecs.chain(stress)
+        .chain(m.history.iter().copied())
+        .map(f64::to_bits)
+        .collect()
+}
+
+/// 60 steps equal 30 steps + checkpoint + restart + 30 steps bit for bit, history included;
+/// restoring into a model that keeps no state is refused with a message naming the file.
+#[test]
+fn a_model_with_per_particle_history_restarts_bit_for_bit() {
+    use mpmice_engine::io::checkpoint;
+    let (scene, models) = history_scene();
+    let build = || mpmice_systems::setup::build_with(&scene, &models, 2).unwrap();
+    let steps = |sim: &mut mpmice_engine::sim::Simulation, n: usize| {
+        for _ in 0..n {
+            sim.step().unwrap();
+        }
+    };
+    let mut straight = build();
+    steps(&mut straight, 60);
+    let mut first = build();
+    steps(&mut first, 30);
+    let dir = std::env::temp_dir().join(format!("mpmice-history-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ck = dir.join("history.ck");
+    checkpoint::save(&mut first.world, &scene.to_toml(), &ck).unwrap();
+    let mut resumed = build();
+    checkpoint::restore(&mut resumed.world, &scene.to_toml(), &ck).unwrap();
+    steps(&mut resumed, 30);
+    let (a, b) = (history_bits(&mut straight), history_bits(&mut resumed));
+    assert!(a.iter().any(|&h| f64::from_bits(h) != 0.0));
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "the restarted run differs from the straight one");
+    let elastic = vibrating_bar();
+    let mut other = mpmice_systems::setup::build(&elastic, 1).unwrap();
+    let err = checkpoint::restore(&mut other.world, &scene.to_toml(), &ck).unwrap_err();
+    assert!(err.contains("history.ck"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -144,7 +144,7 @@ pub fn write_vtp(path: &Path, points: &[glam::DVec3], arrays: &[DataArray]) -> i
     }
     .write(&mut s);
     s.push_str("</Verts>\n</Piece>\n</PolyData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    super::write_atomic(path, s)
 }
 
 /// Write cell-centred fields on a uniform grid as ImageData (`cells` per axis, ≥ 1).
@@ -166,7 +166,7 @@ pub fn write_vti(
         a.write(&mut s);
     }
     s.push_str("</CellData>\n</Piece>\n</ImageData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    super::write_atomic(path, s)
 }
 
 /// One entry of a `.pvd` collection.
@@ -194,7 +194,7 @@ pub fn write_pvd(path: &Path, entries: &[PvdEntry]) -> io::Result<()> {
         );
     }
     s.push_str("</Collection>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    super::write_atomic(path, s)
 }
 
 /// Standard base64 (RFC 4648) with padding.

@@ -27,6 +27,7 @@ use bevy_ecs::prelude::*;
 use glam::DMat3;
 use mpmice_engine::components::Particles;
 use mpmice_engine::error::{SceneError, SceneErrors};
+use mpmice_engine::io::checkpoint::ModelStateHook;
 use mpmice_engine::resources::{SimClock, TimeStepControl};
 use mpmice_engine::scene::{LawSpec, MaterialSpec, Scene};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
@@ -65,6 +66,19 @@ pub trait ConstitutiveModel: Component<Mutability = Mutable> + Send + Sync + 'st
     fn strain_energy(&self, _particles: &Particles) -> Option<f64> {
         None
     }
+
+    /// State the model keeps outside the particle columns (e.g. per-particle history in the
+    /// component), as the bytes a checkpoint stores; `None` (the default) if it keeps none. A
+    /// model with such state implements this and [`ConstitutiveModel::restore_state`], so
+    /// that a restart continues bit for bit.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+
+    /// Put back the state [`ConstitutiveModel::save_state`] returned.
+    fn restore_state(&mut self, _bytes: &[u8]) -> Result<(), String> {
+        Err("the model keeps no state to restore".into())
+    }
 }
 
 /// [`ConstitutiveModel::update_stress`] of a pointwise model: [`PointwiseStress::stress_at`]
@@ -101,6 +115,17 @@ fn strain_energy_of<M: ConstitutiveModel>(world: &World, e: Entity) -> Option<f6
     let m = world.get::<M>(e)?;
     let p = world.get::<Particles>(e)?;
     m.strain_energy(p)
+}
+
+/// The checkpoint's access to the state of model `M` on a material entity.
+fn model_state_hook<M: ConstitutiveModel>() -> ModelStateHook {
+    ModelStateHook {
+        save: |world, e| world.get::<M>(e)?.save_state(),
+        restore: |world, e, bytes| match world.get_mut::<M>(e) {
+            Some(mut m) => m.restore_state(bytes),
+            None => Err("the material has no such model".into()),
+        },
+    }
 }
 
 /// Young's modulus E > 0 (finite) and Poisson's ratio ν in (−1, 0.5), as the elastic models
@@ -283,6 +308,7 @@ impl ModelRegistry {
                         model,
                         eos,
                         StrainEnergyProbe(strain_energy_of::<M>),
+                        model_state_hook::<M>(),
                     ));
                     b.once(std::any::type_name::<M>(), |b| {
                         b.add(Step::TimeStep, Part::Solid, propose_time_step::<M>);
