@@ -83,3 +83,67 @@ fn checkpoint_restart_continues_bit_for_bit() {
     let err = checkpoint::restore(&mut sim.world, &other.to_toml(), &ck).unwrap_err();
     assert!(err.contains("different scene"), "{err}");
 }
+
+/// The `file` attributes of a `series.pvd`, in order.
+fn pvd_files(dir: &std::path::Path) -> Vec<String> {
+    let pvd = std::fs::read_to_string(dir.join("series.pvd")).unwrap();
+    pvd.split("file=\"")
+        .skip(1)
+        .map(|s| s[..s.find('"').unwrap()].to_string())
+        .collect()
+}
+
+/// A run stopped by `--max-steps` and restarted into the same output directory continues it:
+/// frame numbers go on where they stopped, the `.pvd` keeps the earlier frames, the state
+/// reached at the stop is a frame, and the invariants and the time-step record cover the
+/// whole run, equal to the bit to those of the same run done in one go; the summary says
+/// which steps its metrics cover.
+#[test]
+fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants() {
+    let scene = (builtin::find("colliding-disks").unwrap().make)()
+        .with_overrides(&["resolution=10".to_string(), "output.frames=300".to_string()])
+        .unwrap();
+    let root = std::env::temp_dir().join(format!("mpmice-restart-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let opts = |dir: &str, steps: u64, restart: Option<std::path::PathBuf>| RunOptions {
+        out_dir: Some(root.join(dir)),
+        threads: 2,
+        max_steps: Some(steps),
+        restart,
+        ..Default::default()
+    };
+    let straight = run(&scene, &opts("straight", 60, None)).unwrap();
+    let mut first = opts("split", 25, None);
+    first.checkpoint = Some(root.join("split.ck"));
+    let part = run(&scene, &first).unwrap();
+    let split = root.join("split");
+    let frames_before = pvd_files(&split);
+    assert_eq!(
+        frames_before.last().unwrap(),
+        &format!("particles_disks_{:05}.vtp", frames_before.len() - 1),
+        "the state at --max-steps is the last frame: {frames_before:?}"
+    );
+    assert_eq!(part.span["to_step"], 25);
+    let resumed = run(&scene, &opts("split", 35, Some(root.join("split.ck")))).unwrap();
+    assert_eq!(resumed.steps, straight.steps);
+    let frames = pvd_files(&split);
+    assert_eq!(frames[..frames_before.len()], frames_before[..]);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f, &format!("particles_disks_{i:05}.vtp"), "{frames:?}");
+        assert!(split.join(f).exists(), "{f}");
+    }
+    assert!(frames.len() > frames_before.len() + 1);
+    assert_eq!(
+        serde_json::to_string(&resumed.invariants).unwrap(),
+        serde_json::to_string(&straight.invariants).unwrap(),
+        "whole-run invariants"
+    );
+    assert_eq!(
+        serde_json::to_string(&resumed.time_step).unwrap(),
+        serde_json::to_string(&straight.time_step).unwrap()
+    );
+    assert_eq!(resumed.span["from_step"], 0);
+    assert_eq!(resumed.span["metrics_from_step"], 25);
+    assert_eq!(straight.span["metrics_from_step"], 0);
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -1,7 +1,9 @@
 //! The `mpmice` command line: `list`, `show`, `run`, `schedule`, `bench`, `study`.
 //!
 //! Exit codes: 0 success, 1 the run failed (diagnosis printed, last good frames kept),
-//! 2 invalid input (unknown scene, bad parameter, unreadable file).
+//! 2 invalid input (unknown scene, bad parameter, unreadable file or checkpoint, an output
+//! directory of another scene), 128 + the signal number (130 SIGINT, 143 SIGTERM) for a run
+//! stopped by a signal (after its step, with its checkpoint and summary written).
 
 /// `println!` that ignores a closed pipe (`mpmice schedule cylinder | head`) instead of
 /// panicking.
@@ -56,9 +58,17 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
-        /// Write a checkpoint at the end of the run.
+        /// Write a checkpoint at the end of the run (also the file of --checkpoint-every, of
+        /// an interrupted run and of a failed one; default for those: OUT/checkpoint.ck).
         #[arg(long, value_name = "FILE")]
         checkpoint: Option<PathBuf>,
+        /// Also write the checkpoint every N steps (`500`) or every T of simulated time
+        /// (`2e-3s`).
+        #[arg(long, value_name = "N|Ts")]
+        checkpoint_every: Option<runner::CheckpointEvery>,
+        /// Write into an output directory that holds another scene's run.
+        #[arg(long)]
+        force: bool,
         /// Continue from a checkpoint written by the same scene.
         #[arg(long, value_name = "FILE")]
         restart: Option<PathBuf>,
@@ -218,6 +228,8 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
             threads,
             quiet,
             checkpoint,
+            checkpoint_every,
+            force,
             restart,
             max_steps,
         } => {
@@ -233,10 +245,13 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 progress: !quiet,
                 overrides: sets,
                 checkpoint,
+                checkpoint_every,
                 restart,
                 max_steps,
+                force,
                 ..Default::default()
             };
+            crate::signals::install();
             match runner::run(&s, &opts) {
                 Ok(summary) => {
                     let metrics = serde_json::to_string(&summary.metrics).unwrap_or_default();
@@ -249,13 +264,15 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                         summary.threads,
                         summary.status
                     );
+                    if let Some(c) = &summary.checkpoint {
+                        eprintln!("wrote checkpoint {c}");
+                    }
                     eprintln!("wrote {}", out.join("summary.json").display());
-                    if summary.ok() { 0 } else { 1 }
+                    run_exit_code(&summary)
                 }
-                Err(runner::RunError::Scene(e)) => fail_input(&e.to_string()),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    1
+                    e.exit_code()
                 }
             }
         }
@@ -288,7 +305,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    if e.contains("no metric") { 2 } else { 1 }
+                    e.exit_code()
                 }
             }
         }
@@ -314,6 +331,23 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 }
             }
         }
+    }
+}
+
+/// 0 for a completed run, 128 + the signal for an interrupted one, 1 for a failed one.
+fn run_exit_code(summary: &runner::Summary) -> i32 {
+    if summary.ok() {
+        0
+    } else if summary.interrupted() {
+        let signal = crate::signals::received().unwrap_or(2);
+        eprintln!(
+            "interrupted by {}: stopped after step {}",
+            crate::signals::name(signal),
+            summary.steps
+        );
+        128 + signal
+    } else {
+        1
     }
 }
 

@@ -15,7 +15,7 @@ use mpmice_systems::models::StrainEnergyProbe;
 use serde::Serialize;
 
 /// Totals of one material.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, serde::Deserialize)]
 pub struct MaterialTotals {
     /// Material name.
     pub name: String,

@@ -8,6 +8,7 @@
 //! * [`analysis`]: accuracy metrics against exact solutions.
 //! * [`runner`]: the run loop, output, `summary.json`.
 //! * [`study`]: accuracy against cost over resolutions.
+//! * [`signals`]: SIGINT/SIGTERM stop a run cleanly.
 //! * [`cli`]: the command line.
 #![warn(missing_docs)]
 
@@ -19,4 +20,5 @@ pub mod invariants;
 pub mod output;
 pub mod runner;
 pub mod scenes;
+pub mod signals;
 pub mod study;

@@ -1,6 +1,7 @@
 //! Writing one output frame of a run: a `.vtp` per solid material (particles) and one `.vti`
 //! with the cell fields of every fluid material plus the shared pressure, indexed by a `.pvd`
-//! time series that ParaView opens directly.
+//! time series that ParaView opens directly. Each file is written atomically (temporary file
+//! in the same directory, then renamed), so a run stopped at any point leaves complete files.
 
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
@@ -32,6 +33,20 @@ impl FrameWriter {
             entries: Vec::new(),
             frames: 0,
         })
+    }
+
+    /// Writer into `dir` that continues a run restarted from a checkpoint: `frames` frames
+    /// were written before it, and `entries` are the `.pvd` entries of those frames.
+    pub fn resume(dir: &Path, frames: usize, entries: Vec<PvdEntry>) -> io::Result<Self> {
+        let mut w = Self::new(dir)?;
+        w.frames = frames;
+        w.entries = entries;
+        Ok(w)
+    }
+
+    /// The `.pvd` entries of the frames written so far.
+    pub fn entries(&self) -> &[PvdEntry] {
+        &self.entries
     }
 
     /// Write the current state as frame `self.frames` (or with a custom `tag`).

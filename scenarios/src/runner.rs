@@ -1,23 +1,38 @@
 //! Running a scene: build, step to the end time inside the rayon pool, observe the analysis,
-//! write VTK frames and `summary.json`, report progress, stop with a diagnosis on failure.
+//! write VTK frames, checkpoints and `summary.json`, report progress, stop with a diagnosis on
+//! failure.
+//!
+//! A run loses nothing: every file is written atomically; `summary.json` is written when the
+//! run starts (status `"running"`) and when it stops; a run stopped by SIGINT/SIGTERM (see
+//! [`crate::signals`]) finishes its step and writes its last frame, a checkpoint and the
+//! summary with status `"interrupted"`; a failed run writes the checkpoint of its last good
+//! state (the last frame or periodic checkpoint). A checkpoint carries what the summary needs
+//! (frame numbering and the `.pvd`, the initial totals, the time-step record), so a restart
+//! continues the output and the invariants cover the whole run.
 
-use crate::analysis;
+use crate::analysis::{self, Analysis};
 use crate::invariants::{self, MaterialTotals};
-use crate::output::FrameWriter;
+use crate::output::{FrameWriter, at_path};
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpmice_engine::components::SharedCells;
 use mpmice_engine::error::{SceneError, SceneErrors};
+use mpmice_engine::io::checkpoint;
+use mpmice_engine::io::vtk::PvdEntry;
 use mpmice_engine::resources::{GridRes, SimClock, TimeStepControl};
 use mpmice_engine::scene::Scene;
 use mpmice_engine::schedule::Step;
 use mpmice_systems::models::ModelRegistry;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use thiserror::Error;
+
+/// The file name of the checkpoint an interrupted or failed run (or `checkpoint_every`)
+/// writes into the output directory when no checkpoint path is given.
+pub const DEFAULT_CHECKPOINT: &str = "checkpoint.ck";
 
 /// How to run a scene.
 #[derive(Clone, Default)]
@@ -32,12 +47,55 @@ pub struct RunOptions {
     pub models: ModelRegistry,
     /// `key=value` overrides applied to the scene.
     pub overrides: Vec<String>,
-    /// Stop after this many steps even if the end time is not reached.
+    /// Stop after this many steps even if the end time is not reached (the state reached is
+    /// written as a frame).
     pub max_steps: Option<u64>,
-    /// Write a checkpoint here at the end of the run (or at the failure's last good frame).
+    /// Write a checkpoint here at the end of the run. The periodic checkpoints, that of an
+    /// interrupted run and that of a failed run (its last good state: the last frame or
+    /// periodic checkpoint) go here too, or to `out_dir/checkpoint.ck` without it. Checked
+    /// writable before the run starts.
     pub checkpoint: Option<PathBuf>,
+    /// Also write a checkpoint this often during the run.
+    pub checkpoint_every: Option<CheckpointEvery>,
     /// Restore this checkpoint before stepping.
     pub restart: Option<PathBuf>,
+    /// Write into an output directory that holds another scene's run (or other files).
+    pub force: bool,
+}
+
+/// How often a run writes a checkpoint besides the final one: every N steps (counted from
+/// the start of the whole run, so a restart keeps the cadence) or every T of simulated time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CheckpointEvery {
+    /// Every N steps.
+    Steps(u64),
+    /// Every T seconds of simulated time.
+    Time(f64),
+}
+
+impl std::str::FromStr for CheckpointEvery {
+    type Err = String;
+
+    /// `N` (steps, ≥ 1) or `Ts` (simulated seconds, > 0): `500`, `2e-3s`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "--checkpoint-every: expected N (steps, an integer ≥ 1) or T followed by `s` (simulated seconds, > 0), e.g. 500 or 2e-3s; got `{s}`"
+            )
+        };
+        if let Some(t) = s.trim().strip_suffix('s') {
+            let t: f64 = t.trim().parse().map_err(|_| bad())?;
+            return if t > 0.0 && t.is_finite() {
+                Ok(CheckpointEvery::Time(t))
+            } else {
+                Err(bad())
+            };
+        }
+        match s.trim().parse::<u64>() {
+            Ok(n) if n >= 1 => Ok(CheckpointEvery::Steps(n)),
+            _ => Err(bad()),
+        }
+    }
 }
 
 /// What `summary.json` holds.
@@ -49,11 +107,11 @@ pub struct Summary {
     pub effects: Vec<String>,
     /// Systems in run order.
     pub schedule: Vec<String>,
-    /// Steps taken.
+    /// Steps taken (from the start of the whole run, restarts included).
     pub steps: u64,
     /// Simulated time reached (s).
     pub sim_time: f64,
-    /// Wall time of the stepping loop including output (s).
+    /// Wall time of the stepping loop including output (s), of this process.
     pub wall_seconds: f64,
     /// Worker threads.
     pub threads: usize,
@@ -61,20 +119,35 @@ pub struct Summary {
     pub cells: usize,
     /// Particles (all solids).
     pub particles: usize,
-    /// The scene's accuracy numbers.
+    /// The scene's accuracy numbers (observed from `span.metrics_from_step` on).
     pub metrics: Map<String, Value>,
-    /// Conservation checks.
+    /// Conservation checks (from the start of the whole run).
     pub invariants: Map<String, Value>,
     /// The time steps taken: first, smallest (and what limited it, at which step), largest.
     pub time_step: Map<String, Value>,
-    /// `"ok"` or a diagnosis.
+    /// What the numbers cover: `from_step`/`from_time` (start of the whole run),
+    /// `to_step`/`to_time`, `metrics_from_step`/`metrics_from_time` (where this process
+    /// started: the restart's state, or the start).
+    pub span: Map<String, Value>,
+    /// The last checkpoint written, if any.
+    pub checkpoint: Option<String>,
+    /// `"ok"`, `"running"` (written at the start), `"interrupted"` or a diagnosis
+    /// (`"failed: ..."`).
     pub status: String,
 }
+
+/// `Summary::status` of a run stopped by a signal.
+pub const INTERRUPTED: &str = "interrupted";
 
 impl Summary {
     /// Did the run complete without failure?
     pub fn ok(&self) -> bool {
         self.status == "ok"
+    }
+
+    /// Was the run stopped by SIGINT or SIGTERM?
+    pub fn interrupted(&self) -> bool {
+        self.status == INTERRUPTED
     }
 
     /// A metric as f64 (panics with the metric's name if missing — for tests).
@@ -105,12 +178,26 @@ pub enum RunError {
     /// Invalid scene or parameters.
     #[error("{0}")]
     Scene(#[from] SceneErrors),
+    /// Invalid run options (output directory, checkpoint path).
+    #[error("{0}")]
+    Input(String),
     /// Output could not be written.
     #[error("output: {0}")]
     Io(#[from] std::io::Error),
-    /// Restart failed.
+    /// Restart failed (unreadable checkpoint, or one of another scene).
     #[error("restart: {0}")]
     Restart(String),
+}
+
+impl RunError {
+    /// The process exit code: 2 for bad input (scene, options, checkpoint), 1 for output that
+    /// failed during the run.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            RunError::Io(_) => 1,
+            _ => 2,
+        }
+    }
 }
 
 impl From<SceneError> for RunError {
@@ -119,145 +206,395 @@ impl From<SceneError> for RunError {
     }
 }
 
+/// What a checkpoint carries for the run driver (the engine stores it as opaque bytes).
+#[derive(Clone, Default, Serialize, Deserialize)]
+struct DriverState {
+    frames: usize,
+    pvd: Vec<PvdEntry>,
+    next_frame: f64,
+    next_checkpoint_time: f64,
+    totals0: Vec<MaterialTotals>,
+    time_step: TimeStepStats,
+    start_step: u64,
+    start_time: f64,
+}
+
 /// Run `scene` (after `opts.overrides`) to its end time.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let scene = scene.with_overrides(&opts.overrides)?;
     opts.models.validate(&scene)?;
-    let mut analysis = analysis::make(&scene)?;
+    let analysis = analysis::make(&scene)?;
+    mpmice_systems::setup::check_fixed_time_step(&scene, &opts.models)?;
+    let checkpoint_path = prepare_output(&scene, opts)?;
     let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
     let scene_toml = scene.to_toml();
-    if let Some(path) = &opts.restart {
-        mpmice_engine::io::checkpoint::restore(&mut sim.world, &scene_toml, path)
-            .map_err(RunError::Restart)?;
-    }
-    let grid = sim.world.resource::<GridRes>().0.clone();
-    let particles = sim.particle_count();
-    let totals0 = invariants::totals(&mut sim.world);
-    let mut writer = match (&opts.out_dir, scene.output.vtk) {
-        (Some(dir), true) => Some(FrameWriter::new(dir)?),
-        (Some(dir), false) => {
-            crate::output::at_path(dir, std::fs::create_dir_all(dir))?;
-            None
-        }
-        _ => None,
+    let driver = match &opts.restart {
+        Some(path) => checkpoint::restore_with(&mut sim.world, &scene_toml, path)
+            .map_err(RunError::Restart)?,
+        None => Vec::new(),
     };
-    if let Some(w) = writer.as_mut() {
-        w.write(&mut sim.world, None)?;
+    let driver: Option<DriverState> = serde_json::from_slice(&driver).ok();
+    let restarted = opts.restart.is_some();
+    let mut run = RunLoop::new(&scene, &mut sim, opts, driver, analysis, checkpoint_path)?;
+    let mut summary = run.summary(&mut sim, &scene, "running");
+    run.write_summary(&summary)?;
+    if !restarted {
+        run.frame(&mut sim.world)?;
     }
-    if let Some(a) = analysis.as_mut() {
+    if let Some(a) = run.analysis.as_mut() {
         a.observe(&sim.world);
     }
 
-    let end = scene.end_time;
-    let frames = scene.output.frames;
-    let frame_dt = if frames > 0 {
-        end / frames as f64
-    } else {
-        f64::INFINITY
-    };
-    let mut next_frame = sim.clock().time + frame_dt;
     let start_step = sim.clock().step;
     let max_steps = opts.max_steps;
-    let bar = progress_bar(opts.progress, end);
-    let mut last_log = Instant::now();
-    let mut io_error: Option<std::io::Error> = None;
+    let mut stop = Stop::None;
     let io_failed = std::sync::atomic::AtomicBool::new(false);
     let t0 = Instant::now();
-    let mut steps_taken = TimeStepStats::default();
-
     let result = {
-        let steps_taken = &mut steps_taken;
-        let writer = &mut writer;
-        let analysis = &mut analysis;
-        let io_error = &mut io_error;
-        let bar = &bar;
-        let last_log = &mut last_log;
-        let io_failed = &io_failed;
+        let (stop, io_failed, run) = (&mut stop, &io_failed, &mut run);
         sim.run_while(
             |w| {
                 let c = w.resource::<SimClock>();
-                c.time < c.end_time * (1.0 - 1e-12)
-                    && max_steps.is_none_or(|m| c.step - start_step < m)
-                    && !io_failed.load(std::sync::atomic::Ordering::Relaxed)
+                let more = c.time < c.end_time * (1.0 - 1e-12)
+                    && !io_failed.load(std::sync::atomic::Ordering::Relaxed);
+                if more && max_steps.is_some_and(|m| c.step - start_step >= m) {
+                    *stop = Stop::MaxSteps;
+                } else if more && crate::signals::received().is_some() {
+                    *stop = Stop::Signal;
+                }
+                more && matches!(stop, Stop::None)
             },
             |w| {
-                if let Some(a) = analysis.as_mut() {
-                    a.observe(w);
+                if let Err(e) = run.after_step(w) {
+                    run.error = Some(e);
+                    io_failed.store(true, std::sync::atomic::Ordering::Relaxed);
                 }
-                let c = w.resource::<SimClock>().clone();
-                steps_taken.observe(&c, &w.resource::<TimeStepControl>().limited_by);
-                let finished = c.time >= end * (1.0 - 1e-12);
-                if let Some(wr) = writer.as_mut()
-                    && (c.time >= next_frame * (1.0 - 1e-9) || (finished && frames == 0))
-                {
-                    if let Err(e) = wr.write(w, None) {
-                        *io_error = Some(e);
-                        io_failed.store(true, std::sync::atomic::Ordering::Relaxed);
-                    }
-                    while next_frame <= c.time * (1.0 + 1e-9) {
-                        next_frame += frame_dt;
-                    }
-                }
-                report_progress(bar, last_log, &c, end);
             },
         )
     };
-    let wall = t0.elapsed().as_secs_f64();
-    if let Some(b) = &bar {
+    run.wall = t0.elapsed().as_secs_f64();
+    if let Some(b) = &run.bar {
         b.finish_and_clear();
     }
-    if let Some(e) = io_error {
+    if let Some(e) = run.error.take() {
         return Err(RunError::Io(e));
     }
-    let status = match &result {
-        Ok(()) => "ok".to_string(),
-        Err(f) => {
-            if let Some(w) = writer.as_mut() {
-                w.write(&mut sim.world, Some("failure"))?;
-            }
-            format!("failed: {f}")
-        }
-    };
-    if let Some(path) = &opts.checkpoint
-        && result.is_ok()
-    {
-        crate::output::at_path(
-            path,
-            mpmice_engine::io::checkpoint::save(&mut sim.world, &scene_toml, path),
-        )?;
-    }
-    let totals1 = invariants::totals(&mut sim.world);
-    let metrics = analysis
-        .as_mut()
-        .map(|a| a.finish(&sim.world))
-        .unwrap_or_default();
-    if let (Some(dir), Some(a)) = (&opts.out_dir, analysis.as_ref()) {
-        a.write_files(dir)?;
-    }
-    let clock = sim.clock().clone();
-    let summary = Summary {
-        scenario: scene.name.clone(),
-        effects: scene.effect_set().names(),
-        schedule: sim.listing.iter().map(|s| s.name.clone()).collect(),
-        steps: clock.step,
-        sim_time: clock.time,
-        wall_seconds: wall,
-        threads: sim.threads(),
-        cells: grid.num_interior_cells(),
-        particles,
-        metrics,
-        invariants: invariant_report(&totals0, &totals1, &mut sim.world),
-        time_step: steps_taken.report(),
-        status,
-    };
-    if let Some(dir) = &opts.out_dir {
-        let path = dir.join("summary.json");
-        crate::output::at_path(
-            &path,
-            std::fs::write(&path, serde_json::to_string_pretty(&summary).unwrap()),
-        )?;
-    }
+    let status = run.finish(&mut sim, &result, stop, opts.checkpoint.is_some())?;
+    summary = run.summary(&mut sim, &scene, &status);
+    run.write_summary(&summary)?;
     Ok(summary)
+}
+
+/// Why the step loop stopped before the end time.
+#[derive(Clone, Copy, PartialEq)]
+enum Stop {
+    None,
+    MaxSteps,
+    Signal,
+}
+
+/// Check the output before anything runs: the output directory (created; refused if it
+/// holds another scene's run, unless `force`) and the checkpoint path (writable). Returns
+/// the path of the checkpoints written during the run, if any.
+fn prepare_output(scene: &Scene, opts: &RunOptions) -> Result<Option<PathBuf>, RunError> {
+    if let Some(dir) = &opts.out_dir {
+        if !opts.force {
+            check_output_dir(dir, &scene.name)?;
+        }
+        at_path(dir, std::fs::create_dir_all(dir))
+            .map_err(|e| RunError::Input(format!("output directory: {e}")))?;
+    }
+    let path = opts
+        .checkpoint
+        .clone()
+        .or_else(|| opts.out_dir.as_ref().map(|d| d.join(DEFAULT_CHECKPOINT)));
+    if let Some(p) = &path {
+        mpmice_engine::io::check_writable(p).map_err(|e| {
+            RunError::Input(format!(
+                "checkpoint {}: cannot be written: {e}",
+                p.display()
+            ))
+        })?;
+    }
+    Ok(path)
+}
+
+/// An output directory may be written into if it is missing, empty, or holds a
+/// `summary.json` of the same scene (a rerun, or a restart that continues it).
+fn check_output_dir(dir: &Path, scene: &str) -> Result<(), RunError> {
+    let Ok(mut entries) = std::fs::read_dir(dir) else {
+        return Ok(()); // missing (or not a directory: creating it reports that)
+    };
+    if entries.next().is_none() {
+        return Ok(());
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.json")).ok();
+    let owner = summary
+        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
+        .and_then(|v| v.get("scenario")?.as_str().map(str::to_string));
+    match owner {
+        Some(name) if name == scene => Ok(()),
+        Some(name) => Err(RunError::Input(format!(
+            "output directory {} holds a run of scene `{name}`, not `{scene}`: choose another --out, or pass --force to write into it",
+            dir.display()
+        ))),
+        None => Err(RunError::Input(format!(
+            "output directory {} is not empty and holds no summary.json of scene `{scene}`: choose another --out, or pass --force to write into it",
+            dir.display()
+        ))),
+    }
+}
+
+/// The state of the step loop between steps: output, analysis, checkpoint cadence and what
+/// the summary reports.
+struct RunLoop {
+    out_dir: Option<PathBuf>,
+    writer: Option<FrameWriter>,
+    analysis: Option<Box<dyn Analysis>>,
+    state: DriverState,
+    frame_dt: f64,
+    frames: usize,
+    end: f64,
+    every: Option<CheckpointEvery>,
+    checkpoint_path: Option<PathBuf>,
+    last_checkpoint: Option<PathBuf>,
+    scene_toml: String,
+    /// The encoded checkpoint of the last frame or periodic checkpoint (the last good state
+    /// a failed run writes), kept when a checkpoint path is set.
+    last_good: Option<Vec<u8>>,
+    last_frame_step: Option<u64>,
+    metrics_from: (u64, f64),
+    error: Option<std::io::Error>,
+    bar: Option<ProgressBar>,
+    last_log: Instant,
+    wall: f64,
+}
+
+impl RunLoop {
+    fn new(
+        scene: &Scene,
+        sim: &mut mpmice_engine::sim::Simulation,
+        opts: &RunOptions,
+        driver: Option<DriverState>,
+        analysis: Option<Box<dyn Analysis>>,
+        checkpoint_path: Option<PathBuf>,
+    ) -> Result<Self, RunError> {
+        let end = scene.end_time;
+        let frames = scene.output.frames;
+        let frame_dt = if frames > 0 {
+            end / frames as f64
+        } else {
+            f64::INFINITY
+        };
+        let clock = sim.clock().clone();
+        let state = match driver {
+            Some(d) => d,
+            None => DriverState {
+                next_frame: clock.time + frame_dt,
+                next_checkpoint_time: clock.time,
+                totals0: invariants::totals(&mut sim.world),
+                start_step: clock.step,
+                start_time: clock.time,
+                ..Default::default()
+            },
+        };
+        let writer = match (&opts.out_dir, scene.output.vtk) {
+            (Some(dir), true) => Some(FrameWriter::resume(dir, state.frames, state.pvd.clone())?),
+            _ => None,
+        };
+        let mut run = Self {
+            out_dir: opts.out_dir.clone(),
+            writer,
+            analysis,
+            state,
+            frame_dt,
+            frames,
+            end,
+            every: opts.checkpoint_every,
+            checkpoint_path,
+            last_checkpoint: None,
+            scene_toml: scene.to_toml(),
+            last_good: None,
+            last_frame_step: None,
+            metrics_from: (clock.step, clock.time),
+            error: None,
+            bar: progress_bar(opts.progress, end),
+            last_log: Instant::now(),
+            wall: 0.0,
+        };
+        if let CheckpointEvery::Time(t) = run.every.unwrap_or(CheckpointEvery::Steps(1)) {
+            advance_past(&mut run.state.next_checkpoint_time, t, clock.time);
+        }
+        if opts.restart.is_some() {
+            // the restored state is good: a failure before the next frame falls back to it
+            run.last_good = run.encode(&mut sim.world).ok();
+        }
+        Ok(run)
+    }
+
+    /// Observe, write the frame and checkpoint due after a step, report progress.
+    fn after_step(&mut self, w: &mut World) -> std::io::Result<()> {
+        if let Some(a) = self.analysis.as_mut() {
+            a.observe(w);
+        }
+        let c = w.resource::<SimClock>().clone();
+        let limited_by = &w.resource::<TimeStepControl>().limited_by;
+        self.state.time_step.observe(&c, limited_by);
+        let finished = c.time >= self.end * (1.0 - 1e-12);
+        if c.time >= self.state.next_frame * (1.0 - 1e-9) || (finished && self.frames == 0) {
+            advance_past(&mut self.state.next_frame, self.frame_dt, c.time);
+            self.frame(w)?;
+        }
+        if self.checkpoint_due(&c) {
+            self.checkpoint(w)?;
+        }
+        report_progress(&self.bar, &mut self.last_log, &c, self.end);
+        Ok(())
+    }
+
+    fn checkpoint_due(&mut self, c: &SimClock) -> bool {
+        match self.every {
+            Some(CheckpointEvery::Steps(n)) => c.step.is_multiple_of(n),
+            Some(CheckpointEvery::Time(t))
+                if c.time >= self.state.next_checkpoint_time * (1.0 - 1e-9) =>
+            {
+                advance_past(&mut self.state.next_checkpoint_time, t, c.time);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Write the current state as the next frame (if VTK is on) and keep it as the last good
+    /// state.
+    fn frame(&mut self, w: &mut World) -> std::io::Result<()> {
+        if let Some(wr) = self.writer.as_mut() {
+            wr.write(w, None)?;
+            self.state.frames = wr.frames;
+            self.state.pvd = wr.entries().to_vec();
+        }
+        self.last_frame_step = Some(w.resource::<SimClock>().step);
+        if self.checkpoint_path.is_some() {
+            self.last_good = Some(self.encode(w)?);
+        }
+        Ok(())
+    }
+
+    /// Write a checkpoint of the current state to the checkpoint path.
+    fn checkpoint(&mut self, w: &mut World) -> std::io::Result<()> {
+        let Some(path) = self.checkpoint_path.clone() else {
+            return Ok(());
+        };
+        let bytes = self.encode(w)?;
+        at_path(&path, mpmice_engine::io::write_atomic(&path, &bytes))?;
+        self.last_good = Some(bytes);
+        self.last_checkpoint = Some(path);
+        Ok(())
+    }
+
+    fn encode(&self, w: &mut World) -> std::io::Result<Vec<u8>> {
+        let driver = serde_json::to_vec(&self.state).map_err(std::io::Error::other)?;
+        checkpoint::encode(w, &self.scene_toml, &driver)
+    }
+
+    /// After the loop: the last frame, checkpoint or failure output; returns the status.
+    fn finish(
+        &mut self,
+        sim: &mut mpmice_engine::sim::Simulation,
+        result: &Result<(), mpmice_engine::error::RunFailure>,
+        stop: Stop,
+        final_checkpoint: bool,
+    ) -> std::io::Result<String> {
+        let step = sim.clock().step;
+        match result {
+            Ok(()) => {
+                if stop != Stop::None && self.last_frame_step != Some(step) {
+                    self.frame(&mut sim.world)?;
+                }
+                if final_checkpoint || stop == Stop::Signal {
+                    self.checkpoint(&mut sim.world)?;
+                }
+                Ok(if stop == Stop::Signal {
+                    INTERRUPTED.to_string()
+                } else {
+                    "ok".to_string()
+                })
+            }
+            Err(f) => {
+                if let Some(w) = self.writer.as_mut() {
+                    w.write(&mut sim.world, Some("failure"))?;
+                }
+                if let (Some(path), Some(bytes)) = (&self.checkpoint_path, &self.last_good) {
+                    at_path(path, mpmice_engine::io::write_atomic(path, bytes))?;
+                    self.last_checkpoint = Some(path.clone());
+                }
+                Ok(format!("failed: {f}"))
+            }
+        }
+    }
+
+    fn summary(
+        &mut self,
+        sim: &mut mpmice_engine::sim::Simulation,
+        scene: &Scene,
+        status: &str,
+    ) -> Summary {
+        let totals1 = invariants::totals(&mut sim.world);
+        let metrics = match (status, self.analysis.as_mut()) {
+            ("running", _) | (_, None) => Map::new(),
+            (_, Some(a)) => a.finish(&sim.world),
+        };
+        let clock = sim.clock().clone();
+        let mut span = Map::new();
+        span.insert("from_step".into(), json!(self.state.start_step));
+        span.insert("from_time".into(), json!(self.state.start_time));
+        span.insert("to_step".into(), json!(clock.step));
+        span.insert("to_time".into(), json!(clock.time));
+        span.insert("metrics_from_step".into(), json!(self.metrics_from.0));
+        span.insert("metrics_from_time".into(), json!(self.metrics_from.1));
+        Summary {
+            scenario: scene.name.clone(),
+            effects: scene.effect_set().names(),
+            schedule: sim.listing.iter().map(|s| s.name.clone()).collect(),
+            steps: clock.step,
+            sim_time: clock.time,
+            wall_seconds: self.wall,
+            threads: sim.threads(),
+            cells: sim.world.resource::<GridRes>().0.num_interior_cells(),
+            particles: sim.particle_count(),
+            metrics,
+            invariants: invariant_report(&self.state.totals0, &totals1, &mut sim.world),
+            time_step: self.state.time_step.report(),
+            span,
+            checkpoint: self
+                .last_checkpoint
+                .as_ref()
+                .map(|p| p.display().to_string()),
+            status: status.to_string(),
+        }
+    }
+
+    /// Write `summary.json` (and, at the end, the analysis' files) atomically.
+    fn write_summary(&self, summary: &Summary) -> std::io::Result<()> {
+        let Some(dir) = &self.out_dir else {
+            return Ok(());
+        };
+        if summary.status != "running"
+            && let Some(a) = self.analysis.as_ref()
+        {
+            a.write_files(dir)?;
+        }
+        let path = dir.join("summary.json");
+        let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+        at_path(&path, mpmice_engine::io::write_atomic(&path, text))
+    }
+}
+
+/// Move `next` (a multiple of `period` ahead) past `time`.
+fn advance_past(next: &mut f64, period: f64, time: f64) {
+    while *next <= time * (1.0 + 1e-9) {
+        *next += period;
+    }
 }
 
 fn progress_bar(enabled: bool, end: f64) -> Option<ProgressBar> {
@@ -365,7 +702,7 @@ pub fn step_shares(sim: &mpmice_engine::sim::Simulation) -> Map<String, Value> {
 }
 
 /// The time steps of a run: first, smallest with its limiter and step, largest.
-#[derive(Default)]
+#[derive(Clone, Default, Serialize, Deserialize)]
 struct TimeStepStats {
     first: Option<f64>,
     min: Option<(f64, u64, String)>,

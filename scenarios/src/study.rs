@@ -52,6 +52,34 @@ pub fn fit_order(points: &[(f64, f64)]) -> (f64, Vec<f64>) {
     (-sxy / sxx, pairwise)
 }
 
+/// Why a study stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StudyError {
+    /// Bad input: a `--vary` that is not `key=v1,v2`, a bad override or resolution, a
+    /// metric the scene does not report (exit code 2).
+    Input(String),
+    /// A run of the study failed (exit code 1).
+    Failed(String),
+}
+
+impl StudyError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            StudyError::Input(_) => 2,
+            StudyError::Failed(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for StudyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StudyError::Input(m) | StudyError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
 /// Run the study. `variants` is `key=v1,v2,...` or empty.
 pub fn run_study(
     scene: &Scene,
@@ -60,11 +88,13 @@ pub fn run_study(
     metric: &str,
     variants: Option<&str>,
     threads: usize,
-) -> Result<Vec<StudyPoint>, String> {
+) -> Result<Vec<StudyPoint>, StudyError> {
     let variant_sets: Vec<(String, Vec<String>)> = match variants {
         None => vec![(String::new(), Vec::new())],
         Some(v) => {
-            let (key, values) = v.split_once('=').ok_or("--vary expects key=v1,v2,...")?;
+            let (key, values) = v.split_once('=').ok_or_else(|| {
+                StudyError::Input(format!("--vary expects KEY=V1,V2,...; got `{v}`"))
+            })?;
             values
                 .split(',')
                 .map(|val| (format!("{key}={val}"), vec![format!("{key}={val}")]))
@@ -82,20 +112,29 @@ pub fn run_study(
                 overrides: all,
                 ..Default::default()
             };
-            let s = runner::run(scene, &opts).map_err(|e| e.to_string())?;
+            let s = runner::run(scene, &opts).map_err(|e| {
+                let message = format!("{label} resolution {res}: {e}");
+                match e.exit_code() {
+                    2 => StudyError::Input(message),
+                    _ => StudyError::Failed(message),
+                }
+            })?;
             if !s.ok() {
-                return Err(format!("{label} resolution {res}: {}", s.status));
+                return Err(StudyError::Failed(format!(
+                    "{label} resolution {res}: {}",
+                    s.status
+                )));
             }
             let error = s
                 .metrics
                 .get(metric)
                 .and_then(|v| v.as_f64())
                 .ok_or_else(|| {
-                    format!(
-                        "scene `{}` has no metric `{metric}`; metrics: {:?}",
+                    StudyError::Input(format!(
+                        "--metric: scene `{}` has no metric `{metric}`; metrics: {:?}",
                         s.scenario,
                         s.metrics.keys().collect::<Vec<_>>()
-                    )
+                    ))
                 })?;
             eprintln!(
                 "{label} resolution {res}: {metric} = {error:.4e}, {:.3} s",
@@ -328,12 +367,21 @@ fn xml(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
-/// Write `study.md`, `study.csv`, `study.svg` into `dir`.
+/// Write `study.md`, `study.csv`, `study.svg` into `dir` (each atomically); errors name the
+/// path.
 pub fn write(dir: &Path, points: &[StudyPoint], title: &str, metric: &str) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("study.md"), markdown(points, metric))?;
-    std::fs::write(dir.join("study.csv"), csv(points))?;
-    std::fs::write(dir.join("study.svg"), svg(points, title, metric))
+    use crate::output::at_path;
+    at_path(dir, std::fs::create_dir_all(dir))?;
+    let files = [
+        ("study.md", markdown(points, metric)),
+        ("study.csv", csv(points)),
+        ("study.svg", svg(points, title, metric)),
+    ];
+    for (name, text) in files {
+        let path = dir.join(name);
+        at_path(&path, mpmice_engine::io::write_atomic(&path, text))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

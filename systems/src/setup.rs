@@ -280,3 +280,53 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
     }
     Ok(p)
 }
+
+/// How far above the stable step a scene's `fixed_dt` may be: a Courant number Δt/Δt_stable
+/// (Δt_stable: the CFL step at CFL 1) up to this is left to run (and to fail with a
+/// diagnosis if it is unstable); above it the scene is refused.
+pub const MAX_FIXED_DT_COURANT: f64 = 2.0;
+
+/// The stable time step of `scene` at its initial state, at CFL 1 (s), and what limits it:
+/// the proposals of step 0 (the solids' wave speeds, the fluids' acoustic CFL, viscosity)
+/// of a copy of the scene built without `fixed_dt` or `max_dt`. `None` if no physics
+/// proposes a finite step.
+pub fn stable_time_step(scene: &Scene, models: &ModelRegistry) -> Option<(f64, String)> {
+    let mut probe = scene.clone();
+    probe.fixed_dt = None;
+    probe.fixed_dt_resolution = None;
+    probe.max_dt = None;
+    let mut sim = build_with(&probe, models, 1).ok()?;
+    // the proposals are made at the start of the step; its outcome does not matter
+    let _ = sim.step();
+    let ctl = sim.world.resource::<TimeStepControl>();
+    let stable = ctl.proposal / ctl.cfl;
+    (stable.is_finite() && stable > 0.0).then(|| (stable, ctl.limited_by.clone()))
+}
+
+/// Refuse a `fixed_dt` more than [`MAX_FIXED_DT_COURANT`] times the scene's stable step
+/// ([`stable_time_step`]): such a run cannot be stable, and a run that happens not to blow
+/// up within its steps would report garbage as "ok".
+pub fn check_fixed_time_step(scene: &Scene, models: &ModelRegistry) -> Result<(), SceneError> {
+    let Some(dt) = scene.effective_fixed_dt() else {
+        return Ok(());
+    };
+    let Some((stable, limited_by)) = stable_time_step(scene, models) else {
+        return Ok(());
+    };
+    let limit = MAX_FIXED_DT_COURANT * stable;
+    if dt > limit {
+        let field = if scene.fixed_dt_resolution.is_some() {
+            "fixed_dt (scaled by fixed_dt_resolution / resolution)"
+        } else {
+            "fixed_dt"
+        };
+        return Err(SceneError::new(
+            field,
+            format!(
+                "must be ≤ {limit:.3e} s ({MAX_FIXED_DT_COURANT} × the stable step {stable:.3e} s at CFL 1, limited by {limited_by}), got {dt:.3e} s ({:.1} × the stable step)",
+                dt / stable
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -170,6 +170,7 @@ pub fn write_vti(
 }
 
 /// One entry of a `.pvd` collection.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PvdEntry {
     /// Simulated time (s).
     pub time: f64,

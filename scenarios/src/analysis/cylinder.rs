@@ -649,13 +649,13 @@ impl Analysis for Cylinder {
     }
 
     fn write_files(&self, dir: &Path) -> std::io::Result<()> {
-        std::fs::write(dir.join("sigma_profile.csv"), profile_csv(&self.rows))?;
+        mpmice_engine::io::write_atomic(&dir.join("sigma_profile.csv"), profile_csv(&self.rows))?;
         let title = format!(
             "σ_r, σ_θ along the row nearest y = 0 against Lamé (P = {:.4} MPa)",
             self.pressure * 1e-6
         );
-        std::fs::write(
-            dir.join("sigma_profile.svg"),
+        mpmice_engine::io::write_atomic(
+            &dir.join("sigma_profile.svg"),
             profile_svg(&self.rows, &self.spec, self.pressure, &title),
         )
     }
