@@ -119,3 +119,112 @@ fn output_that_cannot_be_written_names_its_path() {
     assert!(err.contains(out.to_str().unwrap()), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// A restart from a checkpoint that is missing, not a checkpoint, or of another scene is bad
+/// input (exit 2, naming the file), and so is a study with a bad `--vary`, override or
+/// metric; none panics.
+#[test]
+fn bad_restart_and_study_input_exit_2() {
+    let dir = tmp("restart-study");
+    let ck = dir.join("sod.ck");
+    let out = dir.join("out");
+    let (o, c) = (out.to_str().unwrap(), ck.to_str().unwrap());
+    let sod = [
+        "run",
+        "sod",
+        "--quiet",
+        "--out",
+        o,
+        "--set",
+        "end_time=1e-4",
+    ];
+    let (code, err) = mpmice(&[&sod[..], &["--checkpoint", c]].concat());
+    assert_eq!(code, 0, "{err}");
+    let junk = dir.join("junk.ck");
+    std::fs::write(&junk, "not a checkpoint").unwrap();
+    let missing = dir.join("missing.ck");
+    let (j, m) = (junk.to_str().unwrap(), missing.to_str().unwrap());
+    let other = dir.join("other");
+    let cases: &[(&[&str], &[&str])] = &[
+        (&[&sod[..], &["--restart", m]].concat(), &[m, "cannot read"]),
+        (
+            &[&sod[..], &["--restart", j]].concat(),
+            &[j, "not a valid checkpoint"],
+        ),
+        (
+            &[
+                "run",
+                "sod",
+                "--quiet",
+                "--out",
+                other.to_str().unwrap(),
+                "--set",
+                "resolution=50",
+                "--restart",
+                c,
+            ],
+            &[c, "different scene"],
+        ),
+        (
+            &[
+                "study",
+                "sod",
+                "--metric",
+                "l1_density",
+                "--resolutions",
+                "8",
+                "--vary",
+                "cfl",
+            ],
+            &["--vary", "KEY=V1,V2"],
+        ),
+        (
+            &[
+                "study",
+                "sod",
+                "--metric",
+                "l1_density",
+                "--resolutions",
+                "8",
+                "--vary",
+                "speed=1,2",
+            ],
+            &["unknown field `speed`"],
+        ),
+        (
+            &[
+                "study",
+                "sod",
+                "--metric",
+                "l1_density",
+                "--resolutions",
+                "0",
+            ],
+            &["resolution"],
+        ),
+        (
+            &[
+                "study",
+                "sod",
+                "--metric",
+                "nope",
+                "--resolutions",
+                "8",
+                "--set",
+                "end_time=1e-4",
+            ],
+            &["--metric", "no metric `nope`"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let (code, err) = mpmice(args);
+        assert_eq!(code, 2, "{args:?}: expected exit 2, stderr: {err}");
+        for n in *needles {
+            assert!(
+                err.contains(n),
+                "{args:?}: stderr does not mention `{n}`: {err}"
+            );
+        }
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -116,7 +116,11 @@ fn run_writes_vtk_series_and_summary_with_contract_keys() {
 fn invalid_input_exits_2_and_names_the_field() {
     let dir = tmp("invalid");
     let scene = scene_file(&dir);
-    let cases: [(&[&str], &[&str]); 8] = [
+    let cases: [(&[&str], &[&str]); 9] = [
+        (
+            &["--set", "fixed_dt=5e-2"],
+            &["fixed_dt", "stable step", "solid `block` wave speed"],
+        ),
         (
             &["--set", "effects=[\"solid_mechanics\", \"heat_source\"]"],
             &["heat_source", "needs a [heat_source] table"],
@@ -197,11 +201,11 @@ fn show_prints_a_scene_file_that_runs_the_same() {
 }
 
 #[test]
-fn an_unstable_run_exits_1_with_a_diagnosis_and_keeps_the_frames_before() {
+fn an_unstable_run_exits_1_with_a_diagnosis_keeps_the_frames_and_the_last_good_state() {
     let dir = tmp("unstable");
     let scene = scene_file(&dir);
     let out = dir.join("out");
-    // Δt 50× the stable step: the block inverts within a few steps.
+    // Δt 1.9× the stable step (allowed up to 2×): the block inverts at step 12.
     let (code, _, err) = mpmice(&[
         "run",
         &scene,
@@ -209,7 +213,7 @@ fn an_unstable_run_exits_1_with_a_diagnosis_and_keeps_the_frames_before() {
         "--out",
         out.to_str().unwrap(),
         "--set",
-        "fixed_dt=5e-2",
+        "fixed_dt=2e-2",
         "--set",
         "end_time=2.0",
     ]);
@@ -227,4 +231,219 @@ fn an_unstable_run_exits_1_with_a_diagnosis_and_keeps_the_frames_before() {
         out.join("particles_block_failure.vtp").exists(),
         "the failing state is written for inspection"
     );
+    // the checkpoint of the last good frame (every 5 steps: step 10) restarts
+    let ck = out.join("checkpoint.ck");
+    assert_eq!(summary["checkpoint"], ck.to_str().unwrap());
+    let (code, _, err) = mpmice(&[
+        "run",
+        &scene,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "fixed_dt=2e-2",
+        "--set",
+        "end_time=2.0",
+        "--restart",
+        ck.to_str().unwrap(),
+        "--max-steps",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(summary_of(&out)["steps"], 11);
+}
+
+/// Every `.vtp`/`.vti` in `dir` ends with the XML end tag (none was cut short), and no
+/// temporary file of an atomic write is left.
+fn assert_frames_complete(dir: &Path) -> usize {
+    let mut frames = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "temporary file left: {name}");
+        if name.ends_with(".vtp") || name.ends_with(".vti") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert!(text.ends_with("</VTKFile>\n"), "{name} is truncated");
+            frames += 1;
+        }
+    }
+    frames
+}
+
+fn summary_of(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Start a long run (a steel disk in air, with particles and cells), wait until the summary
+/// `status` is `running`, send `signal` with `kill`, and return the exit code.
+fn interrupt(out: &Path, extra: &[&str], signal: &str) -> i32 {
+    let mut args = vec![
+        "run",
+        "steel-disk-in-air",
+        "--quiet",
+        "--threads",
+        "2",
+        "--set",
+        "resolution=16",
+        "--set",
+        "end_time=100",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mpmice"))
+        .args(&args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("run mpmice");
+    let running = || {
+        std::fs::read_to_string(out.join("summary.json"))
+            .is_ok_and(|s| s.contains("\"status\": \"running\""))
+    };
+    for _ in 0..3000 {
+        if running() {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(running(), "the run did not start");
+    let pid = child.id().to_string();
+    let sent = Command::new("kill").args([signal, &pid]).status().unwrap();
+    assert!(sent.success());
+    child.wait().unwrap().code().unwrap_or(-1)
+}
+
+/// SIGINT: the run finishes its step, writes its last frame, a checkpoint and the summary
+/// (status `interrupted`), exits 130; every frame file is complete. A restart from that
+/// checkpoint into the same directory continues the frame numbers, and SIGTERM stops it the
+/// same way with exit code 143.
+#[test]
+fn a_signal_stops_the_run_cleanly_with_checkpoint_and_summary() {
+    let dir = tmp("signal");
+    let out = dir.join("out");
+    let code = interrupt(&out, &[], "-INT");
+    assert_eq!(code, 130);
+    let summary = summary_of(&out);
+    assert_eq!(summary["status"], "interrupted", "{summary}");
+    let ck = out.join("checkpoint.ck");
+    assert_eq!(summary["checkpoint"], ck.to_str().unwrap());
+    assert!(ck.exists());
+    let frames = assert_frames_complete(&out);
+    assert!(
+        frames >= 4,
+        "initial + interrupted frame, particles and cells: {frames}"
+    );
+    assert!(out.join("particles_steel_00001.vtp").exists());
+    let steps = summary["steps"].as_u64().unwrap();
+    let code = interrupt(&out, &["--restart", ck.to_str().unwrap()], "-TERM");
+    assert_eq!(code, 143);
+    let resumed = summary_of(&out);
+    assert_eq!(resumed["status"], "interrupted");
+    assert!(resumed["steps"].as_u64().unwrap() >= steps);
+    assert_eq!(resumed["span"]["from_step"], 0);
+    assert_eq!(resumed["span"]["metrics_from_step"], steps);
+    assert_frames_complete(&out);
+    assert!(out.join("cells_00002.vti").exists(), "frame numbers go on");
+}
+
+/// `--checkpoint-every 5` (steps) and `2e-3s` (simulated time) write the checkpoint during
+/// the run (a run cut at 7 steps has one from step 5, resp. 6, although no final checkpoint
+/// was asked for); a bad value is refused with exit 2.
+#[test]
+fn checkpoint_every_writes_checkpoints_during_the_run() {
+    let dir = tmp("every");
+    let scene = scene_file(&dir);
+    for (every, at) in [("5", 5), ("2e-3s", 6)] {
+        let out = dir.join(format!("out-{every}"));
+        let o = out.to_str().unwrap();
+        let (code, _, err) = mpmice(&[
+            "run",
+            &scene,
+            "--quiet",
+            "--out",
+            o,
+            "--max-steps",
+            "7",
+            "--checkpoint-every",
+            every,
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let ck = out.join("checkpoint.ck");
+        assert_eq!(summary_of(&out)["checkpoint"], ck.to_str().unwrap());
+        let (code, _, err) = mpmice(&[
+            "run",
+            &scene,
+            "--quiet",
+            "--out",
+            o,
+            "--max-steps",
+            "1",
+            "--restart",
+            ck.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(summary_of(&out)["steps"], at + 1, "{every}");
+    }
+    for bad in ["0", "0s", "often", "1e-3"] {
+        let (code, _, err) = mpmice(&["run", &scene, "--quiet", "--checkpoint-every", bad]);
+        assert_eq!(code, 2, "{bad}: {err}");
+        assert!(err.contains("--checkpoint-every"), "{err}");
+    }
+}
+
+/// The checkpoint path is checked before the run: one that cannot be written is refused with
+/// exit 2, naming it, and nothing runs (no summary).
+#[test]
+fn an_unwritable_checkpoint_path_is_refused_before_the_run() {
+    let dir = tmp("ckpath");
+    let scene = scene_file(&dir);
+    let out = dir.join("out");
+    let ck = dir.join("no-such-dir").join("state.ck");
+    let (code, _, err) = mpmice(&[
+        "run",
+        &scene,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--checkpoint",
+        ck.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains(ck.to_str().unwrap()), "{err}");
+    assert!(!out.join("summary.json").exists());
+}
+
+/// An output directory that holds another scene's run, or other files, is refused (exit 2,
+/// naming it and `--force`); the same scene may rerun into it, and `--force` writes anyway.
+#[test]
+fn an_output_directory_of_another_scene_is_refused_without_force() {
+    let dir = tmp("force");
+    let scene = scene_file(&dir);
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let block = ["run", &scene, "--quiet", "--out", o, "--max-steps", "2"];
+    assert_eq!(mpmice(&block).0, 0);
+    assert_eq!(mpmice(&block).0, 0, "the same scene reruns");
+    let sod = [
+        "run",
+        "sod",
+        "--quiet",
+        "--out",
+        o,
+        "--set",
+        "end_time=1e-4",
+    ];
+    let (code, _, err) = mpmice(&sod);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(o) && err.contains("cli-block") && err.contains("--force"),
+        "{err}"
+    );
+    let (code, _, err) = mpmice(&[&sod[..], &["--force"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(summary_of(&out)["scenario"], "sod");
+    let (code, _, err) = mpmice(&["run", &scene, "--quiet", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 2, "a directory of other files: {err}");
+    assert!(err.contains("--force"), "{err}");
 }

@@ -224,9 +224,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let scene = scene.with_overrides(&opts.overrides)?;
     opts.models.validate(&scene)?;
     let analysis = analysis::make(&scene)?;
+    let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
     mpmice_systems::setup::check_fixed_time_step(&scene, &opts.models)?;
     let checkpoint_path = prepare_output(&scene, opts)?;
-    let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
     let scene_toml = scene.to_toml();
     let driver = match &opts.restart {
         Some(path) => checkpoint::restore_with(&mut sim.world, &scene_toml, path)
