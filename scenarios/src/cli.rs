@@ -320,6 +320,11 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 Ok(s) => s,
                 Err(e) => return fail_input(&e),
             };
+            if let Err(e) =
+                mpmice_systems::setup::check_fixed_time_step(&s, &ModelRegistry::default())
+            {
+                return fail_input(&e.to_string());
+            }
             match bench(&s, steps, warmup, threads) {
                 Ok(json) => {
                     out!("{json}");

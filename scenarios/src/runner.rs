@@ -388,7 +388,13 @@ impl RunLoop {
         };
         let clock = sim.clock().clone();
         let state = match driver {
-            Some(d) => d,
+            Some(mut d) => {
+                // restarted into another directory: list only the earlier frames it holds
+                if let Some(dir) = &opts.out_dir {
+                    d.pvd.retain(|e| dir.join(&e.file).exists());
+                }
+                d
+            }
             None => DriverState {
                 next_frame: clock.time + frame_dt,
                 next_checkpoint_time: clock.time,
