@@ -342,7 +342,10 @@ fn a_signal_stops_the_run_cleanly_with_checkpoint_and_summary() {
     assert_eq!(resumed["status"], "interrupted");
     assert!(resumed["steps"].as_u64().unwrap() >= steps);
     assert_eq!(resumed["span"]["from_step"], 0);
-    assert_eq!(resumed["span"]["metrics_from_step"], steps);
+    assert_eq!(
+        resumed["span"]["metrics_from_step"], 0,
+        "the analysis state is carried"
+    );
     assert_frames_complete(&out);
     assert!(out.join("cells_00002.vti").exists(), "frame numbers go on");
 }

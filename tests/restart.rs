@@ -96,8 +96,8 @@ fn pvd_files(dir: &std::path::Path) -> Vec<String> {
 /// A run stopped by `--max-steps` and restarted into the same output directory continues it:
 /// frame numbers go on where they stopped, the `.pvd` keeps the earlier frames, the state
 /// reached at the stop is a frame, and the invariants and the time-step record cover the
-/// whole run, equal to the bit to those of the same run done in one go; the summary says
-/// which steps its metrics cover.
+/// whole run, equal to the bit to those of the same run done in one go, and so do the metrics
+/// (the analysis' state travels in the checkpoint).
 #[test]
 fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants() {
     let scene = (builtin::find("colliding-disks").unwrap().make)()
@@ -142,8 +142,13 @@ fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants
         serde_json::to_string(&resumed.time_step).unwrap(),
         serde_json::to_string(&straight.time_step).unwrap()
     );
+    assert_eq!(
+        serde_json::to_string(&resumed.metrics).unwrap(),
+        serde_json::to_string(&straight.metrics).unwrap(),
+        "whole-run metrics"
+    );
     assert_eq!(resumed.span["from_step"], 0);
-    assert_eq!(resumed.span["metrics_from_step"], 25);
+    assert_eq!(resumed.span["metrics_from_step"], 0);
     assert_eq!(straight.span["metrics_from_step"], 0);
     std::fs::remove_dir_all(&root).unwrap();
 }

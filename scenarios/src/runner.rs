@@ -7,8 +7,9 @@
 //! [`crate::signals`]) finishes its step and writes its last frame, a checkpoint and the
 //! summary with status `"interrupted"`; a failed run writes the checkpoint of its last good
 //! state (the last frame or periodic checkpoint). A checkpoint carries what the summary needs
-//! (frame numbering and the `.pvd`, the initial totals, the time-step record), so a restart
-//! continues the output and the invariants cover the whole run.
+//! (frame numbering and the `.pvd`, the initial totals, the time-step record, the analysis'
+//! running state), so a restart continues the output and the invariants and metrics cover
+//! the whole run.
 
 use crate::analysis::{self, Analysis};
 use crate::invariants::{self, MaterialTotals};
@@ -126,8 +127,9 @@ pub struct Summary {
     /// The time steps taken: first, smallest (and what limited it, at which step), largest.
     pub time_step: Map<String, Value>,
     /// What the numbers cover: `from_step`/`from_time` (start of the whole run),
-    /// `to_step`/`to_time`, `metrics_from_step`/`metrics_from_time` (where this process
-    /// started: the restart's state, or the start).
+    /// `to_step`/`to_time`, `metrics_from_step`/`metrics_from_time` (where the analysis
+    /// started observing: the start of the whole run, or the restart's state for an analysis
+    /// that keeps no state in the checkpoint).
     pub span: Map<String, Value>,
     /// The last checkpoint written, if any.
     pub checkpoint: Option<String>,
@@ -217,6 +219,8 @@ struct DriverState {
     time_step: TimeStepStats,
     start_step: u64,
     start_time: f64,
+    /// [`Analysis::save_state`] when the checkpoint was written.
+    analysis: Option<Vec<u8>>,
 }
 
 /// Run `scene` (after `opts.overrides`) to its end time.
@@ -233,7 +237,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
             .map_err(RunError::Restart)?,
         None => Vec::new(),
     };
-    let driver: Option<DriverState> = serde_json::from_slice(&driver).ok();
+    let driver = decode_driver(&driver, opts.restart.as_deref())?;
     let restarted = opts.restart.is_some();
     let mut run = RunLoop::new(&scene, &mut sim, opts, driver, analysis, checkpoint_path)?;
     let mut summary = run.summary(&mut sim, &scene, "running");
@@ -241,7 +245,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     if !restarted {
         run.frame(&mut sim.world)?;
     }
-    if let Some(a) = run.analysis.as_mut() {
+    if let Some(a) = run.analysis.as_mut()
+        && !run.analysis_restored
+    {
+        // (a restored analysis has observed this state already)
         a.observe(&sim.world);
     }
 
@@ -283,6 +290,18 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     summary = run.summary(&mut sim, &scene, &status);
     run.write_summary(&summary)?;
     Ok(summary)
+}
+
+/// The driver's block of a checkpoint (`None`: a checkpoint written without one, e.g. by
+/// `checkpoint::save`).
+fn decode_driver(bytes: &[u8], path: Option<&Path>) -> Result<Option<DriverState>, RunError> {
+    if bytes.is_empty() {
+        return Ok(None);
+    }
+    rmp_serde::from_slice(bytes).map(Some).map_err(|e| {
+        let path = path.map(|p| p.display().to_string()).unwrap_or_default();
+        RunError::Restart(format!("checkpoint {path}: the run driver's block: {e}"))
+    })
 }
 
 /// Why the step loop stopped before the end time.
@@ -364,6 +383,8 @@ struct RunLoop {
     last_good: Option<Vec<u8>>,
     last_frame_step: Option<u64>,
     metrics_from: (u64, f64),
+    /// Did the analysis get its state back from the restart's checkpoint?
+    analysis_restored: bool,
     error: Option<std::io::Error>,
     bar: Option<ProgressBar>,
     last_log: Instant,
@@ -376,7 +397,7 @@ impl RunLoop {
         sim: &mut mpmice_engine::sim::Simulation,
         opts: &RunOptions,
         driver: Option<DriverState>,
-        analysis: Option<Box<dyn Analysis>>,
+        mut analysis: Option<Box<dyn Analysis>>,
         checkpoint_path: Option<PathBuf>,
     ) -> Result<Self, RunError> {
         let end = scene.end_time;
@@ -404,6 +425,18 @@ impl RunLoop {
                 ..Default::default()
             },
         };
+        let analysis_restored = match (analysis.as_mut(), &state.analysis) {
+            (Some(a), Some(bytes)) => {
+                a.restore_state(bytes).map_err(RunError::Restart)?;
+                true
+            }
+            _ => false,
+        };
+        let metrics_from = if analysis_restored {
+            (state.start_step, state.start_time)
+        } else {
+            (clock.step, clock.time)
+        };
         let writer = match (&opts.out_dir, scene.output.vtk) {
             (Some(dir), true) => Some(FrameWriter::resume(dir, state.frames, state.pvd.clone())?),
             _ => None,
@@ -422,7 +455,8 @@ impl RunLoop {
             scene_toml: scene.to_toml(),
             last_good: None,
             last_frame_step: None,
-            metrics_from: (clock.step, clock.time),
+            metrics_from,
+            analysis_restored,
             error: None,
             bar: progress_bar(opts.progress, end),
             last_log: Instant::now(),
@@ -498,8 +532,9 @@ impl RunLoop {
         Ok(())
     }
 
-    fn encode(&self, w: &mut World) -> std::io::Result<Vec<u8>> {
-        let driver = serde_json::to_vec(&self.state).map_err(std::io::Error::other)?;
+    fn encode(&mut self, w: &mut World) -> std::io::Result<Vec<u8>> {
+        self.state.analysis = self.analysis.as_ref().and_then(|a| a.save_state());
+        let driver = rmp_serde::to_vec_named(&self.state).map_err(std::io::Error::other)?;
         checkpoint::encode(w, &self.scene_toml, &driver)
     }
 

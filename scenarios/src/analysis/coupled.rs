@@ -67,6 +67,35 @@ fn material_masses(world: &World) -> Vec<f64> {
 }
 
 impl Analysis for CoupledHealth {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            &self.started,
+            &self.mass0,
+            &self.mass,
+            &self.max_particle_speed,
+            &self.max_cell_speed,
+            &self.max_vol_frac_error,
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (started, mass0, mass, max_particle_speed, max_cell_speed, max_vol_frac_error): (
+            bool,
+            Vec<f64>,
+            Vec<f64>,
+            f64,
+            f64,
+            f64,
+        ) = super::decode_state(bytes)?;
+        self.started = started;
+        self.mass0 = mass0;
+        self.mass = mass;
+        self.max_particle_speed = max_particle_speed;
+        self.max_cell_speed = max_cell_speed;
+        self.max_vol_frac_error = max_vol_frac_error;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let grid = &world.resource::<GridRes>().0;
         let mut sum_theta = vec![0.0; grid.num_cells()];

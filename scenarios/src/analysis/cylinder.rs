@@ -306,7 +306,7 @@ pub fn solid_metrics(
 }
 
 /// One particle of the σ(r) profile.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, Deserialize)]
 pub struct ProfileRow {
     /// Current radius (m).
     pub r: f64,
@@ -603,6 +603,19 @@ impl Cylinder {
 }
 
 impl Analysis for Cylinder {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(&self.window_start_error, &self.rows, &self.pressure))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (window_start_error, rows, pressure): (Option<(f64, f64)>, Vec<ProfileRow>, f64) =
+            super::decode_state(bytes)?;
+        self.window_start_error = window_start_error;
+        self.rows = rows;
+        self.pressure = pressure;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         if self.window_start_error.is_some() {
             return;

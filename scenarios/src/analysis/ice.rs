@@ -53,6 +53,19 @@ impl Advect {
 }
 
 impl Analysis for Advect {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(&self.rho0, &self.p0, &self.max_dp, &self.max_du))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (rho0, p0, max_dp, max_du): (Vec<f64>, f64, f64, f64) = super::decode_state(bytes)?;
+        self.rho0 = rho0;
+        self.p0 = p0;
+        self.max_dp = max_dp;
+        self.max_du = max_du;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let grid = &world.resource::<GridRes>().0;
         let p = &world.resource::<SharedCells>().press;
@@ -118,6 +131,18 @@ pub struct Hydrostatic {
 }
 
 impl Analysis for Hydrostatic {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(&self.p0, &self.max_speed, &self.max_dp))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (p0, max_speed, max_dp): (Vec<f64>, f64, f64) = super::decode_state(bytes)?;
+        self.p0 = p0;
+        self.max_speed = max_speed;
+        self.max_dp = max_dp;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let grid = &world.resource::<GridRes>().0;
         let p = &world.resource::<SharedCells>().press;

@@ -1,6 +1,7 @@
 //! Analysis of a run against its exact solution: the scene's `[analysis]` table selects one.
 //! An analysis is called at the start and after every step, and at the end returns the
-//! scene's metrics for `summary.json`.
+//! scene's metrics for `summary.json`. What it has observed so far travels in a checkpoint
+//! ([`Analysis::save_state`]), so the metrics of a restarted run cover the whole run.
 
 pub mod coupled;
 pub mod cylinder;
@@ -9,6 +10,8 @@ pub mod ice;
 use bevy_ecs::world::World;
 use mpmice_engine::error::SceneError;
 use mpmice_engine::scene::Scene;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
 pub mod mpm;
@@ -26,6 +29,26 @@ pub trait Analysis: Send {
     fn write_files(&self, _dir: &std::path::Path) -> std::io::Result<()> {
         Ok(())
     }
+    /// What the analysis has observed so far, as the bytes a checkpoint carries (see
+    /// [`encode_state`]); `None` (the default) if it cannot be carried, and then a restart's
+    /// metrics cover only the steps after it (`summary.json`'s `span` says so).
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Put back what [`Analysis::save_state`] returned.
+    fn restore_state(&mut self, _bytes: &[u8]) -> Result<(), String> {
+        Err("this analysis keeps no state to restore".into())
+    }
+}
+
+/// The bytes of an analysis' running state (MessagePack: floats exact, ±∞ and NaN kept).
+pub fn encode_state<T: Serialize>(state: &T) -> Option<Vec<u8>> {
+    rmp_serde::to_vec(state).ok()
+}
+
+/// The running state [`encode_state`] wrote.
+pub fn decode_state<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
+    rmp_serde::from_slice(bytes).map_err(|e| format!("analysis state: {e}"))
 }
 
 /// Build the analysis named by `scene.analysis.type`, if any.

@@ -80,6 +80,19 @@ impl VibratingBar {
 }
 
 impl Analysis for VibratingBar {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(&self.next, &self.sum_sq, &self.count, &self.max_err))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (next, sum_sq, count, max_err): (usize, f64, usize, f64) = super::decode_state(bytes)?;
+        self.next = next;
+        self.sum_sq = sum_sq;
+        self.count = count;
+        self.max_err = max_err;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let t = world.resource::<SimClock>().time;
         let due = self.next as f64 * self.end_time / self.p.samples as f64;
@@ -186,6 +199,44 @@ impl CollidingDisks {
 }
 
 impl Analysis for CollidingDisks {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            &self.in_a,
+            &self.e0,
+            &self.e_last,
+            &self.max_energy_dev,
+            &self.min_gap,
+            &self.t_min_gap,
+            &self.v_a0,
+            &self.last,
+            &self.dx,
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (in_a, e0, e_last, max_energy_dev, min_gap, t_min_gap, v_a0, last, dx): (
+            Vec<bool>,
+            f64,
+            f64,
+            f64,
+            f64,
+            f64,
+            DVec3,
+            Option<(DVec3, DVec3, DVec3, DVec3)>,
+            f64,
+        ) = super::decode_state(bytes)?;
+        self.in_a = in_a;
+        self.e0 = e0;
+        self.e_last = e_last;
+        self.max_energy_dev = max_energy_dev;
+        self.min_gap = min_gap;
+        self.t_min_gap = t_min_gap;
+        self.v_a0 = v_a0;
+        self.last = last;
+        self.dx = dx;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let t = world.resource::<SimClock>().time;
         let Some(p) = particles(world).into_iter().next() else {
@@ -258,6 +309,35 @@ impl SolidHealth {
 }
 
 impl Analysis for SolidHealth {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            &self.m0,
+            &self.m_last,
+            &self.min_j,
+            &self.max_speed,
+            &self.max_grid_mass_error,
+            &self.started,
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (m0, m_last, min_j, max_speed, max_grid_mass_error, started): (
+            f64,
+            f64,
+            f64,
+            f64,
+            f64,
+            bool,
+        ) = super::decode_state(bytes)?;
+        self.m0 = m0;
+        self.m_last = m_last;
+        self.min_j = min_j;
+        self.max_speed = max_speed;
+        self.max_grid_mass_error = max_grid_mass_error;
+        self.started = started;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let mut m = 0.0;
         for e in world.iter_entities() {

@@ -128,6 +128,15 @@ impl RiemannTube {
 impl Analysis for RiemannTube {
     fn observe(&mut self, _world: &World) {}
 
+    /// Nothing observed before the end: the state is empty.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&())
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        super::decode_state::<()>(bytes)
+    }
+
     fn finish(&mut self, world: &World) -> Map<String, Value> {
         let grid = &world.resource::<GridRes>().0;
         let t = world.resource::<SimClock>().time;
@@ -253,6 +262,7 @@ impl Analysis for RiemannTube {
 }
 
 /// State of the previous observation of [`ExchangeRelaxation`].
+#[derive(serde::Serialize, serde::Deserialize)]
 struct Previous {
     /// Per interior cell: velocity gap u_1 − u_2 and temperature gap T_1 − T_2.
     du: Vec<f64>,
@@ -410,6 +420,44 @@ impl ExchangeRelaxation {
 }
 
 impl Analysis for ExchangeRelaxation {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            &self.prev,
+            &self.du0,
+            &self.dtemp0,
+            &self.err_u,
+            &self.err_t,
+            &self.overshoot,
+            &self.totals0,
+            &self.steps,
+            &self.equilibration_failures,
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (prev, du0, dtemp0, err_u, err_t, overshoot, totals0, steps, equilibration_failures): (
+            Option<Previous>,
+            f64,
+            f64,
+            f64,
+            f64,
+            f64,
+            Option<(f64, f64, f64, f64)>,
+            u64,
+            usize,
+        ) = super::decode_state(bytes)?;
+        self.prev = prev;
+        self.du0 = du0;
+        self.dtemp0 = dtemp0;
+        self.err_u = err_u;
+        self.err_t = err_t;
+        self.overshoot = overshoot;
+        self.totals0 = totals0;
+        self.steps = steps;
+        self.equilibration_failures = equilibration_failures;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         if fluids(world).len() != 2 {
             return;
