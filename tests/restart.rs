@@ -152,3 +152,36 @@ fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants
     assert_eq!(straight.span["metrics_from_step"], 0);
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// Every built-in scene's analysis carries its state: after a few observed steps, a fresh
+/// analysis given the saved state saves the same bytes and reports the same metrics.
+#[test]
+fn every_builtin_analysis_state_round_trips() {
+    for b in builtin::all() {
+        let scene = (b.make)();
+        if b.name.starts_with("bench-") {
+            continue; // no analysis; large grids
+        }
+        let Some(mut a) = mpmice_scenarios::analysis::make(&scene).unwrap() else {
+            continue;
+        };
+        let mut sim = mpmice_systems::setup::build(&scene, 2).unwrap();
+        a.observe(&sim.world);
+        for _ in 0..3 {
+            sim.step().unwrap();
+            a.observe(&sim.world);
+        }
+        let saved = a
+            .save_state()
+            .unwrap_or_else(|| panic!("{}: no state", b.name));
+        let mut fresh = mpmice_scenarios::analysis::make(&scene).unwrap().unwrap();
+        fresh.restore_state(&saved).unwrap();
+        assert!(fresh.save_state().unwrap() == saved, "{}", b.name);
+        assert_eq!(
+            serde_json::to_string(&fresh.finish(&sim.world)).unwrap(),
+            serde_json::to_string(&a.finish(&sim.world)).unwrap(),
+            "{}",
+            b.name
+        );
+    }
+}

@@ -198,6 +198,19 @@ impl CollidingDisks {
     }
 }
 
+/// What [`CollidingDisks`] has observed, as a checkpoint carries it.
+type DisksState = (
+    Vec<bool>,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    DVec3,
+    Option<(DVec3, DVec3, DVec3, DVec3)>,
+    f64,
+);
+
 impl Analysis for CollidingDisks {
     fn save_state(&self) -> Option<Vec<u8>> {
         super::encode_state(&(
@@ -214,17 +227,8 @@ impl Analysis for CollidingDisks {
     }
 
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let (in_a, e0, e_last, max_energy_dev, min_gap, t_min_gap, v_a0, last, dx): (
-            Vec<bool>,
-            f64,
-            f64,
-            f64,
-            f64,
-            f64,
-            DVec3,
-            Option<(DVec3, DVec3, DVec3, DVec3)>,
-            f64,
-        ) = super::decode_state(bytes)?;
+        let (in_a, e0, e_last, max_energy_dev, min_gap, t_min_gap, v_a0, last, dx): DisksState =
+            super::decode_state(bytes)?;
         self.in_a = in_a;
         self.e0 = e0;
         self.e_last = e_last;

@@ -419,6 +419,19 @@ impl ExchangeRelaxation {
     }
 }
 
+/// What [`ExchangeRelaxation`] has observed, as a checkpoint carries it.
+type RelaxationState = (
+    Option<Previous>,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    Option<(f64, f64, f64, f64)>,
+    u64,
+    usize,
+);
+
 impl Analysis for ExchangeRelaxation {
     fn save_state(&self) -> Option<Vec<u8>> {
         super::encode_state(&(
@@ -435,17 +448,7 @@ impl Analysis for ExchangeRelaxation {
     }
 
     fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let (prev, du0, dtemp0, err_u, err_t, overshoot, totals0, steps, equilibration_failures): (
-            Option<Previous>,
-            f64,
-            f64,
-            f64,
-            f64,
-            f64,
-            Option<(f64, f64, f64, f64)>,
-            u64,
-            usize,
-        ) = super::decode_state(bytes)?;
+        let (prev, du0, dtemp0, err_u, err_t, overshoot, totals0, steps, equilibration_failures): RelaxationState = super::decode_state(bytes)?;
         self.prev = prev;
         self.du0 = du0;
         self.dtemp0 = dtemp0;
