@@ -283,12 +283,19 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     if let Some(b) = &run.bar {
         b.finish_and_clear();
     }
-    if let Some(e) = run.error.take() {
-        return Err(RunError::Io(e));
-    }
-    let status = run.finish(&mut sim, &result, stop, opts.checkpoint.is_some())?;
+    let finished = match run.error.take() {
+        Some(e) => Err(e),
+        None => run.finish(&mut sim, &result, stop, opts.checkpoint.is_some()),
+    };
+    let status = match &finished {
+        Ok(status) => status.clone(),
+        Err(e) => format!("failed: output: {e}"),
+    };
     summary = run.summary(&mut sim, &scene, &status);
-    run.write_summary(&summary)?;
+    // an output error still leaves a summary that says so, if it can be written
+    let written = run.write_summary(&summary);
+    finished?;
+    written?;
     Ok(summary)
 }
 

@@ -662,15 +662,22 @@ impl Analysis for Cylinder {
     }
 
     fn write_files(&self, dir: &Path) -> std::io::Result<()> {
-        mpmice_engine::io::write_atomic(&dir.join("sigma_profile.csv"), profile_csv(&self.rows))?;
         let title = format!(
             "σ_r, σ_θ along the row nearest y = 0 against Lamé (P = {:.4} MPa)",
             self.pressure * 1e-6
         );
-        mpmice_engine::io::write_atomic(
-            &dir.join("sigma_profile.svg"),
-            profile_svg(&self.rows, &self.spec, self.pressure, &title),
-        )
+        let files = [
+            ("sigma_profile.csv", profile_csv(&self.rows)),
+            (
+                "sigma_profile.svg",
+                profile_svg(&self.rows, &self.spec, self.pressure, &title),
+            ),
+        ];
+        for (name, text) in files {
+            let path = dir.join(name);
+            crate::output::at_path(&path, mpmice_engine::io::write_atomic(&path, text))?;
+        }
+        Ok(())
     }
 }
 
