@@ -17,7 +17,7 @@ use crate::output::{FrameWriter, at_path};
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpmice_engine::components::SharedCells;
-use mpmice_engine::error::{SceneError, SceneErrors};
+use mpmice_engine::error::{RunFailure, SceneError, SceneErrors};
 use mpmice_engine::io::checkpoint;
 use mpmice_engine::io::vtk::PvdEntry;
 use mpmice_engine::resources::{GridRes, SimClock, TimeStepControl};
@@ -28,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use thiserror::Error;
 
@@ -231,54 +232,18 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
     mpmice_systems::setup::check_fixed_time_step(&scene, &opts.models)?;
     let checkpoint_path = prepare_output(&scene, opts)?;
-    let scene_toml = scene.to_toml();
     let driver = match &opts.restart {
-        Some(path) => checkpoint::restore_with(&mut sim.world, &scene_toml, path)
-            .map_err(RunError::Restart)?,
-        None => Vec::new(),
+        Some(path) => {
+            let bytes = checkpoint::restore_with(&mut sim.world, &scene.to_toml(), path)
+                .map_err(RunError::Restart)?;
+            decode_driver(&bytes, path)?
+        }
+        None => None,
     };
-    let driver = decode_driver(&driver, opts.restart.as_deref())?;
-    let restarted = opts.restart.is_some();
     let mut run = RunLoop::new(&scene, &mut sim, opts, driver, analysis, checkpoint_path)?;
-    let mut summary = run.summary(&mut sim, &scene, "running");
-    run.write_summary(&summary)?;
-    if !restarted {
-        run.frame(&mut sim.world)?;
-    }
-    if let Some(a) = run.analysis.as_mut()
-        && !run.analysis_restored
-    {
-        // (a restored analysis has observed this state already)
-        a.observe(&sim.world);
-    }
-
-    let start_step = sim.clock().step;
-    let max_steps = opts.max_steps;
-    let mut stop = Stop::None;
-    let io_failed = std::sync::atomic::AtomicBool::new(false);
+    run.start(&mut sim, &scene, opts.restart.is_some())?;
     let t0 = Instant::now();
-    let result = {
-        let (stop, io_failed, run) = (&mut stop, &io_failed, &mut run);
-        sim.run_while(
-            |w| {
-                let c = w.resource::<SimClock>();
-                let more = c.time < c.end_time * (1.0 - 1e-12)
-                    && !io_failed.load(std::sync::atomic::Ordering::Relaxed);
-                if more && max_steps.is_some_and(|m| c.step - start_step >= m) {
-                    *stop = Stop::MaxSteps;
-                } else if more && crate::signals::received().is_some() {
-                    *stop = Stop::Signal;
-                }
-                more && matches!(stop, Stop::None)
-            },
-            |w| {
-                if let Err(e) = run.after_step(w) {
-                    run.error = Some(e);
-                    io_failed.store(true, std::sync::atomic::Ordering::Relaxed);
-                }
-            },
-        )
-    };
+    let (result, stop) = step_loop(&mut sim, &mut run, opts.max_steps);
     run.wall = t0.elapsed().as_secs_f64();
     if let Some(b) = &run.bar {
         b.finish_and_clear();
@@ -291,7 +256,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
         Ok(status) => status.clone(),
         Err(e) => format!("failed: output: {e}"),
     };
-    summary = run.summary(&mut sim, &scene, &status);
+    let summary = run.summary(&mut sim, &scene, &status);
     // an output error still leaves a summary that says so, if it can be written
     let written = run.write_summary(&summary);
     finished?;
@@ -299,23 +264,56 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     Ok(summary)
 }
 
+/// Step until the end time, `max_steps` more steps, a signal, an output error or a failure.
+fn step_loop(
+    sim: &mut mpmice_engine::sim::Simulation,
+    run: &mut RunLoop,
+    max_steps: Option<u64>,
+) -> (Result<(), RunFailure>, Option<EarlyStop>) {
+    let start_step = sim.clock().step;
+    let mut stop = None;
+    let io_failed = AtomicBool::new(false);
+    let result = sim.run_while(
+        |w| {
+            let c = w.resource::<SimClock>();
+            let more = c.time < c.end_time * (1.0 - 1e-12) && !io_failed.load(Ordering::Relaxed);
+            if more && max_steps.is_some_and(|m| c.step - start_step >= m) {
+                stop = Some(EarlyStop::MaxSteps);
+            } else if more && crate::signals::received().is_some() {
+                stop = Some(EarlyStop::Signal);
+            }
+            more && stop.is_none()
+        },
+        |w| {
+            if let Err(e) = run.after_step(w) {
+                run.error = Some(e);
+                io_failed.store(true, Ordering::Relaxed);
+            }
+        },
+    );
+    (result, stop)
+}
+
 /// The driver's block of a checkpoint (`None`: a checkpoint written without one, e.g. by
 /// `checkpoint::save`).
-fn decode_driver(bytes: &[u8], path: Option<&Path>) -> Result<Option<DriverState>, RunError> {
+fn decode_driver(bytes: &[u8], path: &Path) -> Result<Option<DriverState>, RunError> {
     if bytes.is_empty() {
         return Ok(None);
     }
     rmp_serde::from_slice(bytes).map(Some).map_err(|e| {
-        let path = path.map(|p| p.display().to_string()).unwrap_or_default();
-        RunError::Restart(format!("checkpoint {path}: the run driver's block: {e}"))
+        RunError::Restart(format!(
+            "checkpoint {}: the run driver's block: {e}",
+            path.display()
+        ))
     })
 }
 
 /// Why the step loop stopped before the end time.
 #[derive(Clone, Copy, PartialEq)]
-enum Stop {
-    None,
+enum EarlyStop {
+    /// `max_steps` steps were taken.
     MaxSteps,
+    /// SIGINT or SIGTERM.
     Signal,
 }
 
@@ -479,6 +477,28 @@ impl RunLoop {
         Ok(run)
     }
 
+    /// Before the first step: `summary.json` with status `"running"`, the initial frame (not
+    /// on a restart: the checkpoint's state is a frame already) and the first observation.
+    fn start(
+        &mut self,
+        sim: &mut mpmice_engine::sim::Simulation,
+        scene: &Scene,
+        restarted: bool,
+    ) -> std::io::Result<()> {
+        let summary = self.summary(sim, scene, "running");
+        self.write_summary(&summary)?;
+        if !restarted {
+            self.frame(&mut sim.world)?;
+        }
+        if let Some(a) = self.analysis.as_mut()
+            && !self.analysis_restored
+        {
+            // (a restored analysis has observed this state already)
+            a.observe(&sim.world);
+        }
+        Ok(())
+    }
+
     /// Observe, write the frame and checkpoint due after a step, report progress.
     fn after_step(&mut self, w: &mut World) -> std::io::Result<()> {
         if let Some(a) = self.analysis.as_mut() {
@@ -549,20 +569,21 @@ impl RunLoop {
     fn finish(
         &mut self,
         sim: &mut mpmice_engine::sim::Simulation,
-        result: &Result<(), mpmice_engine::error::RunFailure>,
-        stop: Stop,
+        result: &Result<(), RunFailure>,
+        stop: Option<EarlyStop>,
         final_checkpoint: bool,
     ) -> std::io::Result<String> {
         let step = sim.clock().step;
         match result {
             Ok(()) => {
-                if stop != Stop::None && self.last_frame_step != Some(step) {
+                if stop.is_some() && self.last_frame_step != Some(step) {
                     self.frame(&mut sim.world)?;
                 }
-                if final_checkpoint || stop == Stop::Signal {
+                let interrupted = stop == Some(EarlyStop::Signal);
+                if final_checkpoint || interrupted {
                     self.checkpoint(&mut sim.world)?;
                 }
-                Ok(if stop == Stop::Signal {
+                Ok(if interrupted {
                     INTERRUPTED.to_string()
                 } else {
                     "ok".to_string()
