@@ -224,6 +224,34 @@ struct DriverState {
     analysis: Option<Vec<u8>>,
 }
 
+impl DriverState {
+    /// The state a run starts from: the checkpoint's `driver` block (its `.pvd` limited to the
+    /// frames `out_dir` holds, for a restart into another directory), or a fresh one at the
+    /// simulation's current state.
+    fn resumed(
+        driver: Option<DriverState>,
+        out_dir: Option<&Path>,
+        sim: &mut mpmice_engine::sim::Simulation,
+        frame_dt: f64,
+    ) -> Self {
+        if let Some(mut d) = driver {
+            if let Some(dir) = out_dir {
+                d.pvd.retain(|e| dir.join(&e.file).exists());
+            }
+            return d;
+        }
+        let clock = sim.clock().clone();
+        DriverState {
+            next_frame: clock.time + frame_dt,
+            next_checkpoint_time: clock.time,
+            totals0: invariants::totals(&mut sim.world),
+            start_step: clock.step,
+            start_time: clock.time,
+            ..Default::default()
+        }
+    }
+}
+
 /// Run `scene` (after `opts.overrides`) to its end time.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let scene = scene.with_overrides(&opts.overrides)?;
@@ -413,23 +441,7 @@ impl RunLoop {
             f64::INFINITY
         };
         let clock = sim.clock().clone();
-        let state = match driver {
-            Some(mut d) => {
-                // restarted into another directory: list only the earlier frames it holds
-                if let Some(dir) = &opts.out_dir {
-                    d.pvd.retain(|e| dir.join(&e.file).exists());
-                }
-                d
-            }
-            None => DriverState {
-                next_frame: clock.time + frame_dt,
-                next_checkpoint_time: clock.time,
-                totals0: invariants::totals(&mut sim.world),
-                start_step: clock.step,
-                start_time: clock.time,
-                ..Default::default()
-            },
-        };
+        let state = DriverState::resumed(driver, opts.out_dir.as_deref(), sim, frame_dt);
         let analysis_restored = match (analysis.as_mut(), &state.analysis) {
             (Some(a), Some(bytes)) => {
                 a.restore_state(bytes).map_err(RunError::Restart)?;
@@ -467,7 +479,7 @@ impl RunLoop {
             last_log: Instant::now(),
             wall: 0.0,
         };
-        if let CheckpointEvery::Time(t) = run.every.unwrap_or(CheckpointEvery::Steps(1)) {
+        if let Some(CheckpointEvery::Time(t)) = run.every {
             advance_past(&mut run.state.next_checkpoint_time, t, clock.time);
         }
         if opts.restart.is_some() {
@@ -478,7 +490,8 @@ impl RunLoop {
     }
 
     /// Before the first step: `summary.json` with status `"running"`, the initial frame (not
-    /// on a restart: the checkpoint's state is a frame already) and the first observation.
+    /// on a restart, which continues the frames of the run it restarts) and the first
+    /// observation.
     fn start(
         &mut self,
         sim: &mut mpmice_engine::sim::Simulation,
