@@ -8,6 +8,7 @@
 //! * [`analysis`]: accuracy metrics against exact solutions.
 //! * [`runner`]: the run loop, output, `summary.json`.
 //! * [`study`]: accuracy against cost over resolutions.
+//! * [`signals`]: SIGINT/SIGTERM stop a run cleanly.
 //! * [`cli`]: the command line.
 #![warn(missing_docs)]
 
@@ -21,5 +22,6 @@ pub mod output;
 pub mod plot;
 pub mod runner;
 pub mod scenes;
+pub mod signals;
 pub mod study;
 pub mod watch;

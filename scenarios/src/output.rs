@@ -1,6 +1,7 @@
 //! Writing one output frame of a run: a `.vtp` per solid material (particles) and one `.vti`
 //! with the cell fields of every material plus the shared pressure, indexed by a `.pvd`
-//! time series that ParaView opens directly.
+//! time series that ParaView opens directly. Each file is written atomically (temporary file
+//! in the same directory, then renamed), so a run stopped at any point leaves complete files.
 //!
 //! A solid of a coupled scene has its own cell fields (step 1 of the paper's step: its dual
 //! representation on the grid). In an MPM-only scene no system computes them, so a frame bins
@@ -38,6 +39,20 @@ impl FrameWriter {
             entries: Vec::new(),
             frames: 0,
         })
+    }
+
+    /// Writer into `dir` that continues a run restarted from a checkpoint: `frames` frames
+    /// were written before it, and `entries` are the `.pvd` entries of those frames.
+    pub fn resume(dir: &Path, frames: usize, entries: Vec<PvdEntry>) -> io::Result<Self> {
+        let mut w = Self::new(dir)?;
+        w.frames = frames;
+        w.entries = entries;
+        Ok(w)
+    }
+
+    /// The `.pvd` entries of the frames written so far.
+    pub fn entries(&self) -> &[PvdEntry] {
+        &self.entries
     }
 
     /// Write the current state as frame `self.frames` (or with a custom `tag`).

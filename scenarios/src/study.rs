@@ -57,15 +57,43 @@ pub fn fit_order(points: &[(f64, f64)]) -> (f64, Vec<f64>) {
     (-sxy / sxx, pairwise)
 }
 
+/// Why a study stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StudyError {
+    /// Bad input: a `--vary` that is not `key=v1,v2`, a bad override or resolution, a
+    /// metric the scene does not report or that is not a number (exit code 2).
+    Input(String),
+    /// A run of the study failed (exit code 1).
+    Failed(String),
+}
+
+impl StudyError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            StudyError::Input(_) => 2,
+            StudyError::Failed(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for StudyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StudyError::Input(m) | StudyError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
 /// The variants of a study: the cartesian product of every `--vary key=v1,v2,...`, in the
 /// order given (the last key varies fastest). Each is a label and its `--set` overrides.
-pub fn variant_product(varies: &[String]) -> Result<Vec<(String, Vec<String>)>, String> {
+pub fn variant_product(varies: &[String]) -> Result<Vec<(String, Vec<String>)>, StudyError> {
     let mut product: Vec<(String, Vec<String>)> = vec![(String::new(), Vec::new())];
     for v in varies {
         let (key, values) = v
             .split_once('=')
             .filter(|(k, vals)| !k.is_empty() && !vals.is_empty())
-            .ok_or_else(|| format!("--vary `{v}`: expected KEY=V1,V2,..."))?;
+            .ok_or_else(|| StudyError::Input(format!("--vary `{v}`: expected KEY=V1,V2,...")))?;
         let mut next = Vec::new();
         for (label, sets) in &product {
             for val in values.split(',') {
@@ -94,7 +122,7 @@ pub fn run_study(
     metric: &str,
     varies: &[String],
     threads: usize,
-) -> Result<Vec<StudyPoint>, String> {
+) -> Result<Vec<StudyPoint>, StudyError> {
     let variant_sets = variant_product(varies)?;
     let total = variant_sets.len() * resolutions.len();
     let started = std::time::Instant::now();
@@ -113,9 +141,18 @@ pub fn run_study(
             let name = if label.is_empty() { "" } else { label.as_str() };
             eprintln!("[{k}/{total}] {name} resolution {res}: running");
             let own_peak = reset_peak_memory();
-            let s = runner::run(scene, &opts).map_err(|e| e.to_string())?;
+            let s = runner::run(scene, &opts).map_err(|e| {
+                let message = format!("{label} resolution {res}: {e}");
+                match e.exit_code() {
+                    2 => StudyError::Input(message),
+                    _ => StudyError::Failed(message),
+                }
+            })?;
             if !s.ok() {
-                return Err(format!("{label} resolution {res}: {}", s.status));
+                return Err(StudyError::Failed(format!(
+                    "{label} resolution {res}: {}",
+                    s.status
+                )));
             }
             let error = metric_value(&s, metric)?;
             let peak_memory_mb = peak_memory().map(|b| b as f64 / (1024.0 * 1024.0));
@@ -143,7 +180,7 @@ pub fn run_study(
 
 /// The study's metric from a run's summary: a number, or an error that says whether the
 /// metric is missing or not numeric.
-fn metric_value(s: &runner::Summary, metric: &str) -> Result<f64, String> {
+fn metric_value(s: &runner::Summary, metric: &str) -> Result<f64, StudyError> {
     let numeric: Vec<&String> = s
         .metrics
         .iter()
@@ -152,15 +189,15 @@ fn metric_value(s: &runner::Summary, metric: &str) -> Result<f64, String> {
         .collect();
     match s.metrics.get(metric) {
         Some(v) => v.as_f64().ok_or_else(|| {
-            format!(
-                "metric `{metric}` of scene `{}` is not numeric (it is {v}); numeric metrics: {numeric:?}",
+            StudyError::Input(format!(
+                "--metric: metric `{metric}` of scene `{}` is not numeric (it is {v}); numeric metrics: {numeric:?}",
                 s.scenario
-            )
+            ))
         }),
-        None => Err(format!(
-            "scene `{}` has no metric `{metric}`; numeric metrics: {numeric:?}",
+        None => Err(StudyError::Input(format!(
+            "--metric: scene `{}` has no metric `{metric}`; numeric metrics: {numeric:?}",
             s.scenario
-        )),
+        ))),
     }
 }
 

@@ -20,9 +20,8 @@ use base64::engine::general_purpose::STANDARD;
 use base64::write::EncoderWriter;
 use std::borrow::Cow;
 use std::fmt::Write as _;
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::io::{self, Write};
+use std::path::Path;
 
 /// One named data array: `components` values per tuple, stored flat.
 pub struct DataArray<'a> {
@@ -161,39 +160,10 @@ fn header(kind: &str) -> String {
     )
 }
 
-/// Write a file atomically: `body` writes into a buffered temporary file next to `path`,
-/// which is flushed, synced and renamed to `path` only if `body` succeeds.
-pub fn write_atomically(
-    path: &Path,
-    body: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
-) -> io::Result<()> {
-    let tmp = temporary_path(path);
-    let result = (|| {
-        let mut out = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
-        body(&mut out)?;
-        let file = out.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
-/// `dir/.name.tmp` for `dir/name`: hidden, in the same directory (so the rename is atomic).
-fn temporary_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp"))
-}
-
 /// Write particles as PolyData vertices.
 pub fn write_vtp(path: &Path, points: &[glam::DVec3], arrays: &[DataArray]) -> io::Result<()> {
     let n = points.len();
-    write_atomically(path, |out| {
+    super::write_atomic_with(path, |out| {
         out.write_all(header("PolyData").as_bytes())?;
         writeln!(
             out,
@@ -233,7 +203,7 @@ pub fn write_vti(
     arrays: &[DataArray],
 ) -> io::Result<()> {
     let ext = format!("0 {} 0 {} 0 {}", cells[0], cells[1], cells[2]);
-    write_atomically(path, |out| {
+    super::write_atomic_with(path, |out| {
         out.write_all(header("ImageData").as_bytes())?;
         writeln!(
             out,
@@ -248,6 +218,7 @@ pub fn write_vti(
 }
 
 /// One entry of a `.pvd` collection.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PvdEntry {
     /// Simulated time (s).
     pub time: f64,
@@ -272,7 +243,7 @@ pub fn write_pvd(path: &Path, entries: &[PvdEntry]) -> io::Result<()> {
         );
     }
     s.push_str("</Collection>\n</VTKFile>\n");
-    write_atomically(path, |out| out.write_all(s.as_bytes()))
+    super::write_atomic_with(path, |out| out.write_all(s.as_bytes()))
 }
 
 /// Standard base64 (RFC 4648) with padding.
@@ -364,15 +335,15 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mpmice-vtk-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("frame.vtp");
-        let r = write_atomically(&path, |out| {
+        let r = super::super::write_atomic_with(&path, |out| {
             out.write_all(b"<?xml")?;
             Err(io::Error::other("disk full"))
         });
         assert!(r.is_err());
-        assert!(!path.exists() && !temporary_path(&path).exists());
-        write_atomically(&path, |out| out.write_all(b"done")).unwrap();
+        assert!(!path.exists() && !super::super::temporary_path(&path).exists());
+        super::super::write_atomic_with(&path, |out| out.write_all(b"done")).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"done");
-        assert!(!temporary_path(&path).exists());
+        assert!(!super::super::temporary_path(&path).exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

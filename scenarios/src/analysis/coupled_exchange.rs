@@ -34,7 +34,7 @@ use mpmice_engine::scene::Scene;
 use mpmice_systems::eos::MaterialEos;
 use mpmice_systems::ice::equilibrium::{EquilibriumCell, equilibrate};
 use mpmice_systems::models::ModelRegistry;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 
 #[derive(Deserialize)]
@@ -55,6 +55,7 @@ enum Kind {
 }
 
 /// One observation of the window cells.
+#[derive(Serialize, Deserialize)]
 struct State {
     /// Per window cell: (q_s, q_g) — velocity along x or temperature.
     q: Vec<[f64; 2]>,
@@ -267,6 +268,38 @@ fn spread(x: impl Iterator<Item = f64>) -> f64 {
 }
 
 impl Analysis for SolidGasRelaxation {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            (&self.first, &self.prev),
+            (self.err, self.overshoot, self.monotone, self.bound),
+            (
+                self.gap_spread,
+                self.press_spread,
+                self.steps,
+                self.failures,
+            ),
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        type Saved = (
+            (Option<State>, Option<State>),
+            (f64, f64, f64, f64),
+            (f64, f64, u64, usize),
+        );
+        let ((first, prev), (err, overshoot, monotone, bound), (gap, press, steps, failures)): Saved =
+            super::decode_state(bytes)?;
+        (self.first, self.prev) = (first, prev);
+        (self.err, self.overshoot, self.monotone, self.bound) = (err, overshoot, monotone, bound);
+        (
+            self.gap_spread,
+            self.press_spread,
+            self.steps,
+            self.failures,
+        ) = (gap, press, steps, failures);
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let Some(now) = self.observe_state(world) else {
             return;
@@ -467,6 +500,32 @@ impl UniformTranslation {
 }
 
 impl Analysis for UniformTranslation {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(
+            (self.p0, self.x0, &self.start),
+            (self.particle_err, self.cell_err, self.press_err),
+            (self.press_err_at, self.press_err_fluid),
+        ))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        type Saved = (
+            (
+                Option<f64>,
+                Option<glam::DVec3>,
+                Option<(Vec<f64>, glam::DVec3)>,
+            ),
+            (f64, f64, f64),
+            ((f64, f64), f64),
+        );
+        let ((p0, x0, start), (particle, cell, press), (press_at, press_fluid)): Saved =
+            super::decode_state(bytes)?;
+        (self.p0, self.x0, self.start) = (p0, x0, start);
+        (self.particle_err, self.cell_err, self.press_err) = (particle, cell, press);
+        (self.press_err_at, self.press_err_fluid) = (press_at, press_fluid);
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let Some(grid) = world.get_resource::<GridRes>() else {
             return;
@@ -663,6 +722,17 @@ impl AdiabaticCompression {
 }
 
 impl Analysis for AdiabaticCompression {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(self.initial, self.last, self.t_err, self.p_err))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        type Saved = (Option<(f64, f64, f64, f64)>, (f64, f64, f64, f64), f64, f64);
+        let (initial, last, t_err, p_err): Saved = super::decode_state(bytes)?;
+        (self.initial, self.last, self.t_err, self.p_err) = (initial, last, t_err, p_err);
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         let Some(now) = self.state(world) else {
             return;

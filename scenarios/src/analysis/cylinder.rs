@@ -307,7 +307,7 @@ pub fn solid_metrics(
 }
 
 /// One particle of the σ(r) profile.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, Deserialize)]
 pub struct ProfileRow {
     /// Current radius (m).
     pub r: f64,
@@ -485,6 +485,19 @@ impl Cylinder {
 }
 
 impl Analysis for Cylinder {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        super::encode_state(&(&self.window_start_error, &self.rows, &self.pressure))
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let (window_start_error, rows, pressure): (Option<(f64, f64)>, Vec<ProfileRow>, f64) =
+            super::decode_state(bytes)?;
+        self.window_start_error = window_start_error;
+        self.rows = rows;
+        self.pressure = pressure;
+        Ok(())
+    }
+
     fn observe(&mut self, world: &World) {
         if self.window_start_error.is_some() {
             return;
@@ -531,15 +544,22 @@ impl Analysis for Cylinder {
     }
 
     fn write_files(&self, dir: &Path) -> std::io::Result<()> {
-        std::fs::write(dir.join("sigma_profile.csv"), profile_csv(&self.rows))?;
         let title = format!(
             "σ_r, σ_θ along the row nearest y = 0 against Lamé (P = {:.4} MPa)",
             self.pressure * 1e-6
         );
-        std::fs::write(
-            dir.join("sigma_profile.svg"),
-            profile_svg(&self.rows, &self.spec, self.pressure, &title),
-        )
+        let files = [
+            ("sigma_profile.csv", profile_csv(&self.rows)),
+            (
+                "sigma_profile.svg",
+                profile_svg(&self.rows, &self.spec, self.pressure, &title),
+            ),
+        ];
+        for (name, text) in files {
+            let path = dir.join(name);
+            crate::output::at_path(&path, mpmice_engine::io::write_atomic(&path, text))?;
+        }
+        Ok(())
     }
 }
 
