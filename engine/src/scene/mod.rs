@@ -69,6 +69,13 @@ pub struct Scene {
     /// default (no wave crosses an unresolved axis).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub cfl_all_axes: bool,
+    /// Coefficient C_q ≥ 0 of the fluids' compressive artificial viscosity: each face where
+    /// the two cells approach each other at Δu < 0 gets q_f = C_q ρ_f (Δu/2)² added to its
+    /// face pressure (ICE step 6). C_q = (γ + 1)/2 gives the strong-shock pressure of two cold
+    /// streams colliding at ±Δu/2, so a cold gas driven into a wall is stopped by the shock
+    /// at once rather than piling up in the wall cell. 0 (the default): none.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub artificial_viscosity: f64,
     /// The physical effects simulated; only their systems are scheduled.
     pub effects: Vec<Effect>,
     /// Gravity (m/s²); used only with the `gravity` effect.
@@ -109,6 +116,9 @@ fn format_version() -> u32 {
 }
 fn one() -> f64 {
     1.0
+}
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 fn two_u8() -> u8 {
     2
@@ -629,6 +639,7 @@ impl Scene {
             fixed_dt_resolution: None,
             max_dt: None,
             cfl_all_axes: false,
+            artificial_viscosity: 0.0,
             effects,
             gravity: [0.0; 3],
             damping: 0.0,

@@ -51,6 +51,15 @@ impl Scene {
         if !(self.cfl > 0.0 && self.cfl < 1.0) {
             bad("cfl".into(), format!("must be in (0, 1), got {}", self.cfl));
         }
+        if !(self.artificial_viscosity >= 0.0 && self.artificial_viscosity.is_finite()) {
+            bad(
+                "artificial_viscosity".into(),
+                format!(
+                    "must be a finite C_q ≥ 0, got {}",
+                    self.artificial_viscosity
+                ),
+            );
+        }
         if !(1..=2).contains(&self.advection_order) {
             bad(
                 "advection_order".into(),

@@ -101,6 +101,9 @@ pub struct IceConfig {
     /// Per material, when every material is an ideal gas: the constants of the closed-form
     /// equilibration (step 2). `None` if any material has another EOS.
     pub ideal_gas_constants: Option<Vec<IdealGasConstants>>,
+    /// Coefficient C_q of the compressive artificial viscosity of the face pressures
+    /// (0: none; see [`super::pressure::artificial_viscosity`]).
+    pub artificial_viscosity: f64,
 }
 
 /// Constants of one ideal gas for the closed-form equilibration of step 2.
@@ -121,6 +124,10 @@ pub struct IceWork {
     pub sum_kappa: Vec<f64>,
     /// Σ_m ρ̄_m = Σ_m M_m/V (kg/m³), step 2.
     pub sum_rho: Vec<f64>,
+    /// Per axis, the compressive artificial viscosity q_f (Pa) of each face (indexed by its
+    /// upper-side cell, as the face velocities), step 5; added to step 6's face pressures.
+    /// Empty without it.
+    pub face_q: [Vec<f64>; 3],
 }
 
 /// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value

@@ -4,7 +4,8 @@
 //! only N > 1 with an exchange effect) and the Lagrangian specific volume (step 11).
 //! The face pressures of step 6 are formed in this pass too, per tile of cells from P and
 //! Σρ̄ ([`super::pressure::face_pressure`]): it is their only consumer, and a pass of their
-//! own cost a write and a re-read of D face arrays per step.
+//! own cost a write and a re-read of D face arrays per step. With the artificial viscosity,
+//! each face pressure gets its q_f of step 5 added (momentum and flux-form work alike).
 //!
 //! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]. The energy source is
 //!   built from the flux-form pressure work on the cell, W = −Δt Σ_faces ±P_f U_f A, which
@@ -166,6 +167,8 @@ fn lagrangian_pass(p: LagrangianPass) {
     let area = [0, 1, 2].map(|d| l.vol / l.dx[d]);
     let (sum_rho, sum_kappa) = (&work.sum_rho[..], &work.sum_kappa[..]);
     let press = &shared.press[..];
+    // the artificial viscosity of the faces per axis (empty arrays without it)
+    let face_q: [&[f64]; 3] = [0, 1, 2].map(|d| &work.face_q[d][..]);
     let del_press = &shared.del_press;
     let (k_mom, k_heat) = (&cfg.k_mom[..], &cfg.k_heat[..]);
     let mut inv_cv = [0.0; MAX_MATERIALS];
@@ -235,6 +238,7 @@ fn lagrangian_pass(p: LagrangianPass) {
         heat_power,
         heat_min_theta,
         press,
+        face_q,
         sum_rho,
         sum_kappa,
         del_press,
@@ -359,6 +363,9 @@ struct PassCtx<'a> {
     /// Cells where the heated material's θ exceeds this are heated.
     heat_min_theta: f64,
     press: &'a [f64],
+    /// Per axis, the artificial viscosity q_f of the faces (indexed by the upper cell), added
+    /// to step 6's face pressures; empty without it.
+    face_q: [&'a [f64]; 3],
     sum_rho: &'a [f64],
     sum_kappa: &'a [f64],
     del_press: &'a [f64],
@@ -394,6 +401,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
         heat_power,
         heat_min_theta,
         press,
+        face_q,
         sum_rho,
         sum_kappa,
         del_press,
@@ -402,7 +410,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     let heat_min_theta = *heat_min_theta;
     let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
-    let (press, sum_rho) = (*press, *sum_rho);
+    let (press, face_q, sum_rho) = (*press, *face_q, *sum_rho);
     let nm = if N > 0 { N } else { *n };
     // materials whose e(ρ, T) has a density term (p∞ ≠ 0)
     let mut density_energy = [false; MAX_MATERIALS];
@@ -461,6 +469,11 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 &press[hi..hi + n_t],
                 &sum_rho[mid..mid + n_t],
                 &sum_rho[hi..hi + n_t],
+            );
+        }
+        if !face_q[0].is_empty() {
+            add_face_viscosity(
+                &mut pf_x, &mut pf_lo, &mut pf_hi, &face_q, base, n_t, dim, &stride,
             );
         }
         for ti in 0..n_t {
@@ -658,6 +671,35 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             }
         }
         t_start += n_t;
+    }
+}
+
+/// Step 6 with the artificial viscosity: q_f of each face of the tile's cells added to its
+/// face pressure (x faces shared along the row, the other axes' lower and upper faces).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn add_face_viscosity(
+    pf_x: &mut [f64; TILE + 1],
+    pf_lo: &mut [[f64; TILE]; 3],
+    pf_hi: &mut [[f64; TILE]; 3],
+    face_q: &[&[f64]; 3],
+    base: usize,
+    n_t: usize,
+    dim: usize,
+    stride: &[usize; 3],
+) {
+    for (p, q) in pf_x[..n_t + 1]
+        .iter_mut()
+        .zip(&face_q[0][base..base + n_t + 1])
+    {
+        *p += q;
+    }
+    for d in 1..dim {
+        let s = stride[d];
+        for ti in 0..n_t {
+            pf_lo[d][ti] += face_q[d][base + ti];
+            pf_hi[d][ti] += face_q[d][base + ti + s];
+        }
     }
 }
 

@@ -126,6 +126,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
     let heat = n_mat > 1 && effects.has(Effect::HeatExchange);
     let viscous =
         effects.has(Effect::Viscosity) && scene.materials.iter().any(|m| m.viscosity > 0.0);
+    let q_visc = scene.artificial_viscosity;
     let cfg = IceConfig {
         n_mat,
         eos,
@@ -159,11 +160,19 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             None
         },
         ideal_gas_constants,
+        artificial_viscosity: q_visc,
     };
     let n = grid.num_cells();
     b.world.insert_resource(IceWork {
         sum_kappa: vec![0.0; n],
         sum_rho: vec![0.0; n],
+        face_q: std::array::from_fn(|d| {
+            if q_visc > 0.0 && d < grid.dim {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            }
+        }),
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());

@@ -1,6 +1,9 @@
 //! The pressure of the ICE step: equilibration (step 2, paper Eq. 4), the pressure increment
 //! from the divergence of the volume-fraction fluxes (step 5) and the face pressure (step 6,
 //! formed inside the fused pass of steps 8–11, its only consumer: see [`face_pressure`]).
+//! With the scene's `artificial_viscosity` (C_q > 0), step 5 also forms the compressive
+//! artificial viscosity q_f of every face ([`artificial_viscosity`]), which step 6 adds to
+//! the face pressure: q_f = C_q ρ_f (Δu/2)² where the face's two cells approach each other.
 
 use super::MAX_MATERIALS;
 use super::bc::pressure_ghosts;
@@ -307,7 +310,7 @@ pub fn pressure_increment(
     cfg: Res<IceConfig>,
     grid: Res<GridRes>,
     clock: Res<SimClock>,
-    work: Res<IceWork>,
+    mut work: ResMut<IceWork>,
     bcs: Res<Boundaries>,
     flag: Res<HealthFlag>,
     mut shared: ResMut<SharedCells>,
@@ -323,7 +326,11 @@ pub fn pressure_increment(
         face[mat.index] = &fv.vel;
     }
     let n = cfg.n_mat;
-    let sum_kappa = &work.sum_kappa;
+    let IceWork {
+        sum_kappa,
+        sum_rho,
+        face_q,
+    } = &mut *work;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
     let SharedCells {
         press_eq,
@@ -386,6 +393,81 @@ pub fn pressure_increment(
         clamps.first_step.get_or_insert(clock.step);
     }
     pressure_ghosts(&l, &bcs.0, press_eq, press, del_press);
+    if cfg.artificial_viscosity > 0.0 {
+        let mut mass: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+        let mut vel: [&[glam::DVec3]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+        for (mat, cf, _) in q.iter() {
+            mass[mat.index] = &cf.mass;
+            vel[mat.index] = &cf.vel;
+        }
+        let cells = ViscosityCells {
+            n,
+            c_q: cfg.artificial_viscosity,
+            sum_rho,
+            mass,
+            vel,
+        };
+        for (d, fq) in face_q.iter_mut().enumerate().take(l.dim) {
+            artificial_viscosity(&l, d, &cells, fq);
+        }
+    }
+}
+
+/// What the artificial viscosity of step 5 reads: every material's cell mass and velocity
+/// (ghosts filled by the BCs) and Σρ̄.
+struct ViscosityCells<'a> {
+    n: usize,
+    c_q: f64,
+    sum_rho: &'a [f64],
+    mass: [&'a [f64]; MAX_MATERIALS],
+    vel: [&'a [glam::DVec3]; MAX_MATERIALS],
+}
+
+/// The mixture's velocity along axis `d` in cell `c`, Σ M u_d / Σ M.
+#[inline(always)]
+fn mixture_velocity(v: &ViscosityCells, c: usize, d: usize) -> f64 {
+    let (mut mom, mut mass) = (0.0, 0.0);
+    for m in 0..v.n {
+        mom += v.mass[m][c] * v.vel[m][c][d];
+        mass += v.mass[m][c];
+    }
+    mom / (mass + 1e-300)
+}
+
+/// The compressive artificial viscosity of the faces along axis `d` (step 5, for step 6):
+/// where the two cells of a face approach each other (their mixture velocities differ by
+/// Δu = u_R − u_L < 0), q_f = C_q ρ_f (Δu/2)², ρ_f the harmonic mean of their Σρ̄ (the
+/// von Neumann–Richtmyer quadratic form on the face). C_q = (γ + 1)/2 makes q_f the
+/// strong-shock pressure ρ (γ + 1)/2 w² of two cold streams colliding at ±w (w = |Δu|/2): a
+/// gas driven into a wall (whose ghost mirrors its velocity) is stopped by the shock pressure
+/// at once instead of piling up nearly isentropically in the wall cell. Added to the face
+/// pressure, q does work on the face's volume flux in step 8's flux-form energy, so the
+/// kinetic energy it removes returns as heat and total energy stays conserved. Smooth flow
+/// has |Δu| = O(Δx), so q = O(Δx²) there.
+fn artificial_viscosity(l: &Layout, d: usize, v: &ViscosityCells, face_q: &mut [f64]) {
+    let s = l.stride[d];
+    par_rows(
+        face_q,
+        l.len(),
+        l.row(),
+        MIN_LEN,
+        &|off, out: &mut [f64]| {
+            l.rows(off, out.len(), |start, j, k| {
+                let Some(range) = l.face_i(d, j, k) else {
+                    return;
+                };
+                for i in range {
+                    let hi = start + i;
+                    let lo = hi - s;
+                    let du = mixture_velocity(v, hi, d) - mixture_velocity(v, lo, d);
+                    let w = 0.5 * du.min(0.0);
+                    let (ra, rb) = (v.sum_rho[lo], v.sum_rho[hi]);
+                    let rho_f = 2.0 * ra * rb / (ra + rb + 1e-300);
+                    out[hi - off] = v.c_q * rho_f * w * w;
+                }
+            });
+        },
+    );
 }
 
 /// The face velocities and volume fractions of step 5.
