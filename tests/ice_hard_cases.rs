@@ -115,3 +115,97 @@ fn pressure_clamps_are_counted_and_reported() {
     assert_eq!(sod.invariant("pressure_clamped_cells"), 0.0);
     assert!(sod.invariants["pressure_clamped_first_step"].is_null());
 }
+
+/// Run a built-in scene at a resolution with overrides on 2 threads (no VTK frames).
+fn run_builtin(name: &str, resolution: usize, extra: &[&str]) -> mpmice_scenarios::runner::Summary {
+    let scene = (builtin::find(name).unwrap().make)();
+    let mut overrides = vec![format!("resolution={resolution}"), "output.frames=0".into()];
+    overrides.extend(extra.iter().map(|s| s.to_string()));
+    let s = run(
+        &scene,
+        &RunOptions {
+            threads: 2,
+            overrides,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(s.ok(), "{name} at {resolution} cells: {}", s.status);
+    assert_eq!(s.metric("nonfinite_cells"), 0.0, "{name} at {resolution}");
+    s
+}
+
+/// Cold gas driven into a reflecting wall (`wall-shock`): with the compressive artificial
+/// viscosity of the face pressures, the gas is stopped at the wall by the shock pressure at
+/// once, so the layer where the density departs from the exact ρ* = 6 by more than 2 % is
+/// the classic wall-heating cell (≤ 2 cells) at every resolution, i.e. it shrinks like h,
+/// and L1(ρ) falls at first order. Without it the wall cell's gas piles up nearly
+/// isentropically (ρ +35 %, T 0.74× exact) and the layer is ~15 cells at every resolution.
+#[test]
+fn wall_shock_layer_is_a_cell_or_two_and_shrinks_with_h() {
+    let (coarse, fine) = (
+        run_builtin("wall-shock", 100, &[]),
+        run_builtin("wall-shock", 200, &[]),
+    );
+    let layer = |s: &mpmice_scenarios::runner::Summary| s.metric("wall_layer_cells");
+    let width = |s: &mpmice_scenarios::runner::Summary| s.metric("wall_layer_width");
+    let (l1_c, l1_f) = (coarse.metric("l1_density"), fine.metric("l1_density"));
+    eprintln!(
+        "wall shock: layer {} / {} cells, peak error {:.3} / {:.3}, wall T ratio {:.3}, L1(ρ) {l1_c:.3e} / {l1_f:.3e}",
+        layer(&coarse),
+        layer(&fine),
+        coarse.metric("wall_peak_error"),
+        fine.metric("wall_peak_error"),
+        fine.metric("wall_cell_temperature_ratio"),
+    );
+    for s in [&coarse, &fine] {
+        assert!(layer(s) <= 2.0, "wall layer of {} cells", layer(s));
+        assert!(
+            s.metric("wall_peak_error") < 0.15,
+            "peak wall error {}",
+            s.metric("wall_peak_error")
+        );
+    }
+    assert!(width(&fine) <= 0.5 * width(&coarse) + 1e-12);
+    assert!(l1_c / l1_f > 1.8, "L1(ρ) {l1_c:e} → {l1_f:e}");
+    // the same run without the artificial viscosity: the layer is many cells wide
+    let off = run_builtin("wall-shock", 100, &["artificial_viscosity=0"]);
+    eprintln!(
+        "wall shock without artificial viscosity: layer {} cells, wall ρ error {:.3}",
+        layer(&off),
+        off.metric("wall_cell_density_error")
+    );
+    assert!(layer(&off) > 4.0 * layer(&coarse).max(1.0));
+}
+
+/// LeBlanc's tube (pressure ratio 1e9, density ratio 1e3): positive and finite, and the
+/// shock position error relative to its travel falls with resolution and is under 10 % at
+/// 400 cells.
+#[test]
+fn leblanc_shock_position_error_falls_with_h() {
+    let errs: Vec<f64> = [100, 200, 400]
+        .iter()
+        .map(|&n| run_builtin("leblanc", n, &[]).metric("shock_speed_error"))
+        .collect();
+    eprintln!("LeBlanc: shock position error {errs:?}");
+    assert!(errs.windows(2).all(|w| w[1].abs() < w[0].abs()), "{errs:?}");
+    assert!(errs[2].abs() < 0.1, "{errs:?}");
+}
+
+/// Toro's 1-2-3 double rarefaction (`vacuum-tube`): positive and finite with no pressure
+/// clamp, and L1(ρ) falls at about first order.
+#[test]
+fn vacuum_tube_stays_positive_and_l1_converges() {
+    let runs: Vec<_> = [100, 200, 400]
+        .iter()
+        .map(|&n| run_builtin("vacuum-tube", n, &[]))
+        .collect();
+    let errs: Vec<f64> = runs.iter().map(|s| s.metric("l1_density")).collect();
+    let centre: Vec<f64> = runs.iter().map(|s| s.metric("centre_density")).collect();
+    eprintln!("vacuum tube: L1(ρ) {errs:?}, centre ρ {centre:?} (exact 0.0219)");
+    for s in &runs {
+        assert_eq!(s.invariant("pressure_clamped_cells"), 0.0);
+        assert!(s.metric("centre_density") > 0.0);
+    }
+    assert!(errs.windows(2).all(|w| w[0] / w[1] > 1.7), "{errs:?}");
+}

@@ -73,6 +73,21 @@ pub fn all() -> Vec<Builtin> {
             make: crate::scenes::shock_tubes::air_helium,
         },
         Builtin {
+            name: "vacuum-tube",
+            description: "hard-case: near-vacuum double rarefaction (Toro 1-2-3, u = ∓2), exact Riemann solution",
+            make: crate::scenes::shock_tubes::vacuum_tube,
+        },
+        Builtin {
+            name: "wall-shock",
+            description: "hard-case: cold gas driven into a reflecting wall (Noh-type), the wall layer against the exact reflected shock",
+            make: crate::scenes::shock_tubes::wall_shock,
+        },
+        Builtin {
+            name: "leblanc",
+            description: "hard-case: LeBlanc's tube (pressure ratio 1e9, density ratio 1e3), shock position against the exact solution",
+            make: crate::scenes::shock_tubes::leblanc,
+        },
+        Builtin {
             name: "exchange-relaxation",
             description: "uniform two-gas box relaxing by implicit momentum/heat exchange, exact discrete decay",
             make: crate::scenes::shock_tubes::exchange_relaxation,

@@ -14,6 +14,14 @@
 //!   `star_velocity_error` and `star_pressure_error` are the mean relative errors
 //!   (u − u*)/|u*| and (p − p*)/p* over the star region between the two nonlinear waves
 //!   (4 cells in from each): a star state that does not converge shows up here.
+//!   `shock_speed_error` = (x_s − x0)/(t s) − 1 of the right-moving shock (x_s where p falls
+//!   through ½(p* + p_R)) is also the error of its position relative to its travel.
+//!   With `centre = true`, the state at x0 (`centre_density_error`,
+//!   `centre_temperature_ratio`: a double rarefaction's near-vacuum centre); with
+//!   `wall_tolerance = ε`, the layer at a reflecting wall at the tube's upper end, x0 there
+//!   (`wall_layer_cells`: cells from the wall out to the last one with |ρ/ρ_exact − 1| > ε in
+//!   the half of the reflected shock's region next to the wall; `wall_peak_error`,
+//!   `wall_cell_*`).
 //! * [`ExchangeRelaxation`] (`type = "exchange_relaxation"`): a uniform two-material box where
 //!   only the implicit exchange (paper step 10) acts. Each step must shrink the velocity and
 //!   temperature gaps by exactly 1/(1 + λΔt), λ = K(θ_2 v_1 + θ_1 v_2) for momentum and
@@ -75,6 +83,13 @@ struct TubeParams {
     right: StateParams,
     #[serde(default)]
     interface_cells: Option<usize>,
+    /// Report the state at x0 (`centre_*` metrics).
+    #[serde(default)]
+    centre: bool,
+    /// Relative density error that marks a cell of the wall layer (`wall_*` metrics, for a
+    /// reflecting wall at the tube's upper end, x0 = its position); none if absent.
+    #[serde(default)]
+    wall_tolerance: Option<f64>,
 }
 
 /// Fluid materials of the world, in material order: (index, c_v, cell fields).
@@ -96,6 +111,80 @@ pub struct RiemannTube {
     x0: f64,
     exact: StiffenedSolution,
     interface_cells: Option<usize>,
+    centre: bool,
+    wall_tolerance: Option<f64>,
+}
+
+/// One interior cell at the end time: centre x, mixture density and cell pressure, and the
+/// exact density and pressure there.
+#[derive(Clone, Copy)]
+struct CellSample {
+    x: f64,
+    rho: f64,
+    p: f64,
+    rho_exact: f64,
+    p_exact: f64,
+}
+
+/// `centre_*` metrics: the mean state of the two cells nearest x0 (one if a cell centre is
+/// at x0) against the exact one there: `centre_density`, `centre_density_exact`,
+/// `centre_density_error` = ρ/ρ_exact − 1 and `centre_temperature_ratio` =
+/// (p/ρ)/(p/ρ)_exact, which is T/T_exact for an ideal gas.
+fn centre_metrics(cells: &[CellSample], x0: f64, dx: f64, m: &mut Map<String, Value>) {
+    let near: Vec<&CellSample> = cells
+        .iter()
+        .filter(|c| (c.x - x0).abs() <= 0.5 * dx * (1.0 + 1e-9))
+        .collect();
+    if near.is_empty() {
+        return;
+    }
+    let k = near.len() as f64;
+    let mean = |f: &dyn Fn(&CellSample) -> f64| near.iter().map(|c| f(c)).sum::<f64>() / k;
+    let (rho, p) = (mean(&|c| c.rho), mean(&|c| c.p));
+    let (rho_e, p_e) = (mean(&|c| c.rho_exact), mean(&|c| c.p_exact));
+    m.insert("centre_density".into(), json!(rho));
+    m.insert("centre_density_exact".into(), json!(rho_e));
+    m.insert("centre_density_error".into(), json!(rho / rho_e - 1.0));
+    m.insert(
+        "centre_temperature_ratio".into(),
+        json!((p / rho) / (p_e / rho_e)),
+    );
+}
+
+/// `wall_*` metrics of a reflecting wall at the upper end of the tube, over the half of the
+/// shocked region (between the exact reflected shock and the wall) next to the wall, which
+/// keeps the shock's own structure out: `wall_layer_cells`,
+/// the number of cells from the wall to the farthest one whose |ρ/ρ_exact − 1| exceeds
+/// `tol` (0 if none), and `wall_layer_width` = that × Δx; `wall_peak_error`, the largest
+/// |ρ/ρ_exact − 1| there; `wall_cell_density_error` = ρ/ρ_exact − 1 and
+/// `wall_cell_temperature_ratio` = (p/ρ)/(p/ρ)_exact of the cell at the wall.
+fn wall_metrics(cells: &[CellSample], shock_x: f64, dx: f64, tol: f64, m: &mut Map<String, Value>) {
+    let Some(last) = cells.last() else {
+        return;
+    };
+    // the wall: the upper face of the last cell
+    let mid = 0.5 * (shock_x + last.x + 0.5 * dx);
+    let shocked: Vec<&CellSample> = cells.iter().rev().take_while(|c| c.x > mid).collect();
+    let Some(wall) = shocked.first() else {
+        return;
+    };
+    let err = |c: &CellSample| (c.rho / c.rho_exact - 1.0).abs();
+    let layer = shocked
+        .iter()
+        .rposition(|c| err(c) > tol)
+        .map_or(0, |i| i + 1);
+    let peak = shocked.iter().map(|c| err(c)).fold(0.0, f64::max);
+    m.insert("wall_layer_cells".into(), json!(layer));
+    m.insert("wall_layer_width".into(), json!(layer as f64 * dx));
+    m.insert("wall_peak_error".into(), json!(peak));
+    m.insert(
+        "wall_cell_density_error".into(),
+        json!(wall.rho / wall.rho_exact - 1.0),
+    );
+    m.insert(
+        "wall_cell_temperature_ratio".into(),
+        json!((wall.p / wall.rho) / (wall.p_exact / wall.rho_exact)),
+    );
 }
 
 impl RiemannTube {
@@ -108,6 +197,8 @@ impl RiemannTube {
             x0: p.x0,
             exact,
             interface_cells: p.interface_cells,
+            centre: p.centre,
+            wall_tolerance: p.wall_tolerance,
         })
     }
 }
@@ -165,6 +256,7 @@ impl Analysis for RiemannTube {
         let p_mid = 0.5 * (p_star + p_right);
         let mut shock_at: Option<f64> = None;
         let mut prev: Option<(f64, f64)> = None;
+        let mut samples = Vec::new();
         for c in grid.interior_cells() {
             let x = grid.cell_center(grid.cell_ijk(c)).x;
             let (re, ue, pe) = if t > 0.0 {
@@ -191,6 +283,13 @@ impl Analysis for RiemannTube {
                 shock_at = Some(x_prev + (p_prev - p_mid) / (p_prev - p) * (x - x_prev));
             }
             prev = Some((x, p));
+            samples.push(CellSample {
+                x,
+                rho,
+                p,
+                rho_exact: re,
+                p_exact: pe,
+            });
             if t > 0.0 {
                 let xi = (x - self.x0) / t;
                 if xi > xi_lo && xi < xi_hi {
@@ -231,6 +330,12 @@ impl Analysis for RiemannTube {
                 json!(star_du / n / self.velocity_scale()),
             );
             m.insert("star_pressure_error".into(), json!(star_dp / n / p_star));
+        }
+        if self.centre {
+            centre_metrics(&samples, self.x0, grid.dx.x, &mut m);
+        }
+        if let (Some(tol), Wave::Shock { speed }) = (self.wall_tolerance, self.exact.waves().0) {
+            wall_metrics(&samples, self.x0 + speed * t, grid.dx.x, tol, &mut m);
         }
         if self.interface_cells.is_some() {
             let u_scale = self.velocity_scale();

@@ -205,6 +205,117 @@ pub fn air_helium() -> Scene {
     s
 }
 
+/// A one-gas non-dimensional tube on [lower, upper] (`resolution` cells over its length),
+/// with (ρ, u, p) left and right of x0, c_v = 1/(γ − 1) so that T = p/ρ, and the exact
+/// Riemann analysis.
+fn ideal_tube(
+    name: &str,
+    description: &str,
+    span: (f64, f64, f64),
+    left: (f64, f64, f64),
+    right: (f64, f64, f64),
+    gamma: f64,
+    end_time: f64,
+) -> Scene {
+    let (lower, x0, upper) = span;
+    let cv = 1.0 / (gamma - 1.0);
+    let mut s = base(name, description, 100, end_time);
+    s.domain.lower = [lower, 0.0, 0.0];
+    s.domain.upper = [upper, 0.0, 0.0];
+    s.reference_length = upper - lower;
+    s.reference_pressure = left.2;
+    let side = |is_left: bool| Shape::Box {
+        lower: if is_left {
+            [lower - 1.0, -1.0, -1.0]
+        } else {
+            [x0, -1.0, -1.0]
+        },
+        upper: if is_left {
+            [x0, 2.0, 2.0]
+        } else {
+            [upper + 1.0, 2.0, 2.0]
+        },
+    };
+    s.materials = vec![gas(
+        "gas",
+        gamma,
+        cv,
+        vec![
+            state(side(true), left.0, left.1, left.2, gamma, cv),
+            state(side(false), right.0, right.1, right.2, gamma, cv),
+        ],
+    )];
+    s.analysis = riemann_analysis(
+        x0,
+        (left.0, left.1, left.2, gamma),
+        (right.0, right.1, right.2, gamma),
+        None,
+    );
+    s
+}
+
+/// Hard case: Toro's 1-2-3 problem, two gases moving apart at ∓2 (≈ 2.7 sound speeds),
+/// (ρ, p) = (1, 0.4), γ = 1.4, t = 0.15 on [0, 1], outflow (zero-gradient) ends; the centre
+/// is near vacuum (ρ* = 0.0219, p* = 0.00189, T* = 0.0865 against 0.4 outside).
+pub fn vacuum_tube() -> Scene {
+    let mut s = ideal_tube(
+        "vacuum-tube",
+        "near-vacuum double rarefaction (Toro 1-2-3: ρ = 1, p = 0.4, u = ∓2, γ = 1.4)",
+        (0.0, 0.5, 1.0),
+        (1.0, -2.0, 0.4),
+        (1.0, 2.0, 0.4),
+        1.4,
+        0.15,
+    );
+    s.domain.boundaries.x_lower = FaceBc::ZeroGradient;
+    s.domain.boundaries.x_upper = FaceBc::ZeroGradient;
+    s.analysis.insert("centre".into(), true.into());
+    s
+}
+
+/// Pressure of the cold gas of `wall-shock` (its sound speed is 0.012 of the inflow speed).
+pub const WALL_SHOCK_PRESSURE: f64 = 1e-4;
+
+/// Hard case: cold gas (ρ = 1, p = 1e-4, u = 1, γ = 1.4) on [0, 1] driven into a reflecting
+/// (symmetry) wall at x = 1, zero-gradient inflow at x = 0, t = 2. Exact: the symmetric
+/// Riemann problem u = ±1 about x0 = 1 (reflected shock at speed 0.2, ρ* = 6, p* = 1.2).
+/// The face pressures carry the compressive artificial viscosity with C_q = (γ + 1)/2, the
+/// strong-shock value; `--set artificial_viscosity=0` runs without it.
+pub fn wall_shock() -> Scene {
+    let (gamma, p0) = (1.4, WALL_SHOCK_PRESSURE);
+    let mut s = ideal_tube(
+        "wall-shock",
+        "cold gas driven into a reflecting wall (Noh-type, u = 1, p = 1e-4): the wall layer",
+        (0.0, 1.0, 1.0),
+        (1.0, 1.0, p0),
+        (1.0, -1.0, p0),
+        gamma,
+        2.0,
+    );
+    // one region fills the tube (x0 is the wall); the second, beyond it, is empty
+    s.materials[0].regions.truncate(1);
+    s.domain.boundaries.x_lower = FaceBc::ZeroGradient;
+    s.artificial_viscosity = 0.5 * (gamma + 1.0);
+    s.analysis.insert("wall_tolerance".into(), 0.02.into());
+    s
+}
+
+/// Hard case: LeBlanc's shock tube, γ = 5/3, (ρ, e) = (1, 0.1) | (1e-3, 1e-7), u = 0, x0 = 3
+/// on [0, 9], t = 6 (pressure ratio 1e9, density ratio 1e3; exact shock at x = 7.975).
+pub fn leblanc() -> Scene {
+    let gamma = 5.0 / 3.0;
+    let p = |rho: f64, e: f64| (gamma - 1.0) * rho * e;
+    ideal_tube(
+        "leblanc",
+        "LeBlanc's tube: pressure ratio 1e9, density ratio 1e3, γ = 5/3, t = 6",
+        (0.0, 3.0, 9.0),
+        (1.0, 0.0, p(1.0, 0.1)),
+        (1e-3, 0.0, p(1e-3, 1e-7)),
+        gamma,
+        6.0,
+    )
+}
+
 /// c_v of the water tube (J/(kg·K)).
 pub const WATER_CV: f64 = 1816.0;
 
@@ -308,6 +419,9 @@ mod tests {
             air_helium(),
             water_tube(),
             exchange_relaxation(),
+            vacuum_tube(),
+            wall_shock(),
+            leblanc(),
         ] {
             s.validate().unwrap_or_else(|e| panic!("{}: {e}", s.name));
             let back = Scene::from_toml(&s.to_toml()).unwrap();
