@@ -27,6 +27,11 @@ $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advectio
 $bin study sod-si --metric l1_density --resolutions 100,200,400,800 --vary cfl_all_axes=true,false --threads 1 --out "$out/sod-si"
 # ICE: smooth advection, first vs second order.
 $bin study advect --metric l1_error_vol_frac --resolutions 32,64,128,256 --vary advection_order=1,2 --threads 1 --out "$out/advect"
+# ICE hard cases (issue #9): the wall layer with and without the artificial viscosity, the
+# near-vacuum centre, LeBlanc's shock position.
+$bin study wall-shock --metric wall_layer_cells --resolutions 100,200,400,800 --vary artificial_viscosity=0,1.2 --threads 2 --out "$out/wall-shock"
+$bin study vacuum-tube --metric centre_density_error --resolutions 100,200,400,800 --threads 2 --out "$out/vacuum-tube"
+$bin study leblanc --metric shock_speed_error --resolutions 100,200,400,800 --threads 2 --out "$out/leblanc"
 # Throughput (2 threads).
 {
   echo "["
