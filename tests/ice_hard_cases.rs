@@ -193,19 +193,31 @@ fn leblanc_shock_position_error_falls_with_h() {
 }
 
 /// Toro's 1-2-3 double rarefaction (`vacuum-tube`): positive and finite with no pressure
-/// clamp, and L1(ρ) falls at about first order.
+/// clamp, L1(ρ) falls at about first order, and the near-vacuum star state off the centre
+/// (¼ to ¾ of the star region's half-width from x0) converges to ρ* = 0.0219: its mean
+/// relative density error falls by more than 2× per doubling over 100/200/400 cells. (The
+/// cells at x0 itself hold a start-up layer of a fixed number of cells, whose centre value
+/// does not converge: see docs/README.md.)
 #[test]
-fn vacuum_tube_stays_positive_and_l1_converges() {
+fn vacuum_tube_stays_positive_and_its_star_state_converges() {
     let runs: Vec<_> = [100, 200, 400]
         .iter()
         .map(|&n| run_builtin("vacuum-tube", n, &[]))
         .collect();
     let errs: Vec<f64> = runs.iter().map(|s| s.metric("l1_density")).collect();
+    let star: Vec<f64> = runs
+        .iter()
+        .map(|s| s.metric("mid_star_density_error"))
+        .collect();
     let centre: Vec<f64> = runs.iter().map(|s| s.metric("centre_density")).collect();
-    eprintln!("vacuum tube: L1(ρ) {errs:?}, centre ρ {centre:?} (exact 0.0219)");
+    eprintln!(
+        "vacuum tube: L1(ρ) {errs:?}, mid-star ρ error {star:?}, centre ρ {centre:?} (exact 0.0219)"
+    );
     for s in &runs {
         assert_eq!(s.invariant("pressure_clamped_cells"), 0.0);
         assert!(s.metric("centre_density") > 0.0);
     }
     assert!(errs.windows(2).all(|w| w[0] / w[1] > 1.7), "{errs:?}");
+    assert!(star.windows(2).all(|w| w[0] / w[1] > 2.0), "{star:?}");
+    assert!(star[2] < 0.2, "{star:?}");
 }

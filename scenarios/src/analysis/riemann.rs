@@ -17,7 +17,9 @@
 //!   `shock_speed_error` = (x_s − x0)/(t s) − 1 of the right-moving shock (x_s where p falls
 //!   through ½(p* + p_R)) is also the error of its position relative to its travel.
 //!   With `centre = true`, the state at x0 (`centre_density_error`,
-//!   `centre_temperature_ratio`: a double rarefaction's near-vacuum centre); with
+//!   `centre_temperature_ratio`: a double rarefaction's near-vacuum centre), the layer about
+//!   it where |ρ/ρ_exact − 1| > `centre_tolerance` (default 0.1; `centre_layer_cells`) and
+//!   the star state off it (`mid_star_density_error`); with
 //!   `wall_tolerance = ε`, the layer at a reflecting wall at the tube's upper end, x0 there
 //!   (`wall_layer_cells`: cells from the wall out to the last one with |ρ/ρ_exact − 1| > ε in
 //!   the half of the reflected shock's region next to the wall; `wall_peak_error`,
@@ -86,10 +88,17 @@ struct TubeParams {
     /// Report the state at x0 (`centre_*` metrics).
     #[serde(default)]
     centre: bool,
+    /// Relative density error that marks a cell of the centre layer (`centre_layer_*`).
+    #[serde(default = "default_centre_tolerance")]
+    centre_tolerance: f64,
     /// Relative density error that marks a cell of the wall layer (`wall_*` metrics, for a
     /// reflecting wall at the tube's upper end, x0 = its position); none if absent.
     #[serde(default)]
     wall_tolerance: Option<f64>,
+}
+
+fn default_centre_tolerance() -> f64 {
+    0.1
 }
 
 /// Fluid materials of the world, in material order: (index, c_v, cell fields).
@@ -112,6 +121,7 @@ pub struct RiemannTube {
     exact: StiffenedSolution,
     interface_cells: Option<usize>,
     centre: bool,
+    centre_tolerance: f64,
     wall_tolerance: Option<f64>,
 }
 
@@ -129,8 +139,35 @@ struct CellSample {
 /// `centre_*` metrics: the mean state of the two cells nearest x0 (one if a cell centre is
 /// at x0) against the exact one there: `centre_density`, `centre_density_exact`,
 /// `centre_density_error` = ρ/ρ_exact − 1 and `centre_temperature_ratio` =
-/// (p/ρ)/(p/ρ)_exact, which is T/T_exact for an ideal gas.
-fn centre_metrics(cells: &[CellSample], x0: f64, dx: f64, m: &mut Map<String, Value>) {
+/// (p/ρ)/(p/ρ)_exact, which is T/T_exact for an ideal gas. Over the star region between
+/// the two waves' inner edges [x_lo, x_hi] (half-width w about x0): `centre_layer_cells`,
+/// the cells whose |ρ/ρ_exact − 1| exceeds `tol`, and `centre_layer_width` = that × Δx; and
+/// `mid_star_density_error`, the mean |ρ/ρ_exact − 1| over the cells with ¼w < |x − x0| <
+/// ¾w (the star state off the centre).
+fn centre_metrics(
+    cells: &[CellSample],
+    (x0, x_lo, x_hi): (f64, f64, f64),
+    dx: f64,
+    tol: f64,
+    m: &mut Map<String, Value>,
+) {
+    let err = |c: &CellSample| (c.rho / c.rho_exact - 1.0).abs();
+    let star: Vec<&CellSample> = cells.iter().filter(|c| c.x > x_lo && c.x < x_hi).collect();
+    let layer = star.iter().filter(|c| err(c) > tol).count();
+    m.insert("centre_layer_cells".into(), json!(layer));
+    m.insert("centre_layer_width".into(), json!(layer as f64 * dx));
+    let w = 0.5 * (x_hi - x_lo);
+    let mid: Vec<f64> = star
+        .iter()
+        .filter(|c| (c.x - x0).abs() > 0.25 * w && (c.x - x0).abs() < 0.75 * w)
+        .map(|c| err(c))
+        .collect();
+    if !mid.is_empty() {
+        m.insert(
+            "mid_star_density_error".into(),
+            json!(mid.iter().sum::<f64>() / mid.len() as f64),
+        );
+    }
     let near: Vec<&CellSample> = cells
         .iter()
         .filter(|c| (c.x - x0).abs() <= 0.5 * dx * (1.0 + 1e-9))
@@ -198,6 +235,7 @@ impl RiemannTube {
             exact,
             interface_cells: p.interface_cells,
             centre: p.centre,
+            centre_tolerance: p.centre_tolerance,
             wall_tolerance: p.wall_tolerance,
         })
     }
@@ -332,7 +370,14 @@ impl Analysis for RiemannTube {
             m.insert("star_pressure_error".into(), json!(star_dp / n / p_star));
         }
         if self.centre {
-            centre_metrics(&samples, self.x0, grid.dx.x, &mut m);
+            // the star region: between the inner edges of the two waves
+            let inner = |w: Wave| match w {
+                Wave::Shock { speed } => speed,
+                Wave::Rarefaction { tail, .. } => tail,
+            };
+            let (wl, wr) = self.exact.waves();
+            let span = (self.x0, self.x0 + inner(wl) * t, self.x0 + inner(wr) * t);
+            centre_metrics(&samples, span, grid.dx.x, self.centre_tolerance, &mut m);
         }
         if let (Some(tol), Wave::Shock { speed }) = (self.wall_tolerance, self.exact.waves().0) {
             wall_metrics(&samples, self.x0 + speed * t, grid.dx.x, tol, &mut m);
