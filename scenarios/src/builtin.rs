@@ -28,6 +28,31 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::coupled::steel_disk_in_air,
         },
         Builtin {
+            name: "disk-leaving-cells",
+            description: "hard-case: steel disk crossing its cells at 50 m/s in air (θ_s → 0 in the cells it leaves)",
+            make: scenes::hard_cases::disk_leaving_cells,
+        },
+        Builtin {
+            name: "disk-in-tension",
+            description: "hard-case: steel disk stretched in air (a solid in tension inside gas)",
+            make: scenes::hard_cases::disk_in_tension,
+        },
+        Builtin {
+            name: "stiff-exchange",
+            description: "hard-case: steel/air drag box with K = 1e18 (KΔt ~ 1e12), exact discrete decay",
+            make: scenes::hard_cases::stiff_exchange,
+        },
+        Builtin {
+            name: "two-gas-interface",
+            description: "hard-case: air | helium at a pressure ratio of 1e5 across the material interface, exact two-γ solution",
+            make: scenes::hard_cases::two_gas_interface,
+        },
+        Builtin {
+            name: "three-gases",
+            description: "hard-case: three gases in every cell relaxing by stiff momentum and heat exchange among all pairs",
+            make: scenes::shock_tubes::three_gases,
+        },
+        Builtin {
             name: "solid-gas-heat-exchange",
             description: "uniform dilute steel/air box relaxing by solid–gas heat exchange through the particles, exact discrete decay",
             make: scenes::coupled_exchange::solid_gas_heat_exchange,

@@ -14,6 +14,7 @@
 use crate::analysis::{self, Analysis};
 use crate::invariants::{self, MaterialTotals};
 use crate::output::{FrameWriter, at_path};
+use crate::watch::{InvariantWatch, Violation};
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpmice_engine::components::SharedCells;
@@ -303,6 +304,7 @@ fn step_loop(
 ) -> (Result<(), RunFailure>, Option<EarlyStop>) {
     let start_step = sim.clock().step;
     let mut stop = None;
+    // set by an output error or a broken invariant: no further step
     let io_failed = AtomicBool::new(false);
     let result = sim.run_while(
         |w| {
@@ -318,6 +320,9 @@ fn step_loop(
         |w| {
             if let Err(e) = run.after_step(w) {
                 run.error = Some(e);
+                io_failed.store(true, Ordering::Relaxed);
+            }
+            if run.violation.is_some() {
                 io_failed.store(true, Ordering::Relaxed);
             }
         },
@@ -421,6 +426,10 @@ struct RunLoop {
     metrics_from: (u64, f64),
     /// Did the analysis get its state back from the restart's checkpoint?
     analysis_restored: bool,
+    /// The per-step invariants of validation.md §3.0 (scenes with `watch_invariants`).
+    watch: Option<InvariantWatch>,
+    /// The first invariant the watch found broken: the run stops there, as failed.
+    violation: Option<Violation>,
     error: Option<std::io::Error>,
     bar: Option<ProgressBar>,
     last_log: Instant,
@@ -477,6 +486,8 @@ impl RunLoop {
             last_frame_step: None,
             metrics_from,
             analysis_restored,
+            watch: scene.watch_invariants.then(|| InvariantWatch::new(scene)),
+            violation: None,
             error: None,
             bar: progress_bar(opts.progress, end),
             last_log: Instant::now(),
@@ -512,13 +523,30 @@ impl RunLoop {
             // (a restored analysis has observed this state already)
             a.observe(&sim.world);
         }
+        self.watch_state(&sim.world);
         Ok(())
+    }
+
+    /// Check the invariants (if watched); the first violation is kept and stops the run.
+    fn watch_state(&mut self, w: &World) {
+        if let Some(watch) = self.watch.as_mut()
+            && self.violation.is_none()
+            && let Err(v) = watch.check(w)
+        {
+            self.violation = Some(v);
+        }
     }
 
     /// Observe, write the frame and checkpoint due after a step, report progress.
     fn after_step(&mut self, w: &mut World) -> std::io::Result<()> {
         if let Some(a) = self.analysis.as_mut() {
             a.observe(w);
+        }
+        self.watch_state(w);
+        if self.violation.is_some() {
+            // a broken state is neither a frame nor a checkpoint: `finish` writes it as the
+            // failure frame and falls back to the last good state
+            return Ok(());
         }
         let c = w.resource::<SimClock>().clone();
         let limited_by = &w.resource::<TimeStepControl>().limited_by;
@@ -590,8 +618,11 @@ impl RunLoop {
         final_checkpoint: bool,
     ) -> std::io::Result<String> {
         let step = sim.clock().step;
-        match result {
-            Ok(()) => {
+        let violation = self.violation.as_ref().map(|v| v.to_string());
+        match (result, violation) {
+            (Ok(()), Some(v)) => self.failed(sim, &v),
+            (Err(f), _) => self.failed(sim, &f.to_string()),
+            (Ok(()), None) => {
                 if stop.is_some() && self.last_frame_step != Some(step) {
                     self.frame(&mut sim.world)?;
                 }
@@ -605,17 +636,24 @@ impl RunLoop {
                     "ok".to_string()
                 })
             }
-            Err(f) => {
-                if let Some(w) = self.writer.as_mut() {
-                    w.write(&mut sim.world, Some("failure"))?;
-                }
-                if let (Some(path), Some(bytes)) = (&self.checkpoint_path, &self.last_good) {
-                    at_path(path, mpmice_engine::io::write_atomic(path, bytes))?;
-                    self.last_checkpoint = Some(path.clone());
-                }
-                Ok(format!("failed: {f}"))
-            }
         }
+    }
+
+    /// A failed run: the state it reached as the `failure` frame, the last good state as the
+    /// checkpoint, and the status naming the diagnosis.
+    fn failed(
+        &mut self,
+        sim: &mut mpmice_engine::sim::Simulation,
+        diagnosis: &str,
+    ) -> std::io::Result<String> {
+        if let Some(w) = self.writer.as_mut() {
+            w.write(&mut sim.world, Some("failure"))?;
+        }
+        if let (Some(path), Some(bytes)) = (&self.checkpoint_path, &self.last_good) {
+            at_path(path, mpmice_engine::io::write_atomic(path, bytes))?;
+            self.last_checkpoint = Some(path.clone());
+        }
+        Ok(format!("failed: {diagnosis}"))
     }
 
     fn summary(
@@ -649,7 +687,13 @@ impl RunLoop {
             cells: sim.world.resource::<GridRes>().0.num_interior_cells(),
             particles: sim.particle_count(),
             metrics,
-            invariants: invariant_report(&self.state.totals0, &totals1, &mut sim.world),
+            invariants: {
+                let mut inv = invariant_report(&self.state.totals0, &totals1, &mut sim.world);
+                if let Some(w) = &self.watch {
+                    inv.insert("watch".into(), Value::Object(w.report()));
+                }
+                inv
+            },
             time_step: self.state.time_step.report(),
             span,
             checkpoint: self

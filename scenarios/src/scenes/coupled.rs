@@ -204,5 +204,6 @@ pub fn steel_disk_in_air() -> Scene {
         heat: Vec::new(),
     };
     s.analysis = toml::toml! { type = "coupled_health" };
+    s.watch_invariants = true;
     s
 }

@@ -2,6 +2,7 @@
 
 pub mod coupled;
 pub mod coupled_exchange;
+pub mod hard_cases;
 pub mod ice;
 pub mod mpm;
 pub mod shock_tubes;

@@ -270,6 +270,7 @@ pub fn vacuum_tube() -> Scene {
     s.domain.boundaries.x_lower = FaceBc::ZeroGradient;
     s.domain.boundaries.x_upper = FaceBc::ZeroGradient;
     s.analysis.insert("centre".into(), true.into());
+    s.watch_invariants = true;
     s
 }
 
@@ -297,6 +298,7 @@ pub fn wall_shock() -> Scene {
     s.domain.boundaries.x_lower = FaceBc::ZeroGradient;
     s.artificial_viscosity = 0.5 * (gamma + 1.0);
     s.analysis.insert("wall_tolerance".into(), 0.02.into());
+    s.watch_invariants = true;
     s
 }
 
@@ -305,7 +307,7 @@ pub fn wall_shock() -> Scene {
 pub fn leblanc() -> Scene {
     let gamma = 5.0 / 3.0;
     let p = |rho: f64, e: f64| (gamma - 1.0) * rho * e;
-    ideal_tube(
+    let mut s = ideal_tube(
         "leblanc",
         "LeBlanc's tube: pressure ratio 1e9, density ratio 1e3, γ = 5/3, t = 6",
         (0.0, 3.0, 9.0),
@@ -313,7 +315,9 @@ pub fn leblanc() -> Scene {
         (1e-3, 0.0, p(1e-3, 1e-7)),
         gamma,
         6.0,
-    )
+    );
+    s.watch_invariants = true;
+    s
 }
 
 /// c_v of the water tube (J/(kg·K)).
@@ -402,6 +406,70 @@ pub fn exchange_relaxation() -> Scene {
     };
     s.output.frames = 0;
     s.analysis = [("type".to_string(), toml::Value::from("exchange_relaxation"))]
+        .into_iter()
+        .collect();
+    s
+}
+
+/// Hard case (validation.md §3.9): three gases in every cell of a periodic box (air 300 K
+/// at 10 m/s, helium 500 K at −5 m/s, argon 200 K at 0), θ = 0.5, 0.3, 0.2 at a common
+/// 1 atm, relaxing by stiff momentum (K = 1e9) and heat (H = 1e9) exchange among all pairs;
+/// the invariant watch holds every step to validation.md §3.0.
+pub fn three_gases() -> Scene {
+    let mut s = base(
+        "three-gases",
+        "three gases in every cell relaxing by stiff momentum and heat exchange among all pairs",
+        8,
+        1e-3,
+    );
+    s.effects = vec![
+        Effect::FluidFlow,
+        Effect::MomentumExchange,
+        Effect::HeatExchange,
+    ];
+    s.domain.boundaries = BoundarySpec {
+        x_lower: FaceBc::Periodic,
+        x_upper: FaceBc::Periodic,
+        ..BoundarySpec::default()
+    };
+    let p = 101_325.0;
+    let mixed = |u: f64, temp: f64, theta: f64| Region {
+        shape: Shape::Everywhere,
+        velocity: [u, 0.0, 0.0],
+        velocity_profile: None,
+        temperature: temp,
+        pressure: Some(p),
+        density: None,
+        volume_fraction: theta,
+        volume_fraction_profile: None,
+    };
+    const ARGON_CV: f64 = 312.2;
+    s.materials = vec![
+        MaterialSpec {
+            density: p / (0.4 * AIR_CV * 300.0),
+            ..gas("air", 1.4, AIR_CV, vec![mixed(10.0, 300.0, 0.5)])
+        },
+        MaterialSpec {
+            density: p / (2.0 / 3.0 * HELIUM_CV * 500.0),
+            ..gas(
+                "helium",
+                5.0 / 3.0,
+                HELIUM_CV,
+                vec![mixed(-5.0, 500.0, 0.3)],
+            )
+        },
+        MaterialSpec {
+            density: p / (2.0 / 3.0 * ARGON_CV * 200.0),
+            ..gas("argon", 5.0 / 3.0, ARGON_CV, vec![mixed(0.0, 200.0, 0.2)])
+        },
+    ];
+    s.exchange = ExchangeSpec {
+        momentum: vec![1e9; 3],
+        heat: vec![1e9; 3],
+    };
+    s.output.frames = 0;
+    s.watch_invariants = true;
+    s.analysis = [("type".to_string(), toml::Value::from("coupled_health"))]
         .into_iter()
         .collect();
     s
