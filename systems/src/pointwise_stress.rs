@@ -32,4 +32,16 @@ pub struct PointState<'a> {
 pub trait PointwiseStress: Component<Mutability = Mutable> + Send + Sync + 'static {
     /// σ_p^{n+1}.
     fn stress_at(&self, s: PointState) -> DMat3;
+
+    /// Does the law have a strain-energy function ([`PointwiseStress::energy_density`])? The
+    /// particle update then sums the stored energy in its pass for the energy budget of
+    /// `mpm::sanity`; a law without one leaves the budget unchecked.
+    const HAS_STRAIN_ENERGY: bool = false;
+
+    /// Stored (strain) energy per unit reference volume ψ(F) (J/m³), written from the law's
+    /// own energy function (not derived from its stress formula), so the energy budget checks
+    /// the stress update instead of repeating it.
+    fn energy_density(&self, _def_grad: &DMat3) -> f64 {
+        0.0
+    }
 }

@@ -78,6 +78,16 @@ impl PointwiseStress for LinearElastic {
     fn stress_at(&self, s: PointState) -> DMat3 {
         self.stress(s.def_grad)
     }
+
+    const HAS_STRAIN_ENERGY: bool = true;
+
+    #[inline(always)]
+    fn energy_density(&self, f: &DMat3) -> f64 {
+        let e = Self::strain(f);
+        let tr = e.x_axis.x + e.y_axis.y + e.z_axis.z;
+        let ee = e.x_axis.dot(e.x_axis) + e.y_axis.dot(e.y_axis) + e.z_axis.dot(e.z_axis);
+        0.5 * self.lambda * tr * tr + self.mu * ee
+    }
 }
 
 impl ConstitutiveModel for LinearElastic {
@@ -101,10 +111,7 @@ impl ConstitutiveModel for LinearElastic {
 
     fn strain_energy(&self, p: &Particles) -> Option<f64> {
         Some(sum_by(p.len(), |i| {
-            let e = Self::strain(&p.def_grad[i]);
-            let tr = e.x_axis.x + e.y_axis.y + e.z_axis.z;
-            let ee = e.x_axis.dot(e.x_axis) + e.y_axis.dot(e.y_axis) + e.z_axis.dot(e.z_axis);
-            p.vol0[i] * (0.5 * self.lambda * tr * tr + self.mu * ee)
+            p.vol0[i] * self.energy_density(&p.def_grad[i])
         }))
     }
 }

@@ -110,6 +110,13 @@ impl PointwiseStress for NeoHookean {
     fn stress_at(&self, s: PointState) -> DMat3 {
         self.stress(s.def_grad)
     }
+
+    const HAS_STRAIN_ENERGY: bool = true;
+
+    #[inline(always)]
+    fn energy_density(&self, f: &DMat3) -> f64 {
+        NeoHookean::energy_density(self, f)
+    }
 }
 
 impl ConstitutiveModel for NeoHookean {
