@@ -330,6 +330,27 @@ fn invariant_report(
     m.insert("momentum_scale".into(), json!(p_scale));
     m.insert("initial".into(), serde_json::to_value(t0).unwrap());
     m.insert("final".into(), serde_json::to_value(t1).unwrap());
+    if let Some(s) = world.get_resource::<mpmice_systems::mpm::sanity::SolidSanity>() {
+        // the solids' sanity checks (mpm::sanity): the energy budget and the extremes seen
+        let budget = match (&s.unchecked, s.start) {
+            (Some(why), _) => json!({ "checked": false, "why_not": why }),
+            (None, Some(_)) => json!({
+                "checked": true,
+                "max_excess": s.max_excess,
+                "tolerance": mpmice_systems::mpm::sanity::ENERGY_TOLERANCE,
+                "energy_scale": s.scale,
+                "load_work": s.load_work,
+                "gravity_work": s.gravity_work,
+            }),
+            (None, None) => json!({ "checked": false, "why_not": "no step taken" }),
+        };
+        m.insert("solid_energy_budget".into(), budget);
+        m.insert("solid_min_volume_ratio".into(), json!(s.min_j));
+        m.insert(
+            "solid_max_own_mass_fraction".into(),
+            json!(s.max_own_fraction),
+        );
+    }
     if let Some(s) = world.get_resource::<SharedCells>() {
         let max_iters = s.press_eq_iters.iter().copied().max().unwrap_or(0);
         m.insert("press_eq_max_iterations".into(), json!(max_iters));

@@ -2,38 +2,46 @@
 //! v_p ← v_p + Δt Σ_i S_ip a_i (FLIP), x_p ← x_p + Δt Σ_i S_ip v*_i,
 //! L_p = Σ_i v*_i ⊗ ∇S_ip, F_p ← (I + Δt L_p) F_p, V_p = V_p⁰ det F_p.
 //!
+//! **Nodes without mass carry no velocity.** With linear shape functions a particle exactly
+//! on a node line (S_ip = 0 on the far side, ∇S_ip = ±1/Δx all the same) can have a stencil
+//! node that no particle reached: its stored v*_i = 0 is not a velocity of the body, and
+//! L_p = Σ_i v*_i ⊗ ∇S_ip picked up −v/Δx from it (a rigidly translating block got a stress
+//! spike of 0.48 E at its leading edge). The velocity field is extended to such a node by the
+//! particle's own interpolated velocity v̄_p = Σ_i S_ip v*_i (it has S_ip = 0, so v̄_p is
+//! unchanged): L_p = Σ_i v*_i ⊗ ∇S_ip + v̄_p ⊗ Σ_{i: m_i = 0} ∇S_ip, i.e. the one-sided
+//! gradient from the side that holds material. Only a linear particle with a zero weight
+//! along some axis can have such a node (uGIMP has ∇S_ip = 0 wherever S_ip = 0), so the
+//! check costs one comparison per axis and nothing changes for any other particle.
+//!
 //! For a pointwise model ([`PointwiseStress`]) the same pass also evaluates σ_p^{n+1}
 //! from F_p^{n+1} (update stress last); other models update σ in their own system after it.
 //!
-//! The same pass bins the moved particle for the next step's scatter and checks its health
-//! (finite x and v, J > 0, inside the grid); the first offending particle (lowest index, so the
-//! report is deterministic) is recorded in `RunStatus`.
+//! The same pass bins the moved particle for the next step's scatter, checks its health
+//! (finite x and v, J above [`super::sanity::J_FLOOR`], inside the grid, inside its
+//! material's support) and sums the solid's energy for the energy budget (see
+//! [`super::sanity`]): per chunk of particles into preallocated slots, combined in chunk
+//! order, so the sums are bitwise independent of the thread count. The first offending
+//! particle (lowest index, so the report is deterministic) is recorded in `RunStatus`.
 
+use super::sanity::{self, ChunkHealth, Sick};
 use super::shape::{ShapeGeom, Stencil};
 use super::{MpmScratch, MpmStencil, StressInParticleUpdate, slabs::Slabs};
 use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, NodeFields, Particles};
-use mpmice_engine::resources::{RunStatus, SimClock};
+use mpmice_engine::resources::{Physics, RunStatus, SimClock};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
 
-/// Particles per parallel work item.
-const CHUNK: usize = 1024;
-
-/// Why a particle failed the health check.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Sick {
-    NonFinite,
-    Inverted,
-    LeftGrid,
-}
+/// Particles per parallel work item (and per slot of the health sums).
+pub const CHUNK: usize = 1024;
 
 /// The G2P system for `D` active axes and stencil width `N`, for the materials whose model
 /// updates the stress in a system of its own after this one.
 pub fn advect_particles<const D: usize, const N: usize>(
     clock: Res<SimClock>,
+    physics: Res<Physics>,
     mut status: ResMut<RunStatus>,
     mut q: Query<
         (&Material, &mut Particles, &NodeFields, &mut MpmScratch),
@@ -41,8 +49,12 @@ pub fn advect_particles<const D: usize, const N: usize>(
     >,
 ) {
     for (mat, mut p, nodes, mut scratch) in &mut q {
+        let env = Env {
+            clock: &clock,
+            gravity: physics.gravity,
+        };
         advect::<D, N, _>(
-            &clock,
+            &env,
             &mut status,
             mat,
             &mut p,
@@ -57,6 +69,7 @@ pub fn advect_particles<const D: usize, const N: usize>(
 /// M(F^{n+1}, L, σ^n, Δt) in the same pass over the particles (see `PointwiseStress`).
 pub fn advect_particles_with_stress<const D: usize, const N: usize, M: PointwiseStress>(
     clock: Res<SimClock>,
+    physics: Res<Physics>,
     mut status: ResMut<RunStatus>,
     mut q: Query<
         (&Material, &mut Particles, &NodeFields, &mut MpmScratch, &M),
@@ -65,7 +78,11 @@ pub fn advect_particles_with_stress<const D: usize, const N: usize, M: Pointwise
 ) {
     for (mat, mut p, nodes, mut scratch, model) in &mut q {
         let hook = Pointwise(model);
-        advect::<D, N, _>(&clock, &mut status, mat, &mut p, nodes, &mut scratch, &hook);
+        let env = Env {
+            clock: &clock,
+            gravity: physics.gravity,
+        };
+        advect::<D, N, _>(&env, &mut status, mat, &mut p, nodes, &mut scratch, &hook);
     }
 }
 
@@ -106,12 +123,16 @@ pub fn add_with_stress<M: PointwiseStress>(b: &mut SimBuilder) {
     }
 }
 
-/// The stress evaluated inside the particle update, if any.
+/// The stress (and strain energy) evaluated inside the particle update, if any.
 trait StressHook: Sync {
     /// Is there a stress to evaluate?
     const ON: bool;
+    /// Is there a strain-energy density to sum?
+    const ENERGY: bool;
     /// σ^{n+1} at one particle.
     fn stress(&self, def_grad: &DMat3, vel_grad: &DMat3, stress: &DMat3, dt: f64) -> DMat3;
+    /// ψ(F^{n+1}) per unit reference volume (J/m³).
+    fn energy(&self, def_grad: &DMat3) -> f64;
 }
 
 /// No stress in the particle update (the model has its own system).
@@ -119,9 +140,14 @@ struct NoStress;
 
 impl StressHook for NoStress {
     const ON: bool = false;
+    const ENERGY: bool = false;
     #[inline(always)]
     fn stress(&self, _: &DMat3, _: &DMat3, s: &DMat3, _: f64) -> DMat3 {
         *s
+    }
+    #[inline(always)]
+    fn energy(&self, _: &DMat3) -> f64 {
+        0.0
     }
 }
 
@@ -130,6 +156,7 @@ struct Pointwise<'a, M>(&'a M);
 
 impl<M: PointwiseStress> StressHook for Pointwise<'_, M> {
     const ON: bool = true;
+    const ENERGY: bool = M::HAS_STRAIN_ENERGY;
     #[inline(always)]
     fn stress(&self, def_grad: &DMat3, vel_grad: &DMat3, stress: &DMat3, dt: f64) -> DMat3 {
         self.0.stress_at(PointState {
@@ -139,11 +166,21 @@ impl<M: PointwiseStress> StressHook for Pointwise<'_, M> {
             dt,
         })
     }
+    #[inline(always)]
+    fn energy(&self, def_grad: &DMat3) -> f64 {
+        self.0.energy_density(def_grad)
+    }
+}
+
+/// The step's clock and gravity (for the work of gravity, m g·Δx).
+struct Env<'a> {
+    clock: &'a SimClock,
+    gravity: DVec3,
 }
 
 /// Update one material's particles and report the first unhealthy one.
 fn advect<const D: usize, const N: usize, H: StressHook>(
-    clock: &SimClock,
+    env: &Env,
     status: &mut RunStatus,
     mat: &Material,
     p: &mut Particles,
@@ -153,32 +190,29 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
 ) {
     let geom = scratch.geom;
     let bounds = scratch.bounds;
-    let slabs = &mut scratch.slabs;
+    let MpmScratch { slabs, health, .. } = scratch;
     if slabs.keys.len() != p.len() {
         slabs.keys.resize(p.len(), 0);
+    }
+    let n_chunks = p.len().div_ceil(CHUNK);
+    if health.chunks.len() != n_chunks {
+        health.chunks.resize(n_chunks, ChunkHealth::default());
     }
     let ctx = Ctx {
         geom: &geom,
         nodes,
         bounds,
-        dt: clock.dt,
+        dt: env.clock.dt,
+        gravity: env.gravity,
     };
-    let sick = update::<D, N, H>(p, slabs, &ctx, hook);
+    update::<D, N, H>(p, slabs, &mut health.chunks, &ctx, hook);
     slabs.keys_valid = true;
-    if let Some((i, why)) = sick {
-        let (x, v, j) = (p.x[i], p.v[i], p.def_grad[i].determinant());
-        let what = match why {
-            Sick::NonFinite => "non-finite position or velocity",
-            Sick::Inverted => "J = det F ≤ 0",
-            Sick::LeftGrid => "left the grid",
-        };
+    health.strain_summed = H::ENERGY;
+    if let Some((i, why)) = health.combine() {
         status.fail(
-            clock,
+            env.clock,
             "13 advect solids",
-            format!(
-                "material `{}` particle {} (id {}): {what}: x = {x}, v = {v}, J = {j:e}",
-                mat.name, i, p.id[i]
-            ),
+            sanity::particle_report(mat, p, i, &why),
         );
     }
 }
@@ -199,19 +233,22 @@ struct Ctx<'a> {
     nodes: &'a NodeFields,
     bounds: [DVec3; 2],
     dt: f64,
+    gravity: DVec3,
 }
 
 fn update<const D: usize, const N: usize, H: StressHook>(
     p: &mut Particles,
     slabs: &mut Slabs,
+    health: &mut [ChunkHealth],
     ctx: &Ctx,
     hook: &H,
-) -> Option<(usize, Sick)> {
+) {
     let n_chunks = p.len().div_ceil(CHUNK);
     let store_l = p.vel_grad.len() == p.len();
     let Particles {
         x,
         v,
+        mass,
         def_grad,
         vol,
         vol0,
@@ -223,6 +260,7 @@ fn update<const D: usize, const N: usize, H: StressHook>(
     let cols = Columns {
         x,
         v,
+        m: mass,
         f: def_grad,
         vol,
         vol0,
@@ -232,10 +270,10 @@ fn update<const D: usize, const N: usize, H: StressHook>(
     let l_chunks = vel_grad.par_chunks_mut(CHUNK).map(Some);
     let s_chunks = stress.par_chunks_mut(CHUNK).map(Some);
     match (store_l, H::ON) {
-        (true, true) => cols.run::<D, N, H>(l_chunks, s_chunks, ctx, &keyer, hook),
-        (true, false) => cols.run::<D, N, H>(l_chunks, none(), ctx, &keyer, hook),
-        (false, true) => cols.run::<D, N, H>(none(), s_chunks, ctx, &keyer, hook),
-        (false, false) => cols.run::<D, N, H>(none(), none(), ctx, &keyer, hook),
+        (true, true) => cols.run::<D, N, H>(l_chunks, s_chunks, health, ctx, &keyer, hook),
+        (true, false) => cols.run::<D, N, H>(l_chunks, none(), health, ctx, &keyer, hook),
+        (false, true) => cols.run::<D, N, H>(none(), s_chunks, health, ctx, &keyer, hook),
+        (false, false) => cols.run::<D, N, H>(none(), none(), health, ctx, &keyer, hook),
     }
 }
 
@@ -243,6 +281,7 @@ fn update<const D: usize, const N: usize, H: StressHook>(
 struct Columns<'a> {
     x: &'a mut [DVec3],
     v: &'a mut [DVec3],
+    m: &'a [f64],
     f: &'a mut [DMat3],
     vol: &'a mut [f64],
     vol0: &'a [f64],
@@ -251,43 +290,43 @@ struct Columns<'a> {
 
 impl Columns<'_> {
     /// All chunks in parallel, with the optional L_p and σ_p columns (`None` chunks: not
-    /// written); the first unhealthy particle (lowest index) is returned.
+    /// written); each chunk writes its health sums into its slot of `health`.
     fn run<'m, const D: usize, const N: usize, H: StressHook>(
         self,
         l: impl IndexedParallelIterator<Item = Option<&'m mut [DMat3]>>,
         stress: impl IndexedParallelIterator<Item = Option<&'m mut [DMat3]>>,
+        health: &mut [ChunkHealth],
         ctx: &Ctx,
         keyer: &super::slabs::Keyer,
         hook: &H,
-    ) -> Option<(usize, Sick)> {
-        let first_of = |a: Option<(usize, Sick)>, b: Option<(usize, Sick)>| match (a, b) {
-            (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
-            (a, None) => a,
-            (None, b) => b,
-        };
+    ) {
         self.x
             .par_chunks_mut(CHUNK)
             .zip(self.v.par_chunks_mut(CHUNK))
+            .zip(self.m.par_chunks(CHUNK))
             .zip(self.f.par_chunks_mut(CHUNK))
             .zip(self.vol.par_chunks_mut(CHUNK))
             .zip(self.vol0.par_chunks(CHUNK))
             .zip(self.keys.par_chunks_mut(CHUNK))
             .zip(l)
             .zip(stress)
+            .zip(health.par_iter_mut())
             .enumerate()
-            .map(|(c, (((((((x, v), f), vol), vol0), keys), l), stress))| {
-                let cols = Columns {
-                    x,
-                    v,
-                    f,
-                    vol,
-                    vol0,
-                    keys,
-                };
-                let ch = ChunkMut { cols, l, stress };
-                gather_chunk::<D, N, H>(c, ch, ctx, keyer, hook)
-            })
-            .reduce(|| None, first_of)
+            .for_each(
+                |(c, (((((((((x, v), m), f), vol), vol0), keys), l), stress), out))| {
+                    let cols = Columns {
+                        x,
+                        v,
+                        m,
+                        f,
+                        vol,
+                        vol0,
+                        keys,
+                    };
+                    let ch = ChunkMut { cols, l, stress };
+                    *out = gather_chunk::<D, N, H>(c, ch, ctx, keyer, hook);
+                },
+            );
     }
 }
 
@@ -298,6 +337,55 @@ struct ChunkMut<'a> {
     stress: Option<&'a mut [DMat3]>,
 }
 
+/// Σ ∇S_ip over the stencil nodes that hold no mass (only a linear particle with a zero
+/// weight can have them, see the module doc), on the first `D` lanes.
+#[inline(never)]
+fn massless_node_gradient<const D: usize, const N: usize>(
+    st: &Stencil<N>,
+    origin: usize,
+    strides: [usize; 3],
+    mass: &[f64],
+) -> [f64; 3] {
+    let mut g = [0.0; 3];
+    st.for_each::<D>(strides, |off, _, grad| {
+        if mass[origin + off] == 0.0 {
+            for (gd, d) in g.iter_mut().zip(grad.to_array()).take(D) {
+                *gd += d;
+            }
+        }
+    });
+    g
+}
+
+/// Σ_i m_i over the nodes around a linear particle that sits on a node line: its stencil
+/// and, along each axis where it is on a node, the node plane on its other side. Its own
+/// stencil then reaches only the far side, which its neighbours (on the next node lines, at
+/// one particle per cell) do not touch, so the support check would see it alone.
+#[inline(never)]
+fn on_node_support<const D: usize, const N: usize>(
+    base: &[usize; 3],
+    w: &[[f64; N]; 3],
+    strides: [usize; 3],
+    mass: &[f64],
+) -> f64 {
+    let mut lo = [0; 3];
+    let mut hi = [0; 3];
+    for d in 0..D {
+        let back = usize::from(w[d][1] == 0.0 && base[d] > 0);
+        lo[d] = base[d] - back;
+        hi[d] = base[d] + N - 1;
+    }
+    let mut sum = 0.0;
+    for k in lo[2]..=hi[2] {
+        for j in lo[1]..=hi[1] {
+            for i in lo[0]..=hi[0] {
+                sum += mass[i * strides[0] + j * strides[1] + k * strides[2]];
+            }
+        }
+    }
+    sum
+}
+
 #[inline(always)]
 fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
     c: usize,
@@ -305,12 +393,13 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
     ctx: &Ctx,
     keyer: &super::slabs::Keyer,
     hook: &H,
-) -> Option<(usize, Sick)> {
+) -> ChunkHealth {
     let ChunkMut {
         cols:
             Columns {
                 x,
                 v,
+                m,
                 f,
                 vol,
                 vol0,
@@ -320,21 +409,23 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         mut stress,
     } = ch;
     let s = ctx.geom.strides;
-    let (acc, vel_new) = (&ctx.nodes.acc, &ctx.nodes.vel_new);
-    let mut first = None;
+    let (acc, vel_new, node_mass) = (&ctx.nodes.acc, &ctx.nodes.vel_new, &ctx.nodes.mass);
+    let mut out = ChunkHealth::default();
     let rows = x
         .iter_mut()
         .zip(v.iter_mut())
-        .zip(f.iter_mut())
+        .zip(m.iter().zip(f.iter_mut()))
         .zip(vol.iter_mut())
         .zip(vol0.iter().zip(keys.iter_mut()));
-    for (k, ((((xp, vp), fp), volp), (vol0p, keyp))) in rows.enumerate() {
+    for (k, ((((xp, vp), (mp, fp)), volp), (vol0p, keyp))) in rows.enumerate() {
         let st = Stencil::<N>::new::<D>(*xp, ctx.geom);
         let origin = st.base[0] * s[0] + st.base[1] * s[1] + st.base[2] * s[2];
         // Only the first D lanes are summed: on inactive axes the nodal a, v* and ∇S are zero
         // (see the module doc), so those lanes of a_p, v_p and L would stay zero.
         let (mut a_p, mut v_p) = ([0.0; 3], [0.0; 3]);
         let mut cols = [[0.0; 3]; 3];
+        // Σ_i m_i over the stencil: the mass around the particle (its support, `sanity`).
+        let mut seen = 0.0;
         let (wx, dwx) = (&st.w[0], &st.dw[0]);
         let (ny, nz) = Stencil::<N>::rows::<D>();
         for c in 0..nz {
@@ -345,10 +436,14 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
                 let vels: &[DVec3; N] = vel_new[start..start + N]
                     .try_into()
                     .expect("row of N nodes");
+                let ms: &[f64; N] = node_mass[start..start + N]
+                    .try_into()
+                    .expect("row of N nodes");
                 for a in 0..N {
                     let w = wx[a] * wyz;
                     let (an, vn) = (accs[a].to_array(), vels[a].to_array());
                     let grad = [dwx[a] * wyz, wx[a] * gy, wx[a] * gz];
+                    seen += ms[a];
                     for r in 0..D {
                         a_p[r] += w * an[r];
                         v_p[r] += w * vn[r];
@@ -360,6 +455,16 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
                     }
                 }
             }
+        }
+        if N == 2 && (0..D).any(|d| st.w[d][1] == 0.0) {
+            // L += v̄_p ⊗ Σ_{m_i = 0} ∇S_ip (module doc): column d of L is ∂v/∂x_d.
+            let g = massless_node_gradient::<D, N>(&st, origin, s, node_mass);
+            for (col, gd) in cols.iter_mut().zip(g).take(D) {
+                for r in 0..D {
+                    col[r] += v_p[r] * gd;
+                }
+            }
+            seen = on_node_support::<D, N>(&st.base, &st.w, s, node_mass);
         }
         let lv = DMat3::from_cols_array_2d(&cols);
         let dt = ctx.dt;
@@ -399,20 +504,34 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         }
         let xk = *xp;
         *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
+        let index = c * CHUNK + k;
+        // The support: the particle's share of its stencil nodes' mass, m_p / Σ_i m_i (it gave
+        // them Σ_i S_ip m_p = m_p).
+        out.support(index, *mp / seen);
+        let psi = if H::ENERGY {
+            *vol0p * hook.energy(fp)
+        } else {
+            0.0
+        };
+        let displacement = DVec3::from_array(v_p) * dt;
+        out.energy(index, *mp, vp, psi, ctx.gravity, displacement);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
         // The inactive lanes of x_p and v_p never change (finite at setup).
         let finite = (0..D).all(|d| xk[d].is_finite() & vp[d].is_finite());
-        let healthy = finite & (j > 0.0) & j.is_finite() & inside;
-        if !healthy && first.is_none() {
+        out.volume_ratio(j);
+        let healthy = finite & (j >= sanity::J_FLOOR) & j.is_finite() & inside;
+        if !healthy && out.sick.is_none() {
             let why = if !finite {
                 Sick::NonFinite
             } else if !(j > 0.0 && j.is_finite()) {
                 Sick::Inverted
-            } else {
+            } else if !inside {
                 Sick::LeftGrid
+            } else {
+                Sick::Compressed
             };
-            first = Some((c * CHUNK + k, why));
+            out.sick = Some((index, why));
         }
     }
-    first
+    out
 }

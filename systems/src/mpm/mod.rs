@@ -4,7 +4,8 @@
 //! * Step 8 ([`forces`]): internal force f_int = −Σ_p V_p σ_p ∇S_ip (Eq. 7), grid acceleration
 //!   a_i = f_int/m_i + g − c·v_i and v*_i = v_i + Δt a_i (Eq. 8), BCs on v*.
 //! * Step 13 ([`g2p`]): FLIP particle update (Eqs. 9–10), L_p, F_p, V_p, and the particle
-//!   health check (non-finite state, J ≤ 0, particle leaving the grid); then σ_p^{n+1} from
+//!   health check (non-finite state, J ≤ 0 or below the floor of [`sanity`], particle leaving
+//!   the grid or its material's support); then σ_p^{n+1} from
 //!   F_p^{n+1} by the material's constitutive model (update stress last: see the chain's doc
 //!   in `mpmice_engine::schedule`), in the same pass for a pointwise model
 //!   (`pointwise_stress::PointwiseStress`), else in the model's own system after it.
@@ -17,6 +18,8 @@
 //! v*_i ([`ForcePath::Fused`], one scatter and one node pass instead of two each). Both paths
 //! do the same arithmetic in the same order (a test checks they agree bit for bit).
 //!
+//! * Step 14 ([`sanity`]): the solids' energy budget (kinetic + strain energy against its
+//!   start plus the work of gravity and surface loads), summed in the step-13 pass.
 //! * With the `surface_pressure` effect ([`surface_pressure`]): the scene's pressure loads as
 //!   an external nodal force, added to a_i and v*_i right after they are formed.
 //!
@@ -37,6 +40,7 @@
 pub mod forces;
 pub mod g2p;
 pub mod p2g;
+pub mod sanity;
 pub mod shape;
 pub mod slabs;
 pub mod surface_pressure;
@@ -110,6 +114,8 @@ pub struct MpmScratch {
     pub constraints: Vec<NodeConstraint>,
     /// Lower and upper limit of particle positions (the grid with its half ghost layer).
     pub bounds: [DVec3; 2],
+    /// The health sums of the last particle update ([`sanity`]).
+    pub health: sanity::SolidHealth,
 }
 
 /// The velocity constraints of the faces of `grid`; `periodic` is rejected.
@@ -191,6 +197,21 @@ fn inactive_region_velocities(scene: &Scene, grid: &Grid) -> Vec<SceneError> {
         }
     }
     errs
+}
+
+/// Why the solids' energy budget cannot be checked in `scene` (its external work is not
+/// known), if it cannot; see [`sanity`].
+fn unbudgeted(scene: &Scene, constraints: &[NodeConstraint]) -> Option<String> {
+    if scene
+        .effect_set()
+        .has(mpmice_engine::effects::Effect::FluidFlow)
+    {
+        return Some("the fluids' pressure work on the solids is not accounted".into());
+    }
+    constraints
+        .iter()
+        .any(|c| matches!(c.bc, NodeBc::Value(u) if u != DVec3::ZERO))
+        .then(|| "a boundary prescribes a non-zero velocity (its work is not accounted)".into())
 }
 
 /// Calls `f(node, constraint)` for every node of every constrained plane.
@@ -329,11 +350,16 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             tiny_mass: light_fraction * density * grid.cell_volume(),
             constraints: constraints.clone(),
             bounds: [lo, hi],
+            health: sanity::SolidHealth::default(),
         };
         b.world
             .entity_mut(e)
             .insert((NodeFields::new(grid.num_nodes()), scratch));
     }
+    b.world
+        .insert_resource(sanity::SolidSanity::new(unbudgeted(scene, &constraints)));
+    b.add(Step::TimeStep, Part::Solid, sanity::start_energy_budget);
+    b.add(Step::Diagnostics, Part::Solid, sanity::check_energy_budget);
     macro_rules! add_all {
         ($d:literal, $n:literal) => {{
             match path {

@@ -310,6 +310,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
 pub fn apply_surface_pressure<const D: usize, const N: usize>(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
+    mut sanity: Option<ResMut<super::sanity::SolidSanity>>,
     mut q: Query<(
         &Particles,
         &mut NodeFields,
@@ -355,7 +356,37 @@ pub fn apply_surface_pressure<const D: usize, const N: usize>(
             }
         }
         constrain_updated_velocity(&grid.0, &scratch.constraints, nodes, dt);
+        if let Some(s) = sanity.as_deref_mut() {
+            s.load_work += load_work::<D, N>(loads, p, nodes, geom, dt);
+        }
     }
+}
+
+/// The work of the loads in this step, Σ_p f_p·Δx_p with the displacement Δx_p = Δt Σ_i S_ip
+/// v*_i the particle update gives their particles (for the energy budget, `mpm::sanity`).
+fn load_work<const D: usize, const N: usize>(
+    loads: &[PressureLoad],
+    p: &Particles,
+    nodes: &NodeFields,
+    geom: &super::shape::ShapeGeom,
+    dt: f64,
+) -> f64 {
+    let strides = geom.strides;
+    let mut work = 0.0;
+    for load in loads {
+        for (&i, &a) in load.particles.iter().zip(&load.area) {
+            let x = p.x[i];
+            let radial = DVec3::new(x.x - load.center.x, x.y - load.center.y, 0.0);
+            let f = (load.applied * a) * radial.normalize_or_zero();
+            let st = Stencil::<N>::new::<D>(x, geom);
+            let origin =
+                st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
+            let mut v = DVec3::ZERO;
+            st.for_each::<D>(strides, |off, w, _| v += w * nodes.vel_new[origin + off]);
+            work += dt * f.dot(v);
+        }
+    }
+    work
 }
 
 #[cfg(test)]

@@ -1,0 +1,378 @@
+//! Is the solid still physical? Per-step checks that stop a run with a diagnosis instead of
+//! letting it end "ok" with garbage (issue #9): the energy budget of the solids, a floor on
+//! J = det F, and the particle's material support. All are summed in the particle update of
+//! step 13 ([`super::g2p`]: per chunk of [`super::g2p::CHUNK`] particles into preallocated
+//! slots, combined serially in chunk order) and judged after it (step 14).
+//!
+//! * **Energy budget.** With E_mech = Σ_p ½ m_p |v_p|² + Σ_p V_p⁰ ψ(F_p) (kinetic plus the
+//!   model's stored energy, from its own strain-energy function) and the external work
+//!   W(t) = Σ_steps Σ_p (m_p g + f_p)·Δx_p (gravity, and the surface-pressure loads f_p, on
+//!   the displacement Δx_p = Δt Σ_i S_ip v*_i the particle update gives the particle; summed
+//!   step by step, not as a difference of potentials, which would lose a small step's work
+//!   to round-off), a run must keep
+//!   E_mech(t) ≤ E_mech(0) + W(t) + τ S(t), S(t) = max_{t' ≤ t} (E_mech(0) + W(t')) the
+//!   largest energy the budget has allowed so far and τ = [`ENERGY_TOLERANCE`]. Damping,
+//!   walls and the grid transfers only remove energy (MPM dissipates at impact and cell
+//!   crossing), so growth is the diagnosis. The budget is applied only where W is known:
+//!   scenes without fluids (a fluid's pressure does work on the solid that is not
+//!   accounted), without prescribed non-zero boundary velocities, and whose models have a
+//!   strain-energy function; otherwise the summary says why it was not checked. It is taken
+//!   at the start of the run (after a restart: from the restored state).
+//! * **Volume floor.** J < [`J_FLOOR`]: a solid squeezed below 1 % of its volume. No
+//!   built-in model is meant for that (the linear elastic ψ stays finite as J → 0, so the
+//!   energy budget alone does not stop a supersonic collapse: colliding disks at 30× their
+//!   speed reached J = 3e-6 and ended "ok").
+//! * **Support.** A particle whose stencil nodes carry almost only its own mass,
+//!   m_p / Σ_{i ∈ stencil} m_i > [`SUPPORT_OWN_FRACTION`] (it gives them Σ_i S_ip m_p = m_p:
+//!   1 for an isolated particle, 0.44 at the corner of a body with one particle per cell,
+//!   1/16 inside with 2 × 2 per cell and linear shapes), has left its material's support: it
+//!   moves on its own velocity with no stress from its neighbours. The nodes are counted
+//!   whole, not weighted by S_ip: a linear particle exactly on a node gives all its mass to
+//!   that node, and so does each neighbour to its own, yet the body is intact. The check is
+//!   armed only for materials none of whose particles is unsupported in the first step of
+//!   the run (a single particle is a valid test body).
+
+use super::MpmScratch;
+use crate::models::StrainEnergyProbe;
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use mpmice_engine::components::{Material, Particles};
+use mpmice_engine::resources::{RunStatus, SimClock};
+
+/// The smallest volume ratio J = det F a solid particle may reach.
+pub const J_FLOOR: f64 = 1e-2;
+
+/// The share of the mass a particle's stencil nodes carry that may come from the particle
+/// alone (see the module doc).
+pub const SUPPORT_OWN_FRACTION: f64 = 0.9;
+
+/// τ: the energy growth above E_mech(0) + W allowed, as a fraction of the energy scale S.
+pub const ENERGY_TOLERANCE: f64 = 0.05;
+
+/// Why a particle failed the health check of step 13.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sick {
+    /// Non-finite position or velocity.
+    NonFinite,
+    /// J ≤ 0.
+    Inverted,
+    /// Outside the grid.
+    LeftGrid,
+    /// 0 < J < [`J_FLOOR`].
+    Compressed,
+    /// Its own share of the mass its nodes carry exceeds [`SUPPORT_OWN_FRACTION`].
+    Unsupported(f64),
+}
+
+/// What one chunk of the particle update reports (one slot per chunk, overwritten each step).
+#[derive(Clone, Copy, Debug)]
+pub struct ChunkHealth {
+    /// Σ ½ m |v|² (J).
+    pub kinetic: f64,
+    /// Σ V⁰ ψ(F) (J; 0 unless the model's ψ is evaluated in the update).
+    pub strain: f64,
+    /// Σ m g·Δx, the work of gravity in the step (J).
+    pub gravity_work: f64,
+    /// Largest specific energy ½|v|² + V⁰ψ/m (J/kg) and its particle.
+    pub hot: (f64, usize),
+    /// Smallest J.
+    pub min_j: f64,
+    /// Largest own-mass fraction of the support and its particle.
+    pub max_own: (f64, usize),
+    /// First particle above [`SUPPORT_OWN_FRACTION`].
+    pub unsupported: Option<usize>,
+    /// First particle failing the other checks.
+    pub sick: Option<(usize, Sick)>,
+}
+
+impl Default for ChunkHealth {
+    fn default() -> Self {
+        Self {
+            kinetic: 0.0,
+            strain: 0.0,
+            gravity_work: 0.0,
+            hot: (f64::NEG_INFINITY, 0),
+            min_j: f64::INFINITY,
+            max_own: (0.0, 0),
+            unsupported: None,
+            sick: None,
+        }
+    }
+}
+
+impl ChunkHealth {
+    /// Add particle `i`'s energies (mass `m`, velocity `v`, stored energy `psi`) and the
+    /// work of gravity `g` on its displacement `dx`.
+    #[inline(always)]
+    pub fn energy(&mut self, i: usize, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
+        let k = 0.5 * m * v.length_squared();
+        self.kinetic += k;
+        self.strain += psi;
+        self.gravity_work += m * g.dot(dx);
+        let e = (k + psi) / m;
+        if e > self.hot.0 {
+            self.hot = (e, i);
+        }
+    }
+
+    /// Record particle `i`'s own-mass fraction of its support.
+    #[inline(always)]
+    pub fn support(&mut self, i: usize, own: f64) {
+        if own > self.max_own.0 {
+            self.max_own = (own, i);
+        }
+        if own > SUPPORT_OWN_FRACTION && self.unsupported.is_none() {
+            self.unsupported = Some(i);
+        }
+    }
+
+    /// Record a particle's J.
+    #[inline(always)]
+    pub fn volume_ratio(&mut self, j: f64) {
+        self.min_j = self.min_j.min(j);
+    }
+}
+
+/// One solid material's health sums of the last particle update (in `MpmScratch`).
+#[derive(Clone, Debug, Default)]
+pub struct SolidHealth {
+    /// The chunks' slots (resized only when the particle count changes).
+    pub chunks: Vec<ChunkHealth>,
+    /// Did the update sum the strain energy (a pointwise model with ψ)?
+    pub strain_summed: bool,
+    /// Is the support check armed (`None`: not decided before the first update)?
+    pub support_armed: Option<bool>,
+    /// The material's sums, combined in chunk order.
+    pub total: ChunkHealth,
+}
+
+impl SolidHealth {
+    /// Combine the chunks in order into `total`; the first unhealthy particle, if any.
+    pub fn combine(&mut self) -> Option<(usize, Sick)> {
+        let mut t = ChunkHealth::default();
+        for c in &self.chunks {
+            t.kinetic += c.kinetic;
+            t.strain += c.strain;
+            t.gravity_work += c.gravity_work;
+            if c.hot.0 > t.hot.0 {
+                t.hot = c.hot;
+            }
+            t.min_j = t.min_j.min(c.min_j);
+            if c.max_own.0 > t.max_own.0 {
+                t.max_own = c.max_own;
+            }
+            t.unsupported = t.unsupported.or(c.unsupported);
+            t.sick = t.sick.or(c.sick);
+        }
+        let armed = *self
+            .support_armed
+            .get_or_insert(t.max_own.0 <= SUPPORT_OWN_FRACTION);
+        let unsupported = t
+            .unsupported
+            .filter(|_| armed)
+            .map(|i| (i, Sick::Unsupported(t.max_own.0)));
+        // the lowest index of the two kinds (deterministic)
+        let first = match (t.sick, unsupported) {
+            (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+            (a, b) => a.or(b),
+        };
+        // report the fraction of the particle named, not of the worst one
+        let first = first.map(|(i, why)| match why {
+            Sick::Unsupported(_) => (i, Sick::Unsupported(self.own_fraction_of(i, &t))),
+            w => (i, w),
+        });
+        self.total = t;
+        first
+    }
+
+    fn own_fraction_of(&self, i: usize, t: &ChunkHealth) -> f64 {
+        if t.max_own.1 == i {
+            t.max_own.0
+        } else {
+            // the first unsupported particle is above the threshold, the worst may be later
+            let c = &self.chunks[i / super::g2p::CHUNK];
+            if c.max_own.1 == i {
+                c.max_own.0
+            } else {
+                SUPPORT_OWN_FRACTION
+            }
+        }
+    }
+}
+
+/// The diagnosis of particle `i` of `mat`.
+pub fn particle_report(mat: &Material, p: &Particles, i: usize, why: &Sick) -> String {
+    let (x, v, j) = (p.x[i], p.v[i], p.def_grad[i].determinant());
+    let what = match why {
+        Sick::NonFinite => "non-finite position or velocity".to_string(),
+        Sick::Inverted => "J = det F ≤ 0".to_string(),
+        Sick::LeftGrid => "left the grid".to_string(),
+        Sick::Compressed => format!(
+            "volume-ratio floor: J = det F below {J_FLOOR} (compressed to under 1 % of its volume)"
+        ),
+        Sick::Unsupported(f) => format!(
+            "left its material's support: its stencil nodes' mass is {:.1} % its own (limit {} %)",
+            100.0 * f,
+            100.0 * SUPPORT_OWN_FRACTION
+        ),
+    };
+    format!(
+        "material `{}` particle {} (id {}): {what}: x = {x}, v = {v}, J = {j:e}",
+        mat.name, i, p.id[i]
+    )
+}
+
+/// The run's solid sanity record: the energy budget and the extremes seen (for the summary).
+#[derive(Resource, Clone, Debug)]
+pub struct SolidSanity {
+    /// Why the energy budget is not checked (`None`: it is).
+    pub unchecked: Option<String>,
+    /// E_mech(0) at the start of the run (J), once taken.
+    pub start: Option<f64>,
+    /// External work of the surface loads since the start (J).
+    pub load_work: f64,
+    /// Work of gravity since the start (J).
+    pub gravity_work: f64,
+    /// S: the largest E_mech(0) + W so far (J).
+    pub scale: f64,
+    /// Largest (E_mech − E_mech(0) − W)/S so far.
+    pub max_excess: f64,
+    /// Smallest J seen.
+    pub min_j: f64,
+    /// Largest own-mass fraction of a particle's support seen.
+    pub max_own_fraction: f64,
+}
+
+impl SolidSanity {
+    /// A record whose energy budget is checked unless `unchecked` gives why not.
+    pub fn new(unchecked: Option<String>) -> Self {
+        Self {
+            unchecked,
+            start: None,
+            load_work: 0.0,
+            gravity_work: 0.0,
+            scale: 0.0,
+            max_excess: f64::NEG_INFINITY,
+            min_j: f64::INFINITY,
+            max_own_fraction: 0.0,
+        }
+    }
+}
+
+/// E_mech = kinetic + strain energy of one material (J; `None`: its model has no ψ), with
+/// the strain energy `from_update` if the particle update summed it.
+fn mechanical_energy(
+    world: &World,
+    e: Entity,
+    p: &Particles,
+    from_update: Option<f64>,
+) -> Option<f64> {
+    let kinetic =
+        mpmice_engine::par::sum_by(p.len(), |i| 0.5 * p.mass[i] * p.v[i].length_squared());
+    let strain = from_update.or_else(|| {
+        let probe = world.get::<StrainEnergyProbe>(e)?;
+        (probe.0)(world, e)
+    })?;
+    Some(kinetic + strain)
+}
+
+/// Step 0 (first step of a run only): take E_mech(0) from the state the run starts from
+/// (after any restart), or mark the budget unchecked if a model has no ψ.
+pub fn start_energy_budget(world: &mut World) {
+    let ready = world
+        .get_resource::<SolidSanity>()
+        .is_none_or(|s| s.start.is_some() || s.unchecked.is_some());
+    if ready {
+        return;
+    }
+    let mut q = world.query::<(Entity, &Material, &Particles)>();
+    let (mut mech, mut missing) = (0.0, None);
+    for (e, mat, p) in q.iter(world) {
+        match mechanical_energy(world, e, p, None) {
+            Some(m) => mech += m,
+            None => missing = missing.or(Some(mat.name.clone())),
+        }
+    }
+    let mut s = world.resource_mut::<SolidSanity>();
+    match missing {
+        Some(name) => {
+            s.unchecked = Some(format!(
+                "the model of material `{name}` has no strain-energy function"
+            ))
+        }
+        None => {
+            s.start = Some(mech);
+            s.scale = mech;
+        }
+    }
+}
+
+/// Step 14: the extremes of J and support, and the energy budget (module doc).
+pub fn check_energy_budget(world: &mut World) {
+    let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
+    let (mut mech, mut gravity_work) = (0.0, 0.0);
+    let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
+    let mut hot: Option<(f64, Entity, usize)> = None;
+    let checked = world
+        .get_resource::<SolidSanity>()
+        .is_some_and(|s| s.start.is_some());
+    for (e, p, scratch) in q.iter(world) {
+        let t = &scratch.health.total;
+        min_j = min_j.min(t.min_j);
+        max_own = max_own.max(t.max_own.0);
+        if !checked {
+            continue;
+        }
+        mech += if scratch.health.strain_summed {
+            t.kinetic + t.strain
+        } else {
+            mechanical_energy(world, e, p, None).unwrap_or(f64::NAN)
+        };
+        gravity_work += t.gravity_work;
+        if t.hot.0.is_finite() && hot.is_none_or(|h| t.hot.0 > h.0) {
+            hot = Some((t.hot.0, e, t.hot.1));
+        }
+    }
+    let Some(mut s) = world.get_resource_mut::<SolidSanity>() else {
+        return;
+    };
+    s.min_j = s.min_j.min(min_j);
+    s.max_own_fraction = s.max_own_fraction.max(max_own);
+    let Some(mech0) = s.start else {
+        return;
+    };
+    s.gravity_work += gravity_work;
+    let allowed = mech0 + s.gravity_work + s.load_work;
+    s.scale = s.scale.max(allowed);
+    let excess = if s.scale > 0.0 {
+        (mech - allowed) / s.scale
+    } else if mech > allowed {
+        f64::INFINITY
+    } else {
+        0.0
+    };
+    s.max_excess = s.max_excess.max(excess);
+    let scale = s.scale;
+    if excess > ENERGY_TOLERANCE {
+        let clock = world.resource::<SimClock>().clone();
+        let where_ = hot
+            .map(|(e_sp, ent, i)| {
+                let w = world.entity(ent);
+                match (w.get::<Material>(), w.get::<Particles>()) {
+                    (Some(m), Some(p)) => format!(
+                        "; most energetic: material `{}` particle {i} (id {}), {e_sp:.3e} J/kg at x = {}, v = {}",
+                        m.name, p.id[i], p.x[i], p.v[i]
+                    ),
+                    _ => String::new(),
+                }
+            })
+            .unwrap_or_default();
+        world.resource_mut::<RunStatus>().fail(
+            &clock,
+            "14 diagnostics",
+            format!(
+                "solid energy budget: kinetic + strain energy {mech:.6e} J exceeds its start plus the external work, {allowed:.6e} J, by {excess:.3} of the energy scale {scale:.6e} J (tolerance {ENERGY_TOLERANCE}){where_}"
+            ),
+        );
+    }
+}
