@@ -80,10 +80,7 @@ fn colliding_disks_at_five_times_their_speed_stop_on_the_energy_budget() {
         assert!(!s.ok());
         assert!(s.status.contains("solid energy budget"), "{}", s.status);
         assert!(s.status.contains("14 diagnostics"), "{}", s.status);
-        assert!(
-            s.status
-                .contains("most energetic: material `disks` particle")
-        );
+        assert!(s.status.contains("fastest: material `disks` particle"));
         // stopped where the budget was first exceeded, long before the end (3 s)
         assert!(s.sim_time < 1.0, "{}", s.sim_time);
         assert!(budget_excess(&s) > ENERGY_TOLERANCE);

@@ -81,11 +81,14 @@ impl PointwiseStress for LinearElastic {
 
     const HAS_STRAIN_ENERGY: bool = true;
 
+    /// ψ = ½λ tr(ε)² + μ ε:ε, ε = sym(F) − I, written out (ε_ii = F_ii − 1, ε_ij = ½(F_ij + F_ji)).
     #[inline(always)]
     fn energy_density(&self, f: &DMat3) -> f64 {
-        let e = Self::strain(f);
-        let tr = e.x_axis.x + e.y_axis.y + e.z_axis.z;
-        let ee = e.x_axis.dot(e.x_axis) + e.y_axis.dot(e.y_axis) + e.z_axis.dot(e.z_axis);
+        let (a, b, c) = (f.x_axis, f.y_axis, f.z_axis);
+        let (exx, eyy, ezz) = (a.x - 1.0, b.y - 1.0, c.z - 1.0);
+        let (exy, exz, eyz) = (0.5 * (a.y + b.x), 0.5 * (a.z + c.x), 0.5 * (b.z + c.y));
+        let tr = exx + eyy + ezz;
+        let ee = exx * exx + eyy * eyy + ezz * ezz + 2.0 * (exy * exy + exz * exz + eyz * eyz);
         0.5 * self.lambda * tr * tr + self.mu * ee
     }
 }

@@ -507,14 +507,14 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         let index = c * CHUNK + k;
         // The support: the particle's share of its stencil nodes' mass, m_p / Σ_i m_i (it gave
         // them Σ_i S_ip m_p = m_p).
-        out.support(index, *mp / seen);
+        out.support(index, *mp, seen);
         let psi = if H::ENERGY {
             *vol0p * hook.energy(fp)
         } else {
             0.0
         };
         let displacement = DVec3::from_array(v_p) * dt;
-        out.energy(index, *mp, vp, psi, ctx.gravity, displacement);
+        out.energy(*mp, vp, psi, ctx.gravity, displacement);
         let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
         // The inactive lanes of x_p and v_p never change (finite at setup).
         let finite = (0..D).all(|d| xk[d].is_finite() & vp[d].is_finite());

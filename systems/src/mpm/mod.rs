@@ -68,6 +68,13 @@ pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
 /// update is unstable below s ≈ CFL²/… ≈ 0.05–0.15: the falling `bench-block` inverts particles
 /// at the second node crossing (step 446) with 1e-12, 1e-3 and still at floor impact with 1e-2;
 /// 0.1 runs 5000 steps through the impact. uGIMP does not need it (∇S → 0 as S → 0).
+///
+/// Measured limits (issue #9, `docs/README.md` "Solid sanity"): the forces it drops leave
+/// Σ_i f_int,i ≠ 0 on those nodes (no exact momentum conservation); a free end crossing into
+/// an empty cell gains energy there (the vibrating bar: +4.4 % at 64 cells/m, velocity error
+/// 0.174; +0.26 % at 128 cells/m), inside the 5 % energy budget of [`sanity`]; the linear
+/// colliding disks lose 20.5 % of their energy. A massless stencil node is a separate case:
+/// it carries no velocity and is left out of L_p (see [`g2p`]).
 pub const LIGHT_NODE_MASS_FRACTION_LINEAR: f64 = 0.1;
 
 /// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.

@@ -73,12 +73,11 @@ pub struct ChunkHealth {
     pub strain: f64,
     /// Σ m g·Δx, the work of gravity in the step (J).
     pub gravity_work: f64,
-    /// Largest specific energy ½|v|² + V⁰ψ/m (J/kg) and its particle.
-    pub hot: (f64, usize),
     /// Smallest J.
     pub min_j: f64,
-    /// Largest own-mass fraction of the support and its particle.
-    pub max_own: (f64, usize),
+    /// Largest own-mass fraction of the support, as (own mass, stencil mass), and its
+    /// particle (compared without dividing: a/b > c/d ⇔ a d > c b for positive b, d).
+    pub max_own: (f64, f64, usize),
     /// First particle above [`SUPPORT_OWN_FRACTION`].
     pub unsupported: Option<usize>,
     /// First particle failing the other checks.
@@ -91,9 +90,8 @@ impl Default for ChunkHealth {
             kinetic: 0.0,
             strain: 0.0,
             gravity_work: 0.0,
-            hot: (f64::NEG_INFINITY, 0),
             min_j: f64::INFINITY,
-            max_own: (0.0, 0),
+            max_own: (0.0, 1.0, 0),
             unsupported: None,
             sick: None,
         }
@@ -101,29 +99,29 @@ impl Default for ChunkHealth {
 }
 
 impl ChunkHealth {
-    /// Add particle `i`'s energies (mass `m`, velocity `v`, stored energy `psi`) and the
-    /// work of gravity `g` on its displacement `dx`.
+    /// Add a particle's energies (mass `m`, velocity `v`, stored energy `psi`) and the work
+    /// of gravity `g` on its displacement `dx`.
     #[inline(always)]
-    pub fn energy(&mut self, i: usize, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
-        let k = 0.5 * m * v.length_squared();
-        self.kinetic += k;
+    pub fn energy(&mut self, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
+        self.kinetic += 0.5 * m * v.length_squared();
         self.strain += psi;
         self.gravity_work += m * g.dot(dx);
-        let e = (k + psi) / m;
-        if e > self.hot.0 {
-            self.hot = (e, i);
+    }
+
+    /// Record particle `i` of mass `own` whose stencil nodes carry `stencil` (kg).
+    #[inline(always)]
+    pub fn support(&mut self, i: usize, own: f64, stencil: f64) {
+        if own * self.max_own.1 > self.max_own.0 * stencil {
+            self.max_own = (own, stencil, i);
+        }
+        if own > SUPPORT_OWN_FRACTION * stencil && self.unsupported.is_none() {
+            self.unsupported = Some(i);
         }
     }
 
-    /// Record particle `i`'s own-mass fraction of its support.
-    #[inline(always)]
-    pub fn support(&mut self, i: usize, own: f64) {
-        if own > self.max_own.0 {
-            self.max_own = (own, i);
-        }
-        if own > SUPPORT_OWN_FRACTION && self.unsupported.is_none() {
-            self.unsupported = Some(i);
-        }
+    /// The largest own-mass fraction.
+    pub fn max_own_fraction(&self) -> f64 {
+        self.max_own.0 / self.max_own.1
     }
 
     /// Record a particle's J.
@@ -154,11 +152,8 @@ impl SolidHealth {
             t.kinetic += c.kinetic;
             t.strain += c.strain;
             t.gravity_work += c.gravity_work;
-            if c.hot.0 > t.hot.0 {
-                t.hot = c.hot;
-            }
             t.min_j = t.min_j.min(c.min_j);
-            if c.max_own.0 > t.max_own.0 {
+            if c.max_own.0 * t.max_own.1 > t.max_own.0 * c.max_own.1 {
                 t.max_own = c.max_own;
             }
             t.unsupported = t.unsupported.or(c.unsupported);
@@ -166,11 +161,11 @@ impl SolidHealth {
         }
         let armed = *self
             .support_armed
-            .get_or_insert(t.max_own.0 <= SUPPORT_OWN_FRACTION);
+            .get_or_insert(t.max_own_fraction() <= SUPPORT_OWN_FRACTION);
         let unsupported = t
             .unsupported
             .filter(|_| armed)
-            .map(|i| (i, Sick::Unsupported(t.max_own.0)));
+            .map(|i| (i, Sick::Unsupported(t.max_own_fraction())));
         // the lowest index of the two kinds (deterministic)
         let first = match (t.sick, unsupported) {
             (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
@@ -186,13 +181,13 @@ impl SolidHealth {
     }
 
     fn own_fraction_of(&self, i: usize, t: &ChunkHealth) -> f64 {
-        if t.max_own.1 == i {
-            t.max_own.0
+        if t.max_own.2 == i {
+            t.max_own_fraction()
         } else {
             // the first unsupported particle is above the threshold, the worst may be later
             let c = &self.chunks[i / super::g2p::CHUNK];
-            if c.max_own.1 == i {
-                c.max_own.0
+            if c.max_own.2 == i {
+                c.max_own_fraction()
             } else {
                 SUPPORT_OWN_FRACTION
             }
@@ -307,19 +302,46 @@ pub fn start_energy_budget(world: &mut World) {
     }
 }
 
+/// "; fastest: material … particle …" for the energy diagnosis (a scan, on failure only).
+fn fastest_particle(world: &mut World) -> String {
+    let mut q = world.query::<(&Material, &Particles)>();
+    let mut best: Option<(f64, String)> = None;
+    for (m, p) in q.iter(world) {
+        let Some((i, v2)) = (0..p.len()).map(|i| (i, p.v[i].length_squared())).fold(
+            None,
+            |b: Option<(usize, f64)>, (i, v2)| match b {
+                Some((_, w)) if w >= v2 => b,
+                _ => Some((i, v2)),
+            },
+        ) else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|b| v2 > b.0) {
+            let text = format!(
+                "; fastest: material `{}` particle {i} (id {}), |v| = {:.6e} m/s at x = {}",
+                m.name,
+                p.id[i],
+                v2.sqrt(),
+                p.x[i]
+            );
+            best = Some((v2, text));
+        }
+    }
+    best.map(|b| b.1).unwrap_or_default()
+}
+
 /// Step 14: the extremes of J and support, and the energy budget (module doc).
 pub fn check_energy_budget(world: &mut World) {
     let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
     let (mut mech, mut gravity_work) = (0.0, 0.0);
     let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
-    let mut hot: Option<(f64, Entity, usize)> = None;
     let checked = world
         .get_resource::<SolidSanity>()
         .is_some_and(|s| s.start.is_some());
     for (e, p, scratch) in q.iter(world) {
         let t = &scratch.health.total;
         min_j = min_j.min(t.min_j);
-        max_own = max_own.max(t.max_own.0);
+        max_own = max_own.max(t.max_own_fraction());
         if !checked {
             continue;
         }
@@ -329,9 +351,6 @@ pub fn check_energy_budget(world: &mut World) {
             mechanical_energy(world, e, p, None).unwrap_or(f64::NAN)
         };
         gravity_work += t.gravity_work;
-        if t.hot.0.is_finite() && hot.is_none_or(|h| t.hot.0 > h.0) {
-            hot = Some((t.hot.0, e, t.hot.1));
-        }
     }
     let Some(mut s) = world.get_resource_mut::<SolidSanity>() else {
         return;
@@ -355,18 +374,7 @@ pub fn check_energy_budget(world: &mut World) {
     let scale = s.scale;
     if excess > ENERGY_TOLERANCE {
         let clock = world.resource::<SimClock>().clone();
-        let where_ = hot
-            .map(|(e_sp, ent, i)| {
-                let w = world.entity(ent);
-                match (w.get::<Material>(), w.get::<Particles>()) {
-                    (Some(m), Some(p)) => format!(
-                        "; most energetic: material `{}` particle {i} (id {}), {e_sp:.3e} J/kg at x = {}, v = {}",
-                        m.name, p.id[i], p.x[i], p.v[i]
-                    ),
-                    _ => String::new(),
-                }
-            })
-            .unwrap_or_default();
+        let where_ = fastest_particle(world);
         world.resource_mut::<RunStatus>().fail(
             &clock,
             "14 diagnostics",
