@@ -4,7 +4,8 @@
 //! * Step 8 ([`forces`]): internal force f_int = −Σ_p V_p σ_p ∇S_ip (Eq. 7), grid acceleration
 //!   a_i = f_int/m_i + g − c·v_i and v*_i = v_i + Δt a_i (Eq. 8), BCs on v*.
 //! * Step 13 ([`g2p`]): FLIP particle update (Eqs. 9–10), L_p, F_p, V_p, and the particle
-//!   health check (non-finite state, J ≤ 0, particle leaving the grid); then σ_p^{n+1} from
+//!   health check (non-finite state, J ≤ 0 or below the floor of [`sanity`], particle leaving
+//!   the grid or its material's support); then σ_p^{n+1} from
 //!   F_p^{n+1} by the material's constitutive model (update stress last: see the chain's doc
 //!   in `mpmice_engine::schedule`), in the same pass for a pointwise model
 //!   (`pointwise_stress::PointwiseStress`), else in the model's own system after it.
@@ -17,6 +18,8 @@
 //! v*_i ([`ForcePath::Fused`], one scatter and one node pass instead of two each). Both paths
 //! do the same arithmetic in the same order (a test checks they agree bit for bit).
 //!
+//! * Step 14 ([`sanity`]): the solids' energy budget (kinetic + strain energy against its
+//!   start plus the work of gravity and surface loads), summed in the step-13 pass.
 //! * With the `surface_pressure` effect ([`surface_pressure`]): the scene's pressure loads as
 //!   an external nodal force, added to a_i and v*_i right after they are formed.
 //!
@@ -37,6 +40,7 @@
 pub mod forces;
 pub mod g2p;
 pub mod p2g;
+pub mod sanity;
 pub mod shape;
 pub mod slabs;
 pub mod surface_pressure;
@@ -64,6 +68,13 @@ pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
 /// update is unstable below s ≈ CFL²/… ≈ 0.05–0.15: the falling `bench-block` inverts particles
 /// at the second node crossing (step 446) with 1e-12, 1e-3 and still at floor impact with 1e-2;
 /// 0.1 runs 5000 steps through the impact. uGIMP does not need it (∇S → 0 as S → 0).
+///
+/// Measured limits (issue #9, `docs/README.md` "Solid sanity"): the forces it drops leave
+/// Σ_i f_int,i ≠ 0 on those nodes (no exact momentum conservation); a free end crossing into
+/// an empty cell gains energy there (the vibrating bar: +4.4 % at 64 cells/m, velocity error
+/// 0.174; +0.26 % at 128 cells/m), inside the 5 % energy budget of [`sanity`]; the linear
+/// colliding disks lose 20.5 % of their energy. A massless stencil node is a separate case:
+/// it carries no velocity and is left out of L_p (see [`g2p`]).
 pub const LIGHT_NODE_MASS_FRACTION_LINEAR: f64 = 0.1;
 
 /// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.
@@ -110,6 +121,8 @@ pub struct MpmScratch {
     pub constraints: Vec<NodeConstraint>,
     /// Lower and upper limit of particle positions (the grid with its half ghost layer).
     pub bounds: [DVec3; 2],
+    /// The health sums of the last particle update ([`sanity`]).
+    pub health: sanity::SolidHealth,
 }
 
 /// The velocity constraints of the faces of `grid`; `periodic` is rejected.
@@ -191,6 +204,21 @@ fn inactive_region_velocities(scene: &Scene, grid: &Grid) -> Vec<SceneError> {
         }
     }
     errs
+}
+
+/// Why the solids' energy budget cannot be checked in `scene` (its external work is not
+/// known), if it cannot; see [`sanity`].
+fn unbudgeted(scene: &Scene, constraints: &[NodeConstraint]) -> Option<String> {
+    if scene
+        .effect_set()
+        .has(mpmice_engine::effects::Effect::FluidFlow)
+    {
+        return Some("the fluids' pressure work on the solids is not accounted".into());
+    }
+    constraints
+        .iter()
+        .any(|c| matches!(c.bc, NodeBc::Value(u) if u != DVec3::ZERO))
+        .then(|| "a boundary prescribes a non-zero velocity (its work is not accounted)".into())
 }
 
 /// Calls `f(node, constraint)` for every node of every constrained plane.
@@ -329,11 +357,16 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             tiny_mass: light_fraction * density * grid.cell_volume(),
             constraints: constraints.clone(),
             bounds: [lo, hi],
+            health: sanity::SolidHealth::default(),
         };
         b.world
             .entity_mut(e)
             .insert((NodeFields::new(grid.num_nodes()), scratch));
     }
+    b.world
+        .insert_resource(sanity::SolidSanity::new(unbudgeted(scene, &constraints)));
+    b.add(Step::TimeStep, Part::Solid, sanity::start_energy_budget);
+    b.add(Step::Diagnostics, Part::Solid, sanity::check_energy_budget);
     macro_rules! add_all {
         ($d:literal, $n:literal) => {{
             match path {
