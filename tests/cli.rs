@@ -217,7 +217,8 @@ fn an_unstable_run_exits_1_with_a_diagnosis_keeps_the_frames_and_the_last_good_s
     let dir = tmp("unstable");
     let scene = scene_file(&dir);
     let out = dir.join("out");
-    // Δt 1.9× the stable step (allowed up to 2×): the block inverts at step 12.
+    // Δt 1.9× the stable step (allowed up to 2×): the solid's energy budget breaks at step 9
+    // (the block would invert at step 12).
     let (code, _, err) = mpmice(&[
         "run",
         &scene,
@@ -243,7 +244,13 @@ fn an_unstable_run_exits_1_with_a_diagnosis_keeps_the_frames_and_the_last_good_s
         out.join("particles_block_failure.vtp").exists(),
         "the failing state is written for inspection"
     );
-    // the checkpoint of the last good frame (every 5 steps: step 10) restarts
+    // the checkpoint of the last good frame (a frame every 5 steps) restarts
+    let failed_at: u64 = status["failed: timestep ".len()..]
+        .split(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{status}"));
+    let last_frame = failed_at / 5 * 5;
     let ck = out.join("checkpoint.ck");
     assert_eq!(summary["checkpoint"], ck.to_str().unwrap());
     let (code, _, err) = mpmice(&[
@@ -262,7 +269,7 @@ fn an_unstable_run_exits_1_with_a_diagnosis_keeps_the_frames_and_the_last_good_s
         "1",
     ]);
     assert_eq!(code, 0, "{err}");
-    assert_eq!(summary_of(&out)["steps"], 11);
+    assert_eq!(summary_of(&out)["steps"], last_frame + 1);
 }
 
 /// Every `.vtp`/`.vti` in `dir` ends with the XML end tag (none was cut short), and no
