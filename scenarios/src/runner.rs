@@ -226,6 +226,9 @@ struct DriverState {
     start_time: f64,
     /// [`Analysis::save_state`] when the checkpoint was written.
     analysis: Option<Vec<u8>>,
+    /// The solids' sanity record (energy budget and extremes) when it was written.
+    #[serde(default)]
+    solid_sanity: Option<mpmice_systems::mpm::sanity::SolidSanity>,
 }
 
 impl DriverState {
@@ -241,6 +244,9 @@ impl DriverState {
         if let Some(mut d) = driver {
             if let Some(dir) = out_dir {
                 d.pvd.retain(|e| dir.join(&e.file).exists());
+            }
+            if let Some(s) = d.solid_sanity.clone() {
+                sim.world.insert_resource(s);
             }
             return d;
         }
@@ -605,6 +611,9 @@ impl RunLoop {
 
     fn encode(&mut self, w: &mut World) -> std::io::Result<Vec<u8>> {
         self.state.analysis = self.analysis.as_ref().and_then(|a| a.save_state());
+        self.state.solid_sanity = w
+            .get_resource::<mpmice_systems::mpm::sanity::SolidSanity>()
+            .cloned();
         let driver = rmp_serde::to_vec_named(&self.state).map_err(std::io::Error::other)?;
         checkpoint::encode(w, &self.scene_toml, &driver)
     }

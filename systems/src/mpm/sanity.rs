@@ -218,7 +218,8 @@ pub fn particle_report(mat: &Material, p: &Particles, i: usize, why: &Sick) -> S
 }
 
 /// The run's solid sanity record: the energy budget and the extremes seen (for the summary).
-#[derive(Resource, Clone, Debug)]
+/// A checkpoint carries it (in the run driver's block), so a restarted run keeps its budget.
+#[derive(Resource, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SolidSanity {
     /// Why the energy budget is not checked (`None`: it is).
     pub unchecked: Option<String>,
