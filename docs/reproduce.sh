@@ -3,6 +3,8 @@
 # (docs/throughput.json). Run from the repository root on an otherwise idle machine:
 #   bash docs/reproduce.sh
 set -euo pipefail
+# (what accuracy costs in time per scene: docs/accuracy-cost/reproduce.sh; the stability
+# envelope of the hard cases: docs/stability.sh)
 cd "$(dirname "$0")/.."
 cargo build --release
 bin=./target/release/mpmice
