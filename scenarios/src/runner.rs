@@ -310,8 +310,8 @@ fn step_loop(
 ) -> (Result<(), RunFailure>, Option<EarlyStop>) {
     let start_step = sim.clock().step;
     let mut stop = None;
-    // set by an output error or a broken invariant: no further step
-    let io_failed = AtomicBool::new(false);
+    // set by an output error or a broken invariant (the initial state's too): no further step
+    let io_failed = AtomicBool::new(run.violation.is_some());
     let result = sim.run_while(
         |w| {
             let c = w.resource::<SimClock>();
