@@ -209,6 +209,17 @@ fn lagrangian_pass(p: LagrangianPass) {
     for m in 0..n {
         solid[m] = matches!(eos[m], MaterialEos::Solid(_));
     }
+    let mut volume_law = [VolumeLaw::LINEAR; MAX_MATERIALS];
+    let mut expansivity = [Expansivity::Zero; MAX_MATERIALS];
+    for m in 0..n {
+        if let MaterialEos::Fluid(fl) = &eos[m] {
+            volume_law[m] = VolumeLaw::of(fl);
+            expansivity[m] = match fl.stiffened_constants() {
+                Some(_) => Expansivity::InverseTemperature,
+                None => Expansivity::Law,
+            };
+        }
+    }
     // the heat source's specific power per material this step (W/kg)
     let mut heat_power = [0.0; MAX_MATERIALS];
     let mut heat_min_theta = 1.0;
@@ -235,6 +246,8 @@ fn lagrangian_pass(p: LagrangianPass) {
         visc,
         visc_any,
         solid,
+        volume_law,
+        expansivity,
         heat_power,
         heat_min_theta,
         press,
@@ -248,16 +261,65 @@ fn lagrangian_pass(p: LagrangianPass) {
     // the material count and the dimension as constants for the common cases (fully
     // unrolled loops over materials and axes); 0 = read at run time
     // (all three velocity components, only the D resolved ones)
-    let (rows, rows_d): (RowFn, RowFn) = match (n, l.dim) {
-        (1, 1) => (pass_rows::<1, 1, DVec3>, pass_rows::<1, 1, f64>),
-        (1, 2) => (pass_rows::<1, 2, DVec3>, pass_rows::<1, 2, DVec2>),
-        (1, 3) => (pass_rows::<1, 3, DVec3>, pass_rows::<1, 3, DVec3>),
-        (2, 1) => (pass_rows::<2, 1, DVec3>, pass_rows::<2, 1, f64>),
-        (2, 2) => (pass_rows::<2, 2, DVec3>, pass_rows::<2, 2, DVec2>),
-        (2, 3) => (pass_rows::<2, 3, DVec3>, pass_rows::<2, 3, DVec3>),
-        (_, 1) => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, f64>),
-        (_, 2) => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, DVec2>),
-        _ => (pass_rows::<0, 0, DVec3>, pass_rows::<0, 0, DVec3>),
+    // and, for one or two materials, whether the step has plain fluids only: no solid, no
+    // active heat source, no density-dependent energy (the branches for those compiled out)
+    let plain = (0..n).all(|m| !solid[m] && heat_power[m] <= 0.0)
+        && (0..n).all(|m| !matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0));
+    let (rows, rows_d): (RowFn, RowFn) = match (n, l.dim, plain) {
+        (1, 1, true) => (pass_rows::<1, 1, true, DVec3>, pass_rows::<1, 1, true, f64>),
+        (1, 2, true) => (
+            pass_rows::<1, 2, true, DVec3>,
+            pass_rows::<1, 2, true, DVec2>,
+        ),
+        (1, 3, true) => (
+            pass_rows::<1, 3, true, DVec3>,
+            pass_rows::<1, 3, true, DVec3>,
+        ),
+        (2, 1, true) => (pass_rows::<2, 1, true, DVec3>, pass_rows::<2, 1, true, f64>),
+        (2, 2, true) => (
+            pass_rows::<2, 2, true, DVec3>,
+            pass_rows::<2, 2, true, DVec2>,
+        ),
+        (2, 3, true) => (
+            pass_rows::<2, 3, true, DVec3>,
+            pass_rows::<2, 3, true, DVec3>,
+        ),
+        (1, 1, _) => (
+            pass_rows::<1, 1, false, DVec3>,
+            pass_rows::<1, 1, false, f64>,
+        ),
+        (1, 2, _) => (
+            pass_rows::<1, 2, false, DVec3>,
+            pass_rows::<1, 2, false, DVec2>,
+        ),
+        (1, 3, _) => (
+            pass_rows::<1, 3, false, DVec3>,
+            pass_rows::<1, 3, false, DVec3>,
+        ),
+        (2, 1, _) => (
+            pass_rows::<2, 1, false, DVec3>,
+            pass_rows::<2, 1, false, f64>,
+        ),
+        (2, 2, _) => (
+            pass_rows::<2, 2, false, DVec3>,
+            pass_rows::<2, 2, false, DVec2>,
+        ),
+        (2, 3, _) => (
+            pass_rows::<2, 3, false, DVec3>,
+            pass_rows::<2, 3, false, DVec3>,
+        ),
+        (_, 1, _) => (
+            pass_rows::<0, 0, false, DVec3>,
+            pass_rows::<0, 0, false, f64>,
+        ),
+        (_, 2, _) => (
+            pass_rows::<0, 0, false, DVec3>,
+            pass_rows::<0, 0, false, DVec2>,
+        ),
+        _ => (
+            pass_rows::<0, 0, false, DVec3>,
+            pass_rows::<0, 0, false, DVec3>,
+        ),
     };
     // Only the D velocity components along resolved axes need arithmetic in a row where
     // the others are zero for every material and nothing sources them (gravity along an
@@ -358,6 +420,10 @@ struct PassCtx<'a> {
     visc_any: bool,
     /// Solid materials (no gravity or energy source here: see `lagrangian_pass`).
     solid: [bool; MAX_MATERIALS],
+    /// Step 11's pressure part of the volume per material, its EOS read once per step.
+    volume_law: [VolumeLaw; MAX_MATERIALS],
+    /// Step 11's thermal expansivity per material, its EOS read once per step.
+    expansivity: [Expansivity; MAX_MATERIALS],
     /// Specific power of the heat source per material this step (W/kg; 0 if none).
     heat_power: [f64; MAX_MATERIALS],
     /// Cells where the heated material's θ exceeds this are heated.
@@ -374,9 +440,10 @@ struct PassCtx<'a> {
 
 /// Steps 8–11 on the interior cells of the row starting at `start` (piece offset `off`);
 /// `N` materials and `DIM` axes when non-zero, else taken from `ctx`; velocities with the
-/// lanes of `V` (the components past them are zero and stay zero).
+/// lanes of `V` (the components past them are zero and stay zero); `PLAIN`: fluids only, no
+/// heat source and no density-dependent energy (else read per material).
 #[inline(never)]
-fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
+fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
     ctx: &PassCtx,
     off: usize,
     start: usize,
@@ -398,6 +465,8 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
         visc,
         visc_any,
         solid,
+        volume_law,
+        expansivity,
         heat_power,
         heat_min_theta,
         press,
@@ -408,6 +477,9 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
         bad,
     } = ctx;
     let heat_min_theta = *heat_min_theta;
+    // per-material constants as locals (not re-read through `ctx` after each store)
+    let (solid, volume_law, expansivity) = (*solid, *volume_law, *expansivity);
+    let (heat_power, inv_cv, area) = (*heat_power, *inv_cv, *area);
     let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
     let (press, face_q, sum_rho) = (*press, *face_q, *sum_rho);
@@ -415,7 +487,8 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
     // materials whose e(ρ, T) has a density term (p∞ ≠ 0)
     let mut density_energy = [false; MAX_MATERIALS];
     for m in 0..nm {
-        density_energy[m] = matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0);
+        density_energy[m] =
+            !PLAIN && matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0);
     }
     let dim = if DIM > 0 { DIM } else { l.dim };
     let stride = l.stride;
@@ -529,7 +602,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                     press_force[d] -= th * dpf[d];
                 }
                 let press_force = V::from_vec3(DVec3::from_array(press_force));
-                if solid[m] {
+                if !PLAIN && solid[m] {
                     // a solid: u⁰ is its MPM Lagrangian velocity (gravity and stress in it);
                     // only the cell pressure force −θ_s ∇P V is added, no energy source
                     let (ml, ul, tl, _) = o.get(m);
@@ -549,7 +622,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 let f_theta = th * ka * inv_sum_kappa;
                 let mut q_work = f_theta * compression_work;
                 // the heat source: q Δt M where the heated material's θ exceeds the threshold
-                if heat_power[m] > 0.0 && th > heat_min_theta {
+                if !PLAIN && heat_power[m] > 0.0 && th > heat_min_theta {
                     q_work += heat_power[m] * dt * mass;
                 }
                 let (ml, ul, tl, _) = o.get(m);
@@ -558,19 +631,9 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
                 tl[r] = if density_energy[m]
                     && let MaterialEos::Fluid(fl) = &eos[m]
                 {
-                    // e = e(ρ, T) with a density term: e_L = e(ρ, T) + Q/M at the
-                    // Lagrangian volume of step 11's pressure part
-                    let v0 = sp_vol[m][c];
-                    let mv_l = pressure_volume(
-                        fl,
-                        mass * v0,
-                        th * ka,
-                        vol * del_press[c],
-                        press[c],
-                        del_press[c],
-                    );
-                    let e_l = fl.internal_energy(1.0 / v0, t0) + q_work * inv_mass[m];
-                    fl.temperature(mass / mv_l, e_l)
+                    let cell = (press[c], del_press[c], vol);
+                    let mat = (mass, sp_vol[m][c], t0, th * ka);
+                    density_energy_temperature(fl, volume_law[m], cell, mat, q_work * inv_mass[m])
                 } else {
                     t0 + q_work * inv_mass[m] * inv_cv[m]
                 };
@@ -609,7 +672,7 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             }
             let heat_per_mass = (rest_and_ke0[ti] - ke1) * inv_mass_sums[ti];
             for m in 0..nm {
-                if !solid[m] {
+                if PLAIN || !solid[m] {
                     t[m] += heat_per_mass * inv_cv[m];
                 }
             }
@@ -629,23 +692,27 @@ fn pass_rows<const N: usize, const DIM: usize, V: Lanes>(
             let mut sum = 0.0;
             if nm > 1 {
                 for m in 0..nm {
-                    if let MaterialEos::Fluid(fl) = &eos[m] {
-                        let tdot = (t[m] - t0[m]) * inv_dt;
-                        th_al_td[m] = f[m] * fl.thermal_expansivity(rho_micro[m][c], t0[m]) * tdot;
-                        sum += th_al_td[m];
-                    }
+                    let alpha = match expansivity[m] {
+                        Expansivity::Zero => continue,
+                        Expansivity::InverseTemperature => 1.0 / t0[m],
+                        Expansivity::Law => match &eos[m] {
+                            MaterialEos::Fluid(fl) => {
+                                fl.thermal_expansivity(rho_micro[m][c], t0[m])
+                            }
+                            MaterialEos::Solid(_) => continue,
+                        },
+                    };
+                    let tdot = (t[m] - t0[m]) * inv_dt;
+                    th_al_td[m] = f[m] * alpha * tdot;
+                    sum += th_al_td[m];
                 }
             }
             let dp = del_press[c];
             let dp_vol = vol * dp;
             for m in 0..nm {
                 let th_k = f[m] * ka[m];
-                let mut mv = match &eos[m] {
-                    MaterialEos::Fluid(fl) => {
-                        pressure_volume(fl, m_c[m] * v[m], th_k, dp_vol, press[c], dp)
-                    }
-                    _ => m_c[m] * v[m] - th_k * dp_vol,
-                };
+                let mut mv =
+                    pressure_volume(volume_law[m], m_c[m] * v[m], th_k, dp_vol, press[c], dp);
                 if nm > 1 {
                     // The thermal change Δ: explicit, Mv + Δ, while it removes at most half
                     // the volume; beyond, the tail (Mv)²/(−4Δ), which continues it with the
@@ -710,16 +777,84 @@ fn add_face_viscosity(
 /// it stays positive however large ΔP is. Also the volume at which step 9 evaluates a
 /// density-dependent e(ρ, T).
 #[inline(always)]
-fn pressure_volume(fl: &FluidEos, mv0: f64, th_k: f64, dp_vol: f64, press: f64, dp: f64) -> f64 {
+fn pressure_volume(law: VolumeLaw, mv0: f64, th_k: f64, dp_vol: f64, press: f64, dp: f64) -> f64 {
     // (a registered EOS, whose isentropes are not known here, keeps the linear form)
-    if let Some((gamma, p_inf)) = fl.stiffened_constants() {
+    if law.isentrope {
+        let p_inf = law.p_inf;
         let base = press - dp + p_inf;
         if dp.abs() > 0.01 * base {
-            let ratio = base / (press + p_inf);
-            return mv0 * ratio.powf(1.0 / gamma);
+            return isentrope_volume(mv0, base, press + p_inf, law.inv_gamma);
         }
     }
     mv0 - th_k * dp_vol
+}
+
+/// The isentrope's (Mv)_L = Mv ((p − ΔP + p∞)/(p + p∞))^(1/γ), out of line: rare, and its
+/// `powf` call would otherwise hold the hot loop's registers across it.
+#[cold]
+#[inline(never)]
+fn isentrope_volume(mv0: f64, base: f64, press_p_inf: f64, inv_gamma: f64) -> f64 {
+    let ratio = base / press_p_inf;
+    mv0 * ratio.powf(inv_gamma)
+}
+
+/// Step 9 for a fluid whose e(ρ, T) has a density term: e_L = e(ρ, T) + Q/M at the
+/// Lagrangian volume of step 11's pressure part, as T_L; `cell` = (P, ΔP, V), `mat` =
+/// (M, v, T, θκ), `q_per_mass` = Q/M. Out of line (EOS calls), off the fluids-only path.
+#[inline(never)]
+fn density_energy_temperature(
+    fl: &FluidEos,
+    law: VolumeLaw,
+    cell: (f64, f64, f64),
+    mat: (f64, f64, f64, f64),
+    q_per_mass: f64,
+) -> f64 {
+    let (press, del_press, vol) = cell;
+    let (mass, v0, t0, th_k) = mat;
+    let mv_l = pressure_volume(law, mass * v0, th_k, vol * del_press, press, del_press);
+    let e_l = fl.internal_energy(1.0 / v0, t0) + q_per_mass;
+    fl.temperature(mass / mv_l, e_l)
+}
+
+/// A material's law for step 11's pressure part of the volume ([`pressure_volume`]), read
+/// from its EOS once per step: the isentrope of a built-in fluid law, else the linear form.
+#[derive(Clone, Copy)]
+struct VolumeLaw {
+    isentrope: bool,
+    p_inf: f64,
+    /// 1/γ
+    inv_gamma: f64,
+}
+
+impl VolumeLaw {
+    /// The linear form only (a solid, a registered fluid law).
+    const LINEAR: Self = Self {
+        isentrope: false,
+        p_inf: 0.0,
+        inv_gamma: 0.0,
+    };
+
+    fn of(fl: &FluidEos) -> Self {
+        match fl.stiffened_constants() {
+            Some((gamma, p_inf)) => Self {
+                isentrope: true,
+                p_inf,
+                inv_gamma: 1.0 / gamma,
+            },
+            None => Self::LINEAR,
+        }
+    }
+}
+
+/// A material's thermal expansivity α in step 11, by kind, read from its EOS once per step.
+#[derive(Clone, Copy)]
+enum Expansivity {
+    /// A solid: α = 0 (no term).
+    Zero,
+    /// A built-in fluid law: α = 1/T.
+    InverseTemperature,
+    /// A registered fluid law: its own α(ρ, T).
+    Law,
 }
 
 /// The cell arrays of every material the fused pass reads, as plain slices.
