@@ -492,6 +492,14 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
     }
     let dim = if DIM > 0 { DIM } else { l.dim };
     let stride = l.stride;
+    // the output rows of every material, taken out of their slots once per row (not
+    // re-read through `o` and checked after every store)
+    let mut out: [LagrangianRows; MAX_MATERIALS] =
+        std::array::from_fn(|_| (&mut [][..], &mut [][..], &mut [][..], &mut [][..]));
+    for (m, slot) in o.0.iter_mut().enumerate().take(nm) {
+        let (ml, ul, tl, svl) = slot.as_mut().expect("material slot");
+        out[m] = (&mut ml[..], &mut ul[..], &mut tl[..], &mut svl[..]);
+    }
     let CellSlices {
         mass,
         vel,
@@ -605,7 +613,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 if !PLAIN && solid[m] {
                     // a solid: u⁰ is its MPM Lagrangian velocity (gravity and stress in it);
                     // only the cell pressure force −θ_s ∇P V is added, no energy source
-                    let (ml, ul, tl, _) = o.get(m);
+                    let (ml, ul, tl, _) = &mut out[m];
                     ml[r] = mass;
                     ul[r] = (u0 + press_force * (dt * inv_mass[m])).to_vec3();
                     tl[r] = t0;
@@ -625,7 +633,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 if !PLAIN && heat_power[m] > 0.0 && th > heat_min_theta {
                     q_work += heat_power[m] * dt * mass;
                 }
-                let (ml, ul, tl, _) = o.get(m);
+                let (ml, ul, tl, _) = &mut out[m];
                 ml[r] = mass;
                 ul[r] = u1.to_vec3();
                 tl[r] = if density_energy[m]
@@ -657,7 +665,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 v[m] = sp_vol[m][c];
                 f[m] = vol_frac[m][c];
                 ka[m] = kappa[m][c];
-                let (_, ul, tl, _) = o.get(m);
+                let (_, ul, tl, _) = &mut out[m];
                 (u[m], t[m]) = (V::from_vec3(ul[r]), tl[r]);
             }
             // step 10
@@ -695,12 +703,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                     let alpha = match expansivity[m] {
                         Expansivity::Zero => continue,
                         Expansivity::InverseTemperature => 1.0 / t0[m],
-                        Expansivity::Law => match &eos[m] {
-                            MaterialEos::Fluid(fl) => {
-                                fl.thermal_expansivity(rho_micro[m][c], t0[m])
-                            }
-                            MaterialEos::Solid(_) => continue,
-                        },
+                        Expansivity::Law => law_expansivity(&eos[m], rho_micro[m][c], t0[m]),
                     };
                     let tdot = (t[m] - t0[m]) * inv_dt;
                     th_al_td[m] = f[m] * alpha * tdot;
@@ -731,7 +734,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 if !(sv > 0.0) {
                     bad.raise();
                 }
-                let (_, ul, tl, svl) = o.get(m);
+                let (_, ul, tl, svl) = &mut out[m];
                 ul[r] = u[m].to_vec3();
                 tl[r] = t[m];
                 svl[r] = sv;
@@ -787,6 +790,16 @@ fn pressure_volume(law: VolumeLaw, mv0: f64, th_k: f64, dp_vol: f64, press: f64,
         }
     }
     mv0 - th_k * dp_vol
+}
+
+/// α(ρ, T) of a registered fluid law (0 for a solid), out of line: rare.
+#[cold]
+#[inline(never)]
+fn law_expansivity(eos: &MaterialEos, rho: f64, temp: f64) -> f64 {
+    match eos {
+        MaterialEos::Fluid(fl) => fl.thermal_expansivity(rho, temp),
+        MaterialEos::Solid(_) => 0.0,
+    }
 }
 
 /// The isentrope's (Mv)_L = Mv ((p − ΔP + p∞)/(p + p∞))^(1/γ), out of line: rare, and its
