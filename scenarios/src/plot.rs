@@ -161,6 +161,29 @@ where
     Ok(())
 }
 
+/// Draw every series of a panel and its legend at `legend`.
+fn draw_all<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    series: &[Series],
+    legend: SeriesLabelPosition,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+{
+    for s in series {
+        draw_series(chart, s)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(legend)
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// Side-by-side panels with log–log axes, a common title, ticks, grid and a legend per panel.
 pub fn loglog_panels(title: &str, panels: &[Panel], size: (u32, u32)) -> Result<String, String> {
     let mut svg = String::new();
@@ -189,16 +212,7 @@ pub fn loglog_panels(title: &str, panels: &[Panel], size: (u32, u32)) -> Result<
                 .y_label_formatter(&|v| tick_label(*v))
                 .draw()
                 .map_err(|e| e.to_string())?;
-            for s in &panel.series {
-                draw_series(&mut chart, s)?;
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerLeft)
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| e.to_string())?;
+            draw_all(&mut chart, &panel.series, SeriesLabelPosition::LowerLeft)?;
         }
         root.present().map_err(|e| e.to_string())?;
     }
@@ -227,16 +241,7 @@ pub fn linear_plot(title: &str, panel: &Panel, size: (u32, u32)) -> Result<Strin
             .y_desc(panel.y_label.as_str())
             .draw()
             .map_err(|e| e.to_string())?;
-        for s in &panel.series {
-            draw_series(&mut chart, s)?;
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
+        draw_all(&mut chart, &panel.series, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(svg)

@@ -360,15 +360,20 @@ pub fn water_tube() -> Scene {
     s
 }
 
-/// A uniform, periodic air/helium mixture (θ = ½ each, 1 atm) with u = (+10, −5) m/s and
-/// T = (300, 500) K relaxing through momentum exchange K and heat exchange H.
-pub fn exchange_relaxation() -> Scene {
-    let mut s = base(
-        "exchange-relaxation",
-        "uniform air/helium mixture relaxing by implicit momentum and heat exchange (exact discrete decay)",
-        8,
-        1e-3,
-    );
+/// One gas of a uniform mixture box: name, γ, c_v, velocity along x, temperature, θ.
+type MixtureGas = (&'static str, f64, f64, f64, f64, f64);
+
+/// A periodic 1D box (8 cells, 1 ms) in which every cell holds every gas of `gases` at a
+/// common 1 atm, relaxing by momentum exchange `momentum` and heat exchange `heat` (one
+/// coefficient per pair, or one for all).
+fn mixture_box(
+    name: &str,
+    description: &str,
+    gases: &[MixtureGas],
+    momentum: Vec<f64>,
+    heat: Vec<f64>,
+) -> Scene {
+    let mut s = base(name, description, 8, 1e-3);
     s.effects = vec![
         Effect::FluidFlow,
         Effect::MomentumExchange,
@@ -380,94 +385,68 @@ pub fn exchange_relaxation() -> Scene {
         ..BoundarySpec::default()
     };
     let p = 101_325.0;
-    let mixed = |u: f64, temp: f64| Region {
-        shape: Shape::Everywhere,
-        velocity: [u, 0.0, 0.0],
-        velocity_profile: None,
-        temperature: temp,
-        pressure: Some(p),
-        density: None,
-        volume_fraction: 0.5,
-        volume_fraction_profile: None,
-    };
-    s.materials = vec![
-        MaterialSpec {
-            density: p / (0.4 * AIR_CV * 300.0),
-            ..gas("air", 1.4, AIR_CV, vec![mixed(10.0, 300.0)])
-        },
-        MaterialSpec {
-            density: p / (2.0 / 3.0 * HELIUM_CV * 500.0),
-            ..gas("helium", 5.0 / 3.0, HELIUM_CV, vec![mixed(-5.0, 500.0)])
-        },
-    ];
-    s.exchange = ExchangeSpec {
-        momentum: vec![1e3],
-        heat: vec![1e6],
-    };
+    s.materials = gases
+        .iter()
+        .map(|&(gas_name, gamma, cv, u, temp, theta)| {
+            let region = Region {
+                shape: Shape::Everywhere,
+                velocity: [u, 0.0, 0.0],
+                velocity_profile: None,
+                temperature: temp,
+                pressure: Some(p),
+                density: None,
+                volume_fraction: theta,
+                volume_fraction_profile: None,
+            };
+            MaterialSpec {
+                density: p / ((gamma - 1.0) * cv * temp),
+                ..gas(gas_name, gamma, cv, vec![region])
+            }
+        })
+        .collect();
+    s.exchange = ExchangeSpec { momentum, heat };
     s.output.frames = 0;
+    s
+}
+
+/// A uniform, periodic air/helium mixture (θ = ½ each, 1 atm) with u = (+10, −5) m/s and
+/// T = (300, 500) K relaxing through momentum exchange K and heat exchange H.
+pub fn exchange_relaxation() -> Scene {
+    let mut s = mixture_box(
+        "exchange-relaxation",
+        "uniform air/helium mixture relaxing by implicit momentum and heat exchange (exact discrete decay)",
+        &[
+            ("air", 1.4, AIR_CV, 10.0, 300.0, 0.5),
+            ("helium", 5.0 / 3.0, HELIUM_CV, -5.0, 500.0, 0.5),
+        ],
+        vec![1e3],
+        vec![1e6],
+    );
     s.analysis = [("type".to_string(), toml::Value::from("exchange_relaxation"))]
         .into_iter()
         .collect();
     s
 }
 
+/// c_v of argon (J/(kg·K)).
+pub const ARGON_CV: f64 = 312.2;
+
 /// Hard case (validation.md §3.9): three gases in every cell of a periodic box (air 300 K
 /// at 10 m/s, helium 500 K at −5 m/s, argon 200 K at 0), θ = 0.5, 0.3, 0.2 at a common
 /// 1 atm, relaxing by stiff momentum (K = 1e9) and heat (H = 1e9) exchange among all pairs;
 /// the invariant watch holds every step to validation.md §3.0.
 pub fn three_gases() -> Scene {
-    let mut s = base(
+    let mut s = mixture_box(
         "three-gases",
         "three gases in every cell relaxing by stiff momentum and heat exchange among all pairs",
-        8,
-        1e-3,
+        &[
+            ("air", 1.4, AIR_CV, 10.0, 300.0, 0.5),
+            ("helium", 5.0 / 3.0, HELIUM_CV, -5.0, 500.0, 0.3),
+            ("argon", 5.0 / 3.0, ARGON_CV, 0.0, 200.0, 0.2),
+        ],
+        vec![1e9; 3],
+        vec![1e9; 3],
     );
-    s.effects = vec![
-        Effect::FluidFlow,
-        Effect::MomentumExchange,
-        Effect::HeatExchange,
-    ];
-    s.domain.boundaries = BoundarySpec {
-        x_lower: FaceBc::Periodic,
-        x_upper: FaceBc::Periodic,
-        ..BoundarySpec::default()
-    };
-    let p = 101_325.0;
-    let mixed = |u: f64, temp: f64, theta: f64| Region {
-        shape: Shape::Everywhere,
-        velocity: [u, 0.0, 0.0],
-        velocity_profile: None,
-        temperature: temp,
-        pressure: Some(p),
-        density: None,
-        volume_fraction: theta,
-        volume_fraction_profile: None,
-    };
-    const ARGON_CV: f64 = 312.2;
-    s.materials = vec![
-        MaterialSpec {
-            density: p / (0.4 * AIR_CV * 300.0),
-            ..gas("air", 1.4, AIR_CV, vec![mixed(10.0, 300.0, 0.5)])
-        },
-        MaterialSpec {
-            density: p / (2.0 / 3.0 * HELIUM_CV * 500.0),
-            ..gas(
-                "helium",
-                5.0 / 3.0,
-                HELIUM_CV,
-                vec![mixed(-5.0, 500.0, 0.3)],
-            )
-        },
-        MaterialSpec {
-            density: p / (2.0 / 3.0 * ARGON_CV * 200.0),
-            ..gas("argon", 5.0 / 3.0, ARGON_CV, vec![mixed(0.0, 200.0, 0.2)])
-        },
-    ];
-    s.exchange = ExchangeSpec {
-        momentum: vec![1e9; 3],
-        heat: vec![1e9; 3],
-    };
-    s.output.frames = 0;
     s.watch_invariants = true;
     s.analysis = [("type".to_string(), toml::Value::from("coupled_health"))]
         .into_iter()
