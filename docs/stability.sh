@@ -51,6 +51,12 @@ for v in 1 5 20 50; do case_ steel-disk-in-air "disk moving at $v m/s" --set "ma
 for a in 0.05 0.5 5; do
   case_ steel-disk-in-air "disk stretched, amplitude $a m/s" --set "materials.0.regions.0.velocity_profile={ type = \"sine_x\", amplitude = $a, wavenumber = 7.853981633974483, origin = 0.5 }"
 done
+# a heavy piston driven into a gas column: drive pressure (the scene's 3 atm, then ×10)
+for p in 303975.0 3039750.0; do
+  case_ adiabatic-piston "drive $p Pa" --set "domain.boundaries.x_upper={ type = \"dirichlet\", pressure = $p, temperature = 300.0 }"
+done
+# supersonic translation of a solid with its gas (Mach 3)
+case_ solid-translation "u = 1000 m/s" --set 'materials.0.regions.0.velocity=[1000.0,0.0,0.0]' --set 'materials.1.regions.0.velocity=[1000.0,0.0,0.0]' --set 'analysis.velocity=[1000.0,0.0,0.0]' --set 'domain.boundaries.x_lower={ type = "dirichlet", velocity = [1000.0, 0.0, 0.0], pressure = 101325.0, temperature = 300.0 }'
 # strong shocks and near vacuum
 case_ leblanc "pressure ratio 1e9, 800 cells" --set resolution=800
 case_ vacuum-tube "u = ∓2, 800 cells" --set resolution=800

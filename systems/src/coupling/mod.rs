@@ -160,21 +160,8 @@ pub fn spawn_solid_cells(world: &mut World, grid: &Grid, bcs: &[FaceBc; 6], enti
         cf.kappa[c] = 1.0 / (rho0 * c2);
     }
     transfer::fill_solid_ghosts(&l, bcs, &mut cf);
-    let face = FaceVelocity {
-        vel: [0, 1, 2].map(|d| {
-            if grid.active(d) {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            }
-        }),
-    };
-    let lag = LagrangianCells {
-        mass: vec![0.0; n],
-        vel: vec![DVec3::ZERO; n],
-        temp: vec![0.0; n],
-        sp_vol: vec![0.0; n],
-    };
+    let face = FaceVelocity::zeroed(grid);
+    let lag = LagrangianCells::new(n);
     let np = world.get::<Particles>(entity).map_or(0, |p| p.len());
     let mut e = world.entity_mut(entity);
     e.insert((cf, face, lag, SolidCellRate(vec![DVec3::ZERO; n])));

@@ -19,6 +19,22 @@ pub struct FaceVelocity {
     pub vel: [Vec<f64>; 3],
 }
 
+impl FaceVelocity {
+    /// Zeroed face velocities for the active axes of `grid` (empty on inactive ones).
+    pub fn zeroed(grid: &Grid) -> Self {
+        let n = grid.num_cells();
+        Self {
+            vel: [0, 1, 2].map(|d| {
+                if grid.active(d) {
+                    vec![0.0; n]
+                } else {
+                    Vec::new()
+                }
+            }),
+        }
+    }
+}
+
 /// Lagrangian (after sources and exchange, before advection) cell state of one material,
 /// in primitive form: M_L (kg), u_L = p_L/M_L (m/s), T_L = E_L/(M_L c_v) (K) and
 /// v_L = (Mv)_L/M_L (m³/kg). Steps 8–12.
@@ -32,6 +48,18 @@ pub struct LagrangianCells {
     pub temp: Vec<f64>,
     /// v_L.
     pub sp_vol: Vec<f64>,
+}
+
+impl LagrangianCells {
+    /// Zeroed Lagrangian state for `n` cells.
+    pub fn new(n: usize) -> Self {
+        Self {
+            mass: vec![0.0; n],
+            vel: vec![DVec3::ZERO; n],
+            temp: vec![0.0; n],
+            sp_vol: vec![0.0; n],
+        }
+    }
 }
 
 /// Largest number of advected primitive quantities: M, T, v, k = ½|u|², u_x, u_y, u_z.

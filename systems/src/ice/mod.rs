@@ -395,21 +395,8 @@ pub fn spawn_fluid(
             }
         }
     }
-    let face = FaceVelocity {
-        vel: [0, 1, 2].map(|d| {
-            if grid.active(d) {
-                vec![0.0; n]
-            } else {
-                Vec::new()
-            }
-        }),
-    };
-    let lag = LagrangianCells {
-        mass: vec![0.0; n],
-        vel: vec![DVec3::ZERO; n],
-        temp: vec![0.0; n],
-        sp_vol: vec![0.0; n],
-    };
+    let face = FaceVelocity::zeroed(grid);
+    let lag = LagrangianCells::new(n);
     let mut e = b.world.entity_mut(entity);
     e.insert((cf, eos, face, lag));
     let per_axis = |on: &dyn Fn(usize) -> bool| {
