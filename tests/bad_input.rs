@@ -3,6 +3,8 @@
 //! line and column, nested field paths with every index, grids larger than the machine's
 //! memory). Output that cannot be written names its path.
 
+mod scratch;
+
 use std::process::Command;
 
 fn mpmice(args: &[&str]) -> (i32, String) {
@@ -16,11 +18,8 @@ fn mpmice(args: &[&str]) -> (i32, String) {
     )
 }
 
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("mpmice-bad-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> scratch::ScratchDir {
+    scratch::ScratchDir::new("bad", name)
 }
 
 #[test]

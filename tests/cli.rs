@@ -2,7 +2,9 @@
 //! `summary.json` with the documented keys; invalid input exits with code 2 and a message that
 //! names the field and the allowed range; `show` prints a scene file that parses back.
 
-use std::path::{Path, PathBuf};
+mod scratch;
+
+use std::path::Path;
 use std::process::Command;
 
 const BLOCK: &str = r#"
@@ -27,11 +29,8 @@ model = { type = "linear_elastic", youngs_modulus = 1e5, poisson_ratio = 0.3 }
 shape = { type = "box", lower = [0.25, 0.25, 0.0], upper = [0.75, 0.75, 0.0] }
 "#;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mpmice-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> scratch::ScratchDir {
+    scratch::ScratchDir::new("cli", name)
 }
 
 fn mpmice(args: &[&str]) -> (i32, String, String) {
@@ -530,6 +529,82 @@ fn study_says_a_metric_is_not_numeric_and_varies_several_keys() {
         svg.contains("advection_order=2 cfl=0.25 (order"),
         "legend with the fitted order"
     );
+}
+
+/// A study stopped by SIGINT during its second run exits 130 and keeps the first run's row
+/// in study.csv (written when that run finished); the table is never half written. A bad
+/// resolution anywhere in the list is refused (exit 2) before the first run.
+#[test]
+fn an_interrupted_study_keeps_its_finished_runs() {
+    let dir = tmp("study-signal");
+    let out = dir.join("study");
+    let (code, _, err) = mpmice(&[
+        "study",
+        "sod",
+        "--metric",
+        "l1_density",
+        "--resolutions",
+        "50,400000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "stderr: {err}");
+    assert!(
+        err.contains("resolution") && err.contains("100000"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("running") && !out.exists(),
+        "no run started: {err}"
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mpmice"))
+        .args([
+            "study",
+            "sod",
+            "--metric",
+            "l1_density",
+            "--resolutions",
+            "50,100000",
+            "--threads",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run mpmice");
+    let csv = out.join("study.csv");
+    for _ in 0..3000 {
+        if csv.exists() {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the study ended early");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(csv.exists(), "the first run's row was not written");
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(130), "stderr: {err}");
+    assert!(err.contains("interrupted by SIGINT"), "stderr: {err}");
+    assert!(err.contains("kept the 1 finished run"), "stderr: {err}");
+    let rows: Vec<String> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect();
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert!(rows[0].starts_with(",50,"), "{rows:?}");
 }
 
 /// Peak memory of `bench-gas` at 512² over two steps, with or without a VTK frame per step.

@@ -1,6 +1,8 @@
 //! Restart from a checkpoint: N steps equal k steps + checkpoint + restart + (N − k) steps,
 //! bit for bit; a checkpoint of another scene is refused with a one-line reason.
 
+mod scratch;
+
 use mpmice_engine::components::Particles;
 use mpmice_engine::io::checkpoint;
 use mpmice_scenarios::builtin;
@@ -34,8 +36,7 @@ fn particles_after(
 #[test]
 fn checkpoint_restart_continues_bit_for_bit() {
     let scene = (builtin::find("colliding-disks").unwrap().make)();
-    let dir = std::env::temp_dir().join(format!("mpmice-restart-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch::ScratchDir::new("restart", "bits");
     let ck = dir.join("state.ck");
     // k = 25 steps through the runner, which writes the checkpoint.
     let opts = RunOptions {
@@ -123,8 +124,7 @@ fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants
     let scene = (builtin::find("colliding-disks").unwrap().make)()
         .with_overrides(&["resolution=10".to_string(), "output.frames=300".to_string()])
         .unwrap();
-    let root = std::env::temp_dir().join(format!("mpmice-restart-out-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
+    let root = scratch::ScratchDir::new("restart", "out");
     let opts = |dir: &str, steps: u64, restart: Option<std::path::PathBuf>| RunOptions {
         out_dir: Some(root.join(dir)),
         threads: 2,
@@ -170,7 +170,6 @@ fn a_restart_into_its_output_directory_continues_frames_and_whole_run_invariants
     assert_eq!(resumed.span["from_step"], 0);
     assert_eq!(resumed.span["metrics_from_step"], 0);
     assert_eq!(straight.span["metrics_from_step"], 0);
-    std::fs::remove_dir_all(&root).unwrap();
 }
 
 /// Every built-in scene's analysis carries its state: after a few observed steps, a fresh

@@ -290,21 +290,48 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 Ok(s) => s,
                 Err(e) => return fail_input(&e),
             };
-            match crate::study::run_study(&s, &[], &resolutions, &metric, &vary, threads) {
-                Ok(points) => {
-                    let dir = out
-                        .unwrap_or_else(|| PathBuf::from("out").join(format!("study-{}", s.name)));
-                    let title = format!("{}: {metric} vs cost", s.name);
-                    if let Err(e) = crate::study::write(&dir, &points, &title, &metric) {
-                        eprintln!("error: {e}");
-                        return 1;
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("study-{}", s.name)));
+            let title = format!("{}: {metric} vs cost", s.name);
+            // every finished run is written at once, so a failed or interrupted study keeps
+            // the runs it has done
+            let mut write_error = None;
+            let mut written = 0;
+            let mut write_points = |points: &[crate::study::StudyPoint]| {
+                if write_error.is_none() {
+                    match crate::study::write(&dir, points, &title, &metric) {
+                        Ok(()) => written = points.len(),
+                        Err(e) => write_error = Some(e),
                     }
+                }
+            };
+            crate::signals::install();
+            let result = crate::study::run_study(
+                &s,
+                &[],
+                &resolutions,
+                &metric,
+                &vary,
+                threads,
+                &mut write_points,
+            );
+            if let Some(e) = write_error {
+                eprintln!("error: writing the study into {}: {e}", dir.display());
+                return 1;
+            }
+            match result {
+                Ok(points) => {
                     print!("{}", crate::study::markdown(&points, &metric));
                     eprintln!("wrote {}/study.{{md,csv,svg}}", dir.display());
                     0
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
+                    if written > 0 {
+                        eprintln!(
+                            "kept the {written} finished run(s) in {}/study.{{md,csv,svg}}",
+                            dir.display()
+                        );
+                    }
                     e.exit_code()
                 }
             }

@@ -6,10 +6,16 @@
 //!
 //! Order: least-squares slope p of log E = log C − p log h over the runs (h ∝ 1/resolution),
 //! plus the slope between each pair of successive resolutions.
+//!
+//! A study loses no finished run: the caller gets every point as soon as it is measured (the
+//! CLI rewrites the tables and the plot atomically after each run), and a run that fails or
+//! is stopped by SIGINT/SIGTERM ends the study after the runs already done, which stay
+//! written.
 
 use crate::memory::{peak_memory, reset_peak_memory};
 use crate::plot;
 use crate::runner::{self, RunOptions};
+use mpmice_engine::io::write_atomic;
 use mpmice_engine::scene::Scene;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -65,6 +71,8 @@ pub enum StudyError {
     Input(String),
     /// A run of the study failed (exit code 1).
     Failed(String),
+    /// A run was stopped by this signal (SIGINT, SIGTERM): exit code 128 + signal.
+    Interrupted(i32, String),
 }
 
 impl StudyError {
@@ -73,6 +81,7 @@ impl StudyError {
         match self {
             StudyError::Input(_) => 2,
             StudyError::Failed(_) => 1,
+            StudyError::Interrupted(signal, _) => 128 + signal,
         }
     }
 }
@@ -80,7 +89,9 @@ impl StudyError {
 impl std::fmt::Display for StudyError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            StudyError::Input(m) | StudyError::Failed(m) => f.write_str(m),
+            StudyError::Input(m) | StudyError::Failed(m) | StudyError::Interrupted(_, m) => {
+                f.write_str(m)
+            }
         }
     }
 }
@@ -114,7 +125,9 @@ pub fn variant_product(varies: &[String]) -> Result<Vec<(String, Vec<String>)>, 
 }
 
 /// Run the study: every variant of [`variant_product`] at every resolution, with progress on
-/// stderr (run k of N, the run's result, overall elapsed time).
+/// stderr (run k of N, the run's result, overall elapsed time). `on_point` sees the points
+/// measured so far after each run; a failed or interrupted run ends the study with the
+/// error (the points before it have been seen).
 pub fn run_study(
     scene: &Scene,
     sets: &[String],
@@ -122,23 +135,40 @@ pub fn run_study(
     metric: &str,
     varies: &[String],
     threads: usize,
+    on_point: &mut dyn FnMut(&[StudyPoint]),
 ) -> Result<Vec<StudyPoint>, StudyError> {
     let variant_sets = variant_product(varies)?;
     let total = variant_sets.len() * resolutions.len();
+    // a bad value in any run is bad input before the first run starts, not after hours
+    for (label, vset) in &variant_sets {
+        for &res in resolutions {
+            let all = run_overrides(sets, vset, res);
+            let checked = scene.with_overrides(&all).and_then(|s| s.validate());
+            checked.map_err(|e| {
+                StudyError::Input(format!("{label} resolution {res}: invalid scene:\n{e}"))
+            })?;
+        }
+    }
     let started = std::time::Instant::now();
     let mut points = Vec::new();
     for (label, vset) in &variant_sets {
         for &res in resolutions {
-            let mut all = sets.to_vec();
-            all.extend(vset.iter().cloned());
-            all.push(format!("resolution={res}"));
             let opts = RunOptions {
                 threads,
-                overrides: all,
+                overrides: run_overrides(sets, vset, res),
                 ..Default::default()
             };
             let k = points.len() + 1;
             let name = if label.is_empty() { "" } else { label.as_str() };
+            if let Some(signal) = crate::signals::received() {
+                return Err(StudyError::Interrupted(
+                    signal,
+                    format!(
+                        "interrupted by {} before run {k} of {total}",
+                        crate::signals::name(signal)
+                    ),
+                ));
+            }
             eprintln!("[{k}/{total}] {name} resolution {res}: running");
             let own_peak = reset_peak_memory();
             let s = runner::run(scene, &opts).map_err(|e| {
@@ -148,6 +178,17 @@ pub fn run_study(
                     _ => StudyError::Failed(message),
                 }
             })?;
+            if s.interrupted() {
+                let signal = crate::signals::received().unwrap_or(2);
+                return Err(StudyError::Interrupted(
+                    signal,
+                    format!(
+                        "{label} resolution {res}: interrupted by {} after step {}",
+                        crate::signals::name(signal),
+                        s.steps
+                    ),
+                ));
+            }
             if !s.ok() {
                 return Err(StudyError::Failed(format!(
                     "{label} resolution {res}: {}",
@@ -173,9 +214,18 @@ pub fn run_study(
                 peak_memory_mb,
                 error,
             });
+            on_point(&points);
         }
     }
     Ok(points)
+}
+
+/// The overrides of one run: the study's, the variant's, the resolution.
+fn run_overrides(sets: &[String], variant: &[String], resolution: usize) -> Vec<String> {
+    let mut all = sets.to_vec();
+    all.extend(variant.iter().cloned());
+    all.push(format!("resolution={resolution}"));
+    all
 }
 
 /// The study's metric from a run's summary: a number, or an error that says whether the
@@ -315,12 +365,13 @@ pub fn svg(points: &[StudyPoint], title: &str, metric: &str) -> String {
     })
 }
 
-/// Write `study.md`, `study.csv`, `study.svg` into `dir`.
+/// Write `study.md`, `study.csv`, `study.svg` into `dir`, each atomically (a study stopped
+/// while writing keeps the previous complete files).
 pub fn write(dir: &Path, points: &[StudyPoint], title: &str, metric: &str) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("study.md"), markdown(points, metric))?;
-    std::fs::write(dir.join("study.csv"), csv(points))?;
-    std::fs::write(dir.join("study.svg"), svg(points, title, metric))
+    write_atomic(&dir.join("study.md"), markdown(points, metric))?;
+    write_atomic(&dir.join("study.csv"), csv(points))?;
+    write_atomic(&dir.join("study.svg"), svg(points, title, metric))
 }
 
 #[cfg(test)]
