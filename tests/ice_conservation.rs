@@ -11,7 +11,9 @@
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{FaceBc, Scene, Shape};
 use mpmice_scenarios::invariants::{MaterialTotals, totals};
-use mpmice_scenarios::scenes::ice::{P_ATM, all_faces, bench_gas, fluid_scene, ideal_gas, region};
+use mpmice_scenarios::scenes::ice::{
+    P_ATM, all_faces, bench_gas, bench_gas_3d, fluid_scene, ideal_gas, region,
+};
 
 fn run_steps(scene: &Scene, steps: usize) -> (Vec<MaterialTotals>, Vec<MaterialTotals>) {
     let mut sim = mpmice_systems::setup::build(scene, 2).expect("build");
@@ -152,13 +154,8 @@ fn heat_exchange_conserves_thermal_energy() {
 
 #[test]
 fn periodic_3d_box_conserves_mass_and_total_momentum() {
-    let s = bench_gas()
-        .with_overrides(&[
-            "dimension=3".into(),
-            "domain.upper=[1.0, 1.0, 1.0]".into(),
-            "resolution=10".into(),
-            "end_time=1".into(),
-        ])
+    let s = bench_gas_3d()
+        .with_overrides(&["resolution=10".into(), "end_time=1".into()])
         .unwrap();
     let (t0, t1) = run_steps(&s, 100);
     for (a, b) in t0.iter().zip(&t1) {

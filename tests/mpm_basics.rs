@@ -10,7 +10,9 @@ use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{BoundarySpec, FaceBc, Scene, Shape, ShapeFunction};
 use mpmice_engine::schedule::Step;
 use mpmice_engine::sim::Simulation;
-use mpmice_scenarios::scenes::mpm::{bench_block_n, colliding_disks, elastic_drop, vibrating_bar};
+use mpmice_scenarios::scenes::mpm::{
+    bench_block_3d, bench_block_n, colliding_disks, elastic_drop, vibrating_bar,
+};
 use mpmice_systems::models::linear_elastic::LinearElasticParams;
 
 /// A copy of a scene with one solid box region (used by the small tests below).
@@ -360,16 +362,15 @@ fn builtin_mpm_scenes_accept_the_conventional_overrides() {
     }
 }
 
-/// 1D and 3D runs: the same bitwise determinism, and a 3D block under gravity keeps its
-/// momentum change equal to the gravity impulse while no particle touches a wall.
+/// 1D and 3D runs: the same bitwise determinism, and a 3D block under gravity (the
+/// `bench-block-3d` scene) keeps its momentum change equal to the gravity impulse while no
+/// particle touches a wall.
 #[test]
 fn one_and_three_dimensional_runs_are_deterministic() {
     let three_d = |shape: &str| {
-        bench_block_n(16)
+        bench_block_3d()
             .with_overrides(&[
-                "dimension=3".to_string(),
-                "domain.upper=[1.0, 1.0, 1.0]".to_string(),
-                "materials.0.regions.0.shape={ type = \"box\", lower = [0.25, 0.25, 0.25], upper = [0.75, 0.75, 0.75] }".to_string(),
+                "resolution=16".to_string(),
                 format!("shape_function={shape}"),
             ])
             .unwrap()

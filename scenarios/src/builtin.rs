@@ -93,6 +93,11 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::mpm::bench_block,
         },
         Builtin {
+            name: "bench-block-3d",
+            description: "MPM throughput benchmark block in 3D (n³ particles)",
+            make: scenes::mpm::bench_block_3d,
+        },
+        Builtin {
             name: "cylinder-mpm",
             description: "MPM twin of the paper's pressurised thick steel cylinder (quarter, plane strain), Lamé solution",
             make: scenes::mpm::cylinder_mpm,
@@ -151,6 +156,11 @@ pub fn all() -> Vec<Builtin> {
             name: "bench-gas",
             description: "ICE: two-gas 2D throughput benchmark (resolution = n)",
             make: crate::scenes::ice::bench_gas,
+        },
+        Builtin {
+            name: "bench-gas-3d",
+            description: "ICE: two-gas 3D throughput benchmark (resolution = n)",
+            make: crate::scenes::ice::bench_gas_3d,
         },
     ]
 }

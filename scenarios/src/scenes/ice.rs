@@ -200,3 +200,27 @@ pub fn bench_gas() -> Scene {
     s.output.vtk = false;
     s
 }
+
+/// `bench-gas-3d`: `bench-gas` in the periodic unit cube, n³ cells (default n = 64, 262 144
+/// cells; issue #10 reports n = 128): the blob and the pressure pulse are spheres (centres
+/// at z = 0.5 and 0.3), the flow (50, 30, 0) m/s.
+pub fn bench_gas_3d() -> Scene {
+    let mut s = bench_gas();
+    s.name = "bench-gas-3d".into();
+    s.description =
+        "throughput benchmark: two ideal gases, 3D periodic, 2nd order, both exchanges".into();
+    s.dimension = 3;
+    s.resolution = 64;
+    s.domain.upper[2] = 1.0;
+    for m in &mut s.materials {
+        for r in &mut m.regions {
+            if let Shape::Sphere { center, .. } = &mut r.shape {
+                center[2] = 0.3;
+            }
+            if let Some(ScalarProfile::Gaussian { center, .. }) = &mut r.volume_fraction_profile {
+                center[2] = 0.5;
+            }
+        }
+    }
+    s
+}

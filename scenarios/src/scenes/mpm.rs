@@ -279,6 +279,23 @@ pub fn bench_block() -> Scene {
     bench_block_n(128)
 }
 
+/// `bench-block-3d`: the same problem in 3D, the block [0.25, 0.75]³ in the unit cube with
+/// 2 × 2 × 2 particles per cell (n³ particles), slip walls on all six faces, gravity along −y;
+/// default n = 64 (262 144 particles; issue #10 reports n = 128, 2.1 M particles).
+pub fn bench_block_3d() -> Scene {
+    let mut s = bench_block_n(64);
+    s.name = "bench-block-3d".into();
+    s.description = "throughput benchmark: elastic block under gravity in 3D, n³ particles".into();
+    s.dimension = 3;
+    s.domain.upper[2] = 1.0;
+    for r in &mut s.materials[0].regions {
+        if let Shape::Box { lower, upper } = &mut r.shape {
+            (lower[2], upper[2]) = (0.25, 0.75);
+        }
+    }
+    s
+}
+
 /// The paper's steel cylinder (validation.md §1.1, §1.4): bore radius r_i (m), outer radius
 /// r_o (m), bulk modulus K (Pa), shear modulus G (Pa), density ρ (kg/m³), final bore gauge
 /// pressure P (Pa).
