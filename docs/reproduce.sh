@@ -41,6 +41,8 @@ $bin study leblanc --metric shock_speed_error --resolutions 100,200,400,800 --th
   $bin bench bench-block --set resolution=1024 --steps 20 --threads 2; echo ","
   $bin bench bench-block --set resolution=1024 --set shape_function=gimp --steps 20 --threads 2; echo ","
   $bin bench bench-gas --set resolution=256 --steps 50 --threads 2; echo ","
-  $bin bench bench-gas --set resolution=1024 --steps 10 --threads 2
+  $bin bench bench-gas --set resolution=1024 --steps 10 --threads 2; echo ","
+  $bin bench bench-block-3d --set resolution=128 --steps 10 --threads 2; echo ","
+  $bin bench bench-gas-3d --set resolution=128 --steps 5 --threads 2
   echo "]"
 } > docs/throughput.json
