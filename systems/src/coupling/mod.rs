@@ -43,6 +43,11 @@
 //!   and the flat cell → node return are adjoint, so Σ_p m_p c_s T_p gains exactly the
 //!   solid's Σ_c M_c c_s ΔT_c less its m_tiny part.
 //!
+//! * **Periodic axes**: the cell ghosts are copies of the partner cells, the node sums of
+//!   the temperature scatter are folded over the periodic images and the node fields averaged
+//!   from cells (P_i, ⟨du/dt⟩, ⟨dT/dt⟩) synced from their interior member, so a node and its
+//!   images stay one node (`mpm::periodic`).
+//!
 //! Setup ([`spawn_solid_cells`]): a solid's initial cell fields come from its particles
 //! (θ_s = Σ_p V_p / V per cell), fluids fill the rest of each cell (their volume fraction is
 //! sampled on the particle lattice, see `ice::spawn_fluid`), and Σθ = 1 is checked in every
@@ -76,6 +81,9 @@ pub struct CouplingConfig {
     pub tiny_mass: f64,
     /// Reference pressure (Pa): particles see the gauge pressure P − p_ref.
     pub p_ref: f64,
+    /// The periodic axes of the node storage (node fields averaged from cells are synced over
+    /// their images, sums folded; see `mpm::periodic`).
+    pub periodic: crate::mpm::periodic::PeriodicNodes,
 }
 
 /// Node pressure P_i of step 7 (Pa, absolute), one value per storage node.
@@ -201,6 +209,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         node_weight: node_weights(&grid, &bcs),
         tiny_mass: TINY_SOLID_DENSITY * grid.cell_volume(),
         p_ref: scene.reference_pressure,
+        periodic: crate::mpm::periodic::PeriodicNodes::new(&grid, &bcs),
     });
     b.world.insert_resource(NodePressure(vec![
         scene.reference_pressure;

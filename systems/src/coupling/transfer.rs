@@ -160,6 +160,7 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
                 *out = scale * sum;
             }
         });
+    cfg.periodic.sync(&mut node_press.0);
     let node_press = &node_press.0[..];
     let p_ref = cfg.p_ref;
     for (mut p, scratch) in &mut q {
@@ -271,6 +272,8 @@ pub fn exchange_to_nodes<const D: usize>(
                     a[i] += dv;
                 }
             });
+        scratch.periodic.sync(vel_new);
+        scratch.periodic.sync(acc);
         constrain_updated_velocity(grid, &scratch.constraints, &mut nodes, dt);
     }
 }
@@ -360,19 +363,38 @@ pub fn temperature_to_cells<const D: usize, const N: usize>(
         );
         let ps = slabs.plane_size;
         let (nm, slab) = (&nodes.mass[..], &slab[..]);
-        node_temp
-            .par_chunks_mut(ps)
-            .enumerate()
-            .with_min_len((MIN_LEN / ps).max(1))
-            .for_each(|(k, row)| {
-                row.fill(0.0);
-                let m = &nm[k * ps..(k + 1) * ps];
-                slabs.sources(slab, k).for_each_node(|i, s| {
-                    if m[i] > 0.0 {
-                        row[i] = s[0] / m[i];
-                    }
+        if scratch.periodic.is_empty() {
+            node_temp
+                .par_chunks_mut(ps)
+                .enumerate()
+                .with_min_len((MIN_LEN / ps).max(1))
+                .for_each(|(k, row)| {
+                    row.fill(0.0);
+                    let m = &nm[k * ps..(k + 1) * ps];
+                    slabs.sources(slab, k).for_each_node(|i, s| {
+                        if m[i] > 0.0 {
+                            row[i] = s[0] / m[i];
+                        }
+                    });
                 });
-            });
+        } else {
+            // the sums (m T)_i folded over the periodic images, then divided by the folded m_i
+            node_temp
+                .par_chunks_mut(ps)
+                .enumerate()
+                .with_min_len((MIN_LEN / ps).max(1))
+                .for_each(|(k, row)| {
+                    row.fill(0.0);
+                    slabs.sources(slab, k).for_each_node(|i, s| row[i] = s[0]);
+                });
+            scratch.periodic.fold(node_temp);
+            node_temp
+                .par_iter_mut()
+                .zip(nm.par_iter())
+                .for_each(|(t, &m)| {
+                    *t = if m > 0.0 { *t / m } else { 0.0 };
+                });
+        }
         let node_temp = &node_temp[..];
         let CellFields { mass, temp, .. } = &mut *cf;
         let rows = mass.par_chunks(l.row()).zip(temp.par_chunks_mut(l.row()));
@@ -441,6 +463,7 @@ pub fn heat_to_particles<const D: usize, const N: usize>(
                     *out = scale * sum;
                 }
             });
+        scratch.periodic.sync(node_rate);
         let node_rate = &node_rate[..];
         let geom = scratch.geom;
         let Particles { x, temp, .. } = &mut *p;

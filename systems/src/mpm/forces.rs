@@ -13,6 +13,9 @@
 //! round-off; 0.1 for linear shape functions, whose light nodes are explicitly unstable (see
 //! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]). The forces dropped there make Σ_i f_int,i
 //! differ from zero by the dropped part, so linear runs do not conserve momentum exactly.
+//!
+//! On a grid with periodic axes f_int,i is folded over the periodic images (`mpm::periodic`)
+//! before a_i is formed, on every node.
 
 use super::shape::{lanes, mat_vec, scaled_block};
 use super::{MpmScratch, apply_constraints};
@@ -47,7 +50,13 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
                 }
             },
         );
-        integrate_grid::<D>(&mut nodes, scratch, physics.gravity, physics.damping, dt);
+        if scratch.periodic.is_empty() {
+            integrate_grid::<D>(&mut nodes, scratch, physics.gravity, physics.damping, dt);
+        } else {
+            let (g, c, tiny) = (physics.gravity, physics.damping, scratch.tiny_mass);
+            store_periodic_force::<D>(&mut nodes, scratch);
+            periodic_acceleration::<D>(&mut nodes, tiny, g, c, dt);
+        }
         constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
     }
 }
@@ -137,5 +146,49 @@ fn integrate_grid<const D: usize>(
                 a[i] = ai;
                 vn[i] = v[i] + dt * ai;
             });
+        });
+}
+
+/// Periodic grids: f_int from the slab buffers, folded over the periodic images (the nodes
+/// outside the scatter's range were cleared by this step's P2G).
+fn store_periodic_force<const D: usize>(nodes: &mut NodeFields, scratch: &MpmScratch) {
+    let slabs = &scratch.slabs;
+    let ps = slabs.plane_size;
+    nodes
+        .f_int
+        .par_chunks_mut(ps)
+        .enumerate()
+        .with_min_len((mpmice_engine::par::MIN_LEN / ps).max(1))
+        .for_each(|(k, f)| {
+            let src = slabs.sources(&scratch.split_buffers, k);
+            src.for_each_node(|i, s| f[i] = lanes::<D>(&s[..3]));
+        });
+    scratch.periodic.fold(&mut nodes.f_int);
+}
+
+/// Periodic grids: a_i and v*_i = v_i + Δt a_i (Eq. 8) on every node, from the folded m_i,
+/// v_i and f_int,i.
+pub fn periodic_acceleration<const D: usize>(
+    nodes: &mut NodeFields,
+    tiny: f64,
+    gravity: DVec3,
+    damping: f64,
+    dt: f64,
+) {
+    let NodeFields {
+        mass,
+        vel,
+        vel_new,
+        acc,
+        f_int,
+        ..
+    } = nodes;
+    acc.par_iter_mut()
+        .zip(vel_new.par_iter_mut())
+        .zip(mass.par_iter().zip(vel.par_iter()).zip(f_int.par_iter()))
+        .with_min_len(mpmice_engine::par::MIN_LEN)
+        .for_each(|((a, vn), ((&m, &v), &f))| {
+            *a = node_acceleration::<D>(m, v, f, tiny, gravity, damping);
+            *vn = v + dt * *a;
         });
 }

@@ -16,6 +16,9 @@
 //! For a pointwise model ([`PointwiseStress`]) the same pass also evaluates σ_p^{n+1}
 //! from F_p^{n+1} (update stress last); other models update σ in their own system after it.
 //!
+//! On a periodic axis a particle that left through one face is moved back by the period
+//! after the pass (`mpm::periodic`); the image nodes it read hold the same values.
+//!
 //! The same pass bins the moved particle for the next step's scatter, checks its health
 //! (finite x and v, J above [`super::sanity::J_FLOOR`], inside the grid, inside its
 //! material's support) and sums the solid's energy for the energy budget (see
@@ -190,7 +193,12 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
 ) {
     let geom = scratch.geom;
     let bounds = scratch.bounds;
-    let MpmScratch { slabs, health, .. } = scratch;
+    let MpmScratch {
+        slabs,
+        health,
+        periodic,
+        ..
+    } = scratch;
     if slabs.keys.len() != p.len() {
         slabs.keys.resize(p.len(), 0);
     }
@@ -206,6 +214,9 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
         gravity: env.gravity,
     };
     update::<D, N, H>(p, slabs, &mut health.chunks, &ctx, hook);
+    if !periodic.is_empty() {
+        wrap_periodic::<D, N>(&mut p.x, slabs, periodic, &geom);
+    }
     slabs.keys_valid = true;
     health.strain_summed = H::ENERGY;
     if let Some((i, why)) = health.combine() {
@@ -215,6 +226,26 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
             sanity::particle_report(mat, p, i, &why),
         );
     }
+}
+
+/// Move the particles that left through a periodic face back by the period, and re-bin them
+/// (the health check has already seen the position before the wrap, within half a cell of the
+/// face).
+fn wrap_periodic<const D: usize, const N: usize>(
+    x: &mut [DVec3],
+    slabs: &mut Slabs,
+    periodic: &super::periodic::PeriodicNodes,
+    geom: &ShapeGeom,
+) {
+    let keyer = slabs.keyer();
+    x.par_iter_mut()
+        .zip(slabs.keys.par_iter_mut())
+        .with_min_len(mpmice_engine::par::MIN_LEN)
+        .for_each(|(xp, key)| {
+            if periodic.wrap(xp) {
+                *key = keyer.key_of::<D, N>(*xp, geom);
+            }
+        });
 }
 
 /// det F for an F that is the identity outside its D×D block (see `gather_chunk`): the D×D

@@ -23,6 +23,11 @@
 //! * With the `surface_pressure` effect ([`surface_pressure`]): the scene's pressure loads as
 //!   an external nodal force, added to a_i and v*_i right after they are formed.
 //!
+//! * Periodic axes ([`periodic`]): a node and its periodic images are one node. The scatters'
+//!   node sums are folded (summed over the images, then copied back) before v_i, a_i are
+//!   formed, node fields averaged from cells are synced from their interior member, and the
+//!   particle update wraps a particle that left through a periodic face back by the period.
+//!
 //! Each system is monomorphised over the number of active axes `D` and the stencil width `N`
 //! (2 linear, 3 uGIMP), see [`shape`]. Scatters go through [`slabs`] (deterministic, no atomics).
 //!
@@ -40,6 +45,7 @@
 pub mod forces;
 pub mod g2p;
 pub mod p2g;
+pub mod periodic;
 pub mod sanity;
 pub mod shape;
 pub mod slabs;
@@ -123,9 +129,12 @@ pub struct MpmScratch {
     pub bounds: [DVec3; 2],
     /// The health sums of the last particle update ([`sanity`]).
     pub health: sanity::SolidHealth,
+    /// The periodic axes (empty without any: the transfers then skip the fold).
+    pub periodic: periodic::PeriodicNodes,
 }
 
-/// The velocity constraints of the faces of `grid`; `periodic` is rejected.
+/// The velocity constraints of the faces of `grid` (a `periodic` face has none: its nodes are
+/// the images of the opposite face's, see [`periodic`]).
 pub fn node_constraints(
     grid: &Grid,
     faces: &[FaceBc; 6],
@@ -157,12 +166,7 @@ pub fn node_constraints(
                 NodeBc::Value(DVec3::from_array(*v))
             }
             FaceBc::Dirichlet { velocity: None, .. } | FaceBc::ZeroGradient => continue,
-            FaceBc::Periodic => {
-                return Err(SceneError::new(
-                    format!("domain.boundaries.{}", face.name()),
-                    "periodic boundaries are not supported for solid (MPM) materials; use symmetry, wall, zero_gradient or dirichlet",
-                ));
-            }
+            FaceBc::Periodic => continue,
         };
         out.push(NodeConstraint {
             axis: face.axis,
@@ -358,6 +362,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             constraints: constraints.clone(),
             bounds: [lo, hi],
             health: sanity::SolidHealth::default(),
+            periodic: periodic::PeriodicNodes::new(&grid, &faces),
         };
         b.world
             .entity_mut(e)

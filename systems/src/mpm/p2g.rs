@@ -5,6 +5,9 @@
 //! In a scene without fluids (`ForcePath::Fused`, see the `mpm` module doc) the same scatter
 //! also carries the internal force f_int,i = −Σ_p V_p σ_p^n ∇S_ip (Eq. 7), and the node pass
 //! that forms v_i goes on to a_i and v*_i = v_i + Δt a_i (Eq. 8), as step 8 does otherwise.
+//!
+//! On a grid with periodic axes the node pass stores the sums m_i, (m v)_i (and f_int,i),
+//! folds them over the periodic images (`mpm::periodic`) and only then divides.
 
 use super::forces::{constrain_updated_velocity, node_acceleration};
 use super::shape::{lanes, mat_vec, scaled_block};
@@ -37,25 +40,74 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
                 }
             },
         );
-        let slabs = &scratch.slabs;
-        let buffers = &scratch.split_buffers;
-        for_each_plane(
-            &mut nodes,
-            &mut scratch.plane_range,
-            slabs.plane_size,
-            |k, n| {
-                let src = slabs.sources(buffers, k);
-                let [lo, hi] = src.range.unwrap_or([0, 0]);
-                let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
-                src.for_each_node(|i, s| {
-                    m[i - lo] = s[0];
-                    v[i - lo] = velocity::<D, 4>(&s);
-                });
-                src.range
-            },
-        );
+        if scratch.periodic.is_empty() {
+            split_nodes::<D, false>(&mut nodes, scratch);
+        } else {
+            split_nodes::<D, true>(&mut nodes, scratch);
+            fold_periodic(&mut nodes, scratch, false);
+            periodic_velocity::<D>(&mut nodes);
+        }
         apply_constraints(&grid.0, &scratch.constraints, &mut nodes.vel);
     }
+}
+
+/// The split path's node pass: m_i and v_i (with `RAW`, a periodic grid's (m v)_i, divided
+/// after the fold) on every plane the slab buffers reach.
+fn split_nodes<const D: usize, const RAW: bool>(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
+    let slabs = &scratch.slabs;
+    let buffers = &scratch.split_buffers;
+    for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
+        let src = slabs.sources(buffers, k);
+        let [lo, hi] = src.range.unwrap_or([0, 0]);
+        let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
+        src.for_each_node(|i, s| {
+            m[i - lo] = s[0];
+            v[i - lo] = if RAW {
+                lanes::<D>(&s[1..])
+            } else {
+                velocity::<D, 4>(&s)
+            };
+        });
+        src.range
+    });
+}
+
+/// Periodic grids: fold the node sums m_i, (m v)_i (stored in `vel`) and, with `force`,
+/// f_int,i over the periodic images ([`super::periodic`]); every plane's range becomes the
+/// whole plane (the images lie outside the scatter's ranges), so the next P2G clears it.
+fn fold_periodic(nodes: &mut NodeFields, scratch: &mut MpmScratch, force: bool) {
+    let per = &scratch.periodic;
+    per.fold(&mut nodes.mass);
+    per.fold(&mut nodes.vel);
+    if force {
+        per.fold(&mut nodes.f_int);
+    }
+    let ps = scratch.slabs.plane_size;
+    scratch
+        .plane_range
+        .iter_mut()
+        .for_each(|r| *r = Some([0, ps]));
+}
+
+/// v_i = (m v)_i / m_i on every node (zero where m_i = 0), after the fold.
+fn periodic_velocity<const D: usize>(nodes: &mut NodeFields) {
+    let NodeFields { mass, vel, .. } = nodes;
+    vel.par_iter_mut()
+        .zip(mass.par_iter())
+        .with_min_len(mpmice_engine::par::MIN_LEN)
+        .for_each(|(v, &m)| *v = momentum_to_velocity::<D>(m, *v));
+}
+
+/// (m v)/m on the first `D` lanes (zero if m = 0), as [`velocity`] forms it from a slab sum.
+#[inline(always)]
+fn momentum_to_velocity<const D: usize>(m: f64, mv: DVec3) -> DVec3 {
+    let mut v = DVec3::ZERO;
+    if m > 0.0 {
+        for d in 0..D {
+            v[d] = mv[d] / m;
+        }
+    }
+    v
 }
 
 /// The P2G system of scenes without fluids: mass, momentum and internal force in one scatter,
@@ -129,24 +181,41 @@ fn fused<const D: usize, const N: usize, const W: usize>(
             }
         },
     );
-    let slabs = &scratch.slabs;
     let buffers: &[[f64; W]] = buffers;
     let tiny = scratch.tiny_mass;
     let (dt, gravity, damping) = (ctx.dt, ctx.gravity, ctx.damping);
-    for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
-        let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
-        src.for_each_node(|i, s| {
-            let (mi, vi) = (s[0], velocity::<D, W>(&s));
-            let fi = lanes::<D>(&s[1 + D..]);
-            let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
-            n.m[i] = mi;
-            n.v[i] = vi;
-            n.f[i] = fi;
-            n.a[i] = ai;
-            n.vn[i] = vi + dt * ai;
+    if scratch.periodic.is_empty() {
+        let slabs = &scratch.slabs;
+        for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
+            let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
+            src.for_each_node(|i, s| {
+                let (mi, vi) = (s[0], velocity::<D, W>(&s));
+                let fi = lanes::<D>(&s[1 + D..]);
+                let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
+                n.m[i] = mi;
+                n.v[i] = vi;
+                n.f[i] = fi;
+                n.a[i] = ai;
+                n.vn[i] = vi + dt * ai;
+            });
+            src.range
         });
-        src.range
-    });
+    } else {
+        // the sums m, m v, f first; v, a and v* once the periodic images are folded
+        let slabs = &scratch.slabs;
+        for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
+            let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
+            src.for_each_node(|i, s| {
+                n.m[i] = s[0];
+                n.v[i] = lanes::<D>(&s[1..]);
+                n.f[i] = lanes::<D>(&s[1 + D..]);
+            });
+            src.range
+        });
+        fold_periodic(nodes, scratch, true);
+        periodic_velocity::<D>(nodes);
+        super::forces::periodic_acceleration::<D>(nodes, tiny, gravity, damping, dt);
+    }
     apply_constraints(ctx.grid, &scratch.constraints, &mut nodes.vel);
     constrain_updated_velocity(ctx.grid, &scratch.constraints, nodes, dt);
 }

@@ -262,6 +262,13 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
     let mut q = b
         .world
         .query::<(Entity, &Material, &Particles, &ParticleLayout)>();
+    let faces = scene.domain.boundaries.as_array();
+    if !scene.loads.is_empty() && !super::periodic::PeriodicNodes::new(&grid, &faces).is_empty() {
+        return Err(SceneErrors(vec![SceneError::new(
+            "loads",
+            "pressure loads are not supported on a grid with periodic boundaries; use symmetry, wall, zero_gradient or dirichlet faces",
+        )]));
+    }
     for (k, spec) in scene.loads.iter().enumerate() {
         let LoadSpec::Pressure { material, .. } = spec;
         let Some((e, _, p, layout)) = q.iter(&b.world).find(|(_, m, _, _)| m.index == *material)
