@@ -73,6 +73,11 @@ pub fn all() -> Vec<Builtin> {
             make: scenes::coupled_exchange::adiabatic_piston,
         },
         Builtin {
+            name: "rayleigh-plate",
+            description: "Stokes' first problem driven by a steel MPM plate at 10 m/s under air (periodic x), no-slip by exchange only, exact erfc profile",
+            make: scenes::rayleigh::rayleigh_plate,
+        },
+        Builtin {
             name: "vibrating-bar",
             description: "1D fixed-free elastic bar, exact solution",
             make: scenes::mpm::vibrating_bar,

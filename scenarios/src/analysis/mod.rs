@@ -16,6 +16,7 @@ use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
 pub mod mpm;
+pub mod rayleigh;
 pub mod riemann;
 
 /// A scene-specific measurement of accuracy.
@@ -76,6 +77,7 @@ pub fn make(scene: &Scene) -> Result<Option<Box<dyn Analysis>>, SceneError> {
         "uniform_translation" => Ok(Some(Box::new(coupled_exchange::UniformTranslation::new(
             scene,
         )?))),
+        "rayleigh_plate" => Ok(Some(Box::new(rayleigh::RayleighPlate::new(scene)?))),
         "solid_gas_relaxation" => Ok(Some(Box::new(coupled_exchange::SolidGasRelaxation::new(
             scene,
         )?))),

@@ -5,4 +5,5 @@ pub mod coupled_exchange;
 pub mod hard_cases;
 pub mod ice;
 pub mod mpm;
+pub mod rayleigh;
 pub mod shock_tubes;
