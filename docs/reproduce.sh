@@ -23,6 +23,11 @@ $bin study cylinder --metric stress_error --resolutions 24,48,96 --threads 2 --o
 # (the fourth grid, 12 min: $bin run cylinder --set resolution=192 --set output.vtk=false --threads 2 --quiet --out out/cylinder-192)
 $bin run cylinder --set output.vtk=false --threads 2 --quiet --out out/cylinder-48
 cp out/cylinder-48/sigma_profile.csv out/cylinder-48/sigma_profile.svg "$out/cylinder/"
+# MPM–ICE: the Rayleigh problem with an MPM plate (F6), against the plate's surface and the effective wall.
+$bin study rayleigh-plate --metric l1_error --resolutions 20,40,80 --threads 2 --out "$out/rayleigh-plate"
+$bin study rayleigh-plate --metric l1_error_effective_wall --resolutions 20,40,80 --threads 2 --out out/study-rayleigh-plate-effective-wall
+cp out/study-rayleigh-plate-effective-wall/study.md "$out/rayleigh-plate/study-effective-wall.md"
+cp out/study-rayleigh-plate-effective-wall/study.csv "$out/rayleigh-plate/study-effective-wall.csv"
 # ICE: Sod (non-dimensional), first vs second order advection.
 $bin study sod --metric l1_density --resolutions 100,200,400,800 --vary advection_order=1,2 --threads 1 --out "$out/sod"
 # ICE: the reference implementation's own tube, grid for grid with its published L1 numbers.

@@ -262,17 +262,36 @@ fn particle_leaving_the_grid_is_reported() {
     assert_eq!(err.set, "13 advect solids");
 }
 
-/// Periodic faces are not supported for solids: a scene error names the face.
+/// Periodic faces for solids (`mpm::periodic`, tested in `tests/mpm_periodic.rs`): both faces
+/// of an axis must be periodic (the error names the face), and surface loads are refused on a
+/// periodic grid (the error names `loads`); both faces periodic without loads build.
 #[test]
-fn periodic_boundaries_are_rejected_for_solids() {
+fn periodic_solid_boundaries_are_validated() {
     let mut s = colliding_disks();
     s.domain.boundaries.x_lower = FaceBc::Periodic;
-    s.domain.boundaries.x_upper = FaceBc::Periodic;
     let err = mpmice_systems::setup::build(&s, 1)
         .err()
-        .expect("must be rejected");
+        .expect("one periodic face must be rejected");
     assert!(
-        err.0.iter().any(|e| e.field == "domain.boundaries.x_lower"),
+        err.0.iter().any(|e| e.field == "domain.boundaries.x_lower"
+            && e.message.contains("both x_lower and x_upper")),
+        "{err}"
+    );
+    s.domain.boundaries.x_upper = FaceBc::Periodic;
+    assert!(mpmice_systems::setup::build(&s, 1).is_ok());
+    let mut c = mpmice_scenarios::scenes::mpm::cylinder_mpm();
+    c.resolution = 12;
+    // the whole annulus inside the box, so only the periodic faces are in question
+    c.domain.lower = [-1.2, -1.2, 0.0];
+    c.domain.boundaries.x_lower = FaceBc::Periodic;
+    c.domain.boundaries.x_upper = FaceBc::Periodic;
+    let err = mpmice_systems::setup::build(&c, 1)
+        .err()
+        .expect("loads on a periodic grid must be rejected");
+    assert!(
+        err.0
+            .iter()
+            .any(|e| e.field == "loads" && e.message.contains("periodic")),
         "{err}"
     );
 }
