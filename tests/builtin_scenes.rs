@@ -24,7 +24,8 @@ fn every_builtin_round_trips_validates_and_steps() {
         assert_eq!(back, scene, "{}: TOML round trip", b.name);
         let solids = scene.materials.iter().any(|m| m.model.is_some());
         let fluids = scene.materials.iter().any(|m| m.eos.is_some());
-        let mut sets = vec!["end_time=1e-9".to_string()];
+        // shorter than any scene's first step (`rayleigh-plate`'s micrometre cells: 1e-10 s)
+        let mut sets = vec!["end_time=1e-12".to_string()];
         sets.push(format!("resolution={}", (scene.resolution / 2).max(4)));
         if solids {
             sets.push("shape_function=linear".into());
