@@ -80,7 +80,7 @@ impl RayleighPlate {
                 "rayleigh_plate: `gas` must be the index of a fluid material",
             ));
         };
-        if !(gas.viscosity > 0.0) {
+        if gas.viscosity.is_nan() || gas.viscosity <= 0.0 {
             return Err(SceneError::new(
                 format!("materials[{}].viscosity", p.gas),
                 "rayleigh_plate needs a viscous gas (μ > 0 Pa·s)",
