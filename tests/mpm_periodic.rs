@@ -73,7 +73,8 @@ fn distinct_node_mass(grid: &Grid, axes: &[usize], mass: &[f64]) -> f64 {
 /// A block at uniform velocity crossing a periodic face (2D: periodic x; 3D: periodic x and
 /// z, moving diagonally) for one full period of travel: every particle back at its start to
 /// round-off of the travel, no stress, the particle momentum kept, and the grid mass (over
-/// the distinct nodes, folded) equal to the particles' at every step.
+/// the distinct nodes, folded) equal to the particles' at every step. (With Δx, Δt and u
+/// dyadic every one of these is measured exactly 0; unfolded, the grid mass is off by 1/8.)
 #[test]
 fn block_translating_through_periodic_faces_comes_back_stress_free() {
     for dim in [2, 3] {
@@ -138,6 +139,9 @@ fn block_translating_through_periodic_faces_comes_back_stress_free() {
                     .map(|v| (*v - DVec3::from_array(velocity)).length())
                     .fold(0.0, f64::max);
             assert!(dv < 1e-13, "{tag}: a particle velocity off by {dv:e} m/s");
+            eprintln!(
+                "{tag}: back {back:.2e} m, momentum {dmom:.2e}, |v − u| {dv:.2e} m/s, |σ| {max_stress:.2e} Pa, grid mass {max_mass_err:.2e}"
+            );
             // stress-free to round-off: σ ≤ 1e-12 E
             assert!(
                 max_stress < 1e-11,
