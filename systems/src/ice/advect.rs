@@ -18,6 +18,17 @@
 //!   extrapolations, including the M_D/M_face weight the compatible flux puts on g_q, within
 //!   the range of the cell and its two neighbours along the axis.
 //!
+//! One material: the donor's mass in a flux is taken at its density half-way through the
+//! Lagrangian phase, M_D/(1 + ½ Σ_d f_d,D), with Σ_d f_d,D = Δt Σ_d (u_d+ − u_d−)/Δx_d the
+//! donor's relative volume change over the step (the slab of gas that crosses a face is
+//! the donor's gas while it expands or is compressed, not at its start-of-step density):
+//! the time-centred mass flux ρ^{n+½} u_f, ρ^{n+½} = ρ^n/(1 + ½Δt ∇·u). With ρ^n, a
+//! strong rarefaction moved the volume of its gas at the old density while step 8 did the
+//! work of the smaller Lagrangian expansion, so its gas came out too hot: LeBlanc's
+//! rarefied gas pushed the contact and the shock ahead (the shock 1.3 % of its travel at
+//! 800 cells with the central face pressure of step 6 alone, 0.7 % with this). Mixtures keep
+//! the donor's M (their Lagrangian volume involves every material's θ).
+//!
 //! Energy: M T and M v are both carried conservatively, so the internal energy
 //! M e(ρ, T) = M c_v T + p∞ M v of a stiffened gas (linear in T and v) is too. A single fluid
 //! with p∞ ≠ 0 fills its cell, so its state after advection is ρ = M/V, T = T(ρ, e) with
@@ -135,7 +146,12 @@ fn min(a: f64, b: f64) -> f64 {
 /// `prim` (viewed as `[f64; Q]` per cell); returns whether any cell has a velocity
 /// component past the packed ones (along an axis the grid does not resolve) that is not
 /// zero.
-fn pack_primitives<const Q: usize>(l: &Layout, lag: &LagrangianCells, prim: &mut [f64]) -> bool {
+fn pack_primitives<const Q: usize>(
+    l: &Layout,
+    lag: &LagrangianCells,
+    half_step: Option<HalfStep>,
+    prim: &mut [f64],
+) -> bool {
     let transverse = HealthFlag::default();
     let prim = &mut prim.as_chunks_mut::<Q>().0[..l.len()];
     par_rows(
@@ -147,6 +163,9 @@ fn pack_primitives<const Q: usize>(l: &Layout, lag: &LagrangianCells, prim: &mut
             let mut any = false;
             for (r, p) in out.iter_mut().enumerate() {
                 *p = load::<Q>(lag, off + r);
+                if let Some(h) = &half_step {
+                    p[0] *= h.density_factor(l, off + r);
+                }
                 let u = lag.vel[off + r].to_array();
                 for x in &u[Q - VEL..] {
                     any |= *x != 0.0;
@@ -158,6 +177,31 @@ fn pack_primitives<const Q: usize>(l: &Layout, lag: &LagrangianCells, prim: &mut
         },
     );
     transverse.take()
+}
+
+/// The face velocities and Δt/Δx of a single material, for the donor mass at its density
+/// half-way through the Lagrangian phase (see the module doc).
+struct HalfStep<'a> {
+    fvel: &'a [Vec<f64>; 3],
+    courant: [f64; 3],
+}
+
+impl HalfStep<'_> {
+    /// 1/(1 + ½ Σ_d Δt (u_d+ − u_d−)/Δx_d) of an interior cell `c`; 1 for a ghost (its state
+    /// is the boundary's, with no Lagrangian phase).
+    #[inline(always)]
+    fn density_factor(&self, l: &Layout, c: usize) -> f64 {
+        let i = c % l.row();
+        let (j, k) = l.row_jk(c - i);
+        if !(l.interior_row(j, k) && l.inside(0, i)) {
+            return 1.0;
+        }
+        let mut change = 0.0;
+        for d in 0..l.dim {
+            change += self.courant[d] * (self.fvel[d][c + l.stride[d]] - self.fvel[d][c]);
+        }
+        1.0 / (1.0 + 0.5 * change)
+    }
 }
 
 /// Limited gradients of all quantities on interior cells, all axes in one pass (second
@@ -312,21 +356,28 @@ pub fn advect_fluids(
         // 4 + D quantities: velocity components along unresolved axes that are zero in every
         // cell (the usual 1D/2D case) are neither packed nor advected and stay exactly zero;
         // if one is not zero anywhere (detected while packing), all 7 are carried
+        let half = || {
+            (cfg.n_mat == 1).then_some(HalfStep {
+                fvel: &fv.vel,
+                courant,
+            })
+        };
+        let prim = &mut scratch.prim;
         let carried = match l.dim {
-            1 if !pack_primitives::<{ VEL + 1 }>(&l, &lag, &mut scratch.prim) => VEL + 1,
-            2 if !pack_primitives::<{ VEL + 2 }>(&l, &lag, &mut scratch.prim) => VEL + 2,
+            1 if !pack_primitives::<{ VEL + 1 }>(&l, &lag, half(), prim) => VEL + 1,
+            2 if !pack_primitives::<{ VEL + 2 }>(&l, &lag, half(), prim) => VEL + 2,
             _ => {
-                pack_primitives::<NQ>(&l, &lag, &mut scratch.prim);
+                pack_primitives::<NQ>(&l, &lag, half(), prim);
                 NQ
             }
         };
         match (carried, second) {
-            (5, true) => advect_material::<5, true>(&ctx, scratch, &mut cf),
-            (6, true) => advect_material::<6, true>(&ctx, scratch, &mut cf),
-            (_, true) => advect_material::<NQ, true>(&ctx, scratch, &mut cf),
-            (5, false) => advect_material::<5, false>(&ctx, scratch, &mut cf),
-            (6, false) => advect_material::<6, false>(&ctx, scratch, &mut cf),
-            (_, false) => advect_material::<NQ, false>(&ctx, scratch, &mut cf),
+            (5, true) => advect_material::<5, true>(&ctx, scratch, &lag.mass, &mut cf),
+            (6, true) => advect_material::<6, true>(&ctx, scratch, &lag.mass, &mut cf),
+            (_, true) => advect_material::<NQ, true>(&ctx, scratch, &lag.mass, &mut cf),
+            (5, false) => advect_material::<5, false>(&ctx, scratch, &lag.mass, &mut cf),
+            (6, false) => advect_material::<6, false>(&ctx, scratch, &lag.mass, &mut cf),
+            (_, false) => advect_material::<NQ, false>(&ctx, scratch, &lag.mass, &mut cf),
         }
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
         // the tick the writes above gave the cell fields (this system's run)
@@ -356,6 +407,7 @@ struct MaterialPass<'a> {
 fn advect_material<const Q: usize, const SECOND: bool>(
     ctx: &MaterialPass,
     scratch: &mut AdvectionScratch,
+    own_mass: &[f64],
     cf: &mut CellFields,
 ) where
     [f64; Q]: Default,
@@ -461,10 +513,12 @@ fn advect_material<const Q: usize, const SECOND: bool>(
                             let c = base + i;
                             let r = c - off;
                             let qc = prim[c];
+                            // the cell's own M (the packed one may be its half-step value)
+                            let m_c = own_mass[c];
                             let mut acc = [0.0; Q];
-                            acc[0] = qc[0];
+                            acc[0] = m_c;
                             for q in 1..Q {
-                                acc[q] = qc[0] * qc[q];
+                                acc[q] = m_c * qc[q];
                             }
                             let cx_hi = fvel[0][c + 1] * courant[0];
                             let f_x_hi = face_flux::<Q, SECOND>(prim, grad[0], cx_hi, c, c + 1);

@@ -3,8 +3,9 @@
 //! sources (step 8), the Lagrangian values (step 9), the cell-centred exchange (step 10,
 //! only N > 1 with an exchange effect) and the Lagrangian specific volume (step 11).
 //! The face pressures of step 6 are formed in this pass too, per tile of cells from P and
-//! Σρ̄ ([`super::pressure::face_pressure`]): it is their only consumer, and a pass of their
-//! own cost a write and a re-read of D face arrays per step. With the artificial viscosity,
+//! Σρ̄ ([`super::pressure::face_pressure`]; for a single material the central mean,
+//! [`super::pressure::central_face_pressures`]): it is their only consumer, and a pass of
+//! their own cost a write and a re-read of D face arrays per step. With the artificial viscosity,
 //! each face pressure gets its q_f of step 5 added (momentum and flux-form work alike).
 //!
 //! * Step 8: S = Δt[−θ Σ_d (P_f,d+ − P_f,d−) A_d e_d + M g + F_visc]. The energy source is
@@ -39,7 +40,7 @@ use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
-use super::pressure::{face_pressures, upwind};
+use super::pressure::{central_face_pressures, face_pressures, upwind};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use crate::eos::FluidEos;
 use crate::eos::MaterialEos;
@@ -527,29 +528,30 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         let mut pf_x = [0.0; TILE + 1];
         let mut pf_lo = [[0.0; TILE]; 3];
         let mut pf_hi = [[0.0; TILE]; 3];
-        face_pressures(
+        let single = nm == 1;
+        tile_face_pressures(
+            single,
             &mut pf_x[..n_t + 1],
-            &press[base - 1..base + n_t],
-            &press[base..base + n_t + 1],
-            &sum_rho[base - 1..base + n_t],
-            &sum_rho[base..base + n_t + 1],
+            (&press[base - 1..base + n_t], &press[base..base + n_t + 1]),
+            (
+                &sum_rho[base - 1..base + n_t],
+                &sum_rho[base..base + n_t + 1],
+            ),
         );
         for d in 1..dim {
             let s = stride[d];
             let (lo, mid, hi) = (base - s, base, base + s);
-            face_pressures(
+            tile_face_pressures(
+                single,
                 &mut pf_lo[d][..n_t],
-                &press[lo..lo + n_t],
-                &press[mid..mid + n_t],
-                &sum_rho[lo..lo + n_t],
-                &sum_rho[mid..mid + n_t],
+                (&press[lo..lo + n_t], &press[mid..mid + n_t]),
+                (&sum_rho[lo..lo + n_t], &sum_rho[mid..mid + n_t]),
             );
-            face_pressures(
+            tile_face_pressures(
+                single,
                 &mut pf_hi[d][..n_t],
-                &press[mid..mid + n_t],
-                &press[hi..hi + n_t],
-                &sum_rho[mid..mid + n_t],
-                &sum_rho[hi..hi + n_t],
+                (&press[mid..mid + n_t], &press[hi..hi + n_t]),
+                (&sum_rho[mid..mid + n_t], &sum_rho[hi..hi + n_t]),
             );
         }
         if !face_q[0].is_empty() {
@@ -741,6 +743,23 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             }
         }
         t_start += n_t;
+    }
+}
+
+/// Step 6 on consecutive faces from the (lower, upper) cells' P and Σρ̄: the central
+/// P_f = (P_L + P_R)/2 for a single material, else the paper's inverse-density weighting
+/// (see [`central_face_pressures`]).
+#[inline(always)]
+fn tile_face_pressures(
+    single: bool,
+    out: &mut [f64],
+    press: (&[f64], &[f64]),
+    rho: (&[f64], &[f64]),
+) {
+    if single {
+        central_face_pressures(out, press.0, press.1);
+    } else {
+        face_pressures(out, press.0, press.1, rho.0, rho.1);
     }
 }
 

@@ -516,3 +516,22 @@ pub fn face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64], rho_lo: &[f64
         *o = face_pressure(a, b, ra, rb);
     }
 }
+
+/// Step 6 for a single material: the central face pressure P_f = (P_L + P_R)/2 of
+/// consecutive faces (`out[i]` between the cells of `p_lo[i]` and `p_hi[i]`).
+///
+/// The inverse-density weighting of [`face_pressure`] gives both half-cells of a face the same
+/// acceleration, which keeps a material interface of a mixture together (an air | helium
+/// contact fails without it). In one material it is the pressure at the face, continuous
+/// across it, that the momentum equation ρ Du/Dt = −∇p needs, and the weighting takes it
+/// from the light side where a strong wave front has a large density jump: the first cells of
+/// LeBlanc's cold gas (density ratio 1e3) got the heavy gas's acceleration instead of its
+/// push, the heavy gas over-expanded and the shocked gas next to the contact came out too
+/// hot, the shock 4.5 % of its travel ahead at 800 cells. The two forms differ by
+/// (P_R − P_L)(ρ_L − ρ_R)/(2(ρ_L + ρ_R)) = O(Δx²) in smooth flow.
+#[inline(always)]
+pub fn central_face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64]) {
+    for ((o, &a), &b) in out.iter_mut().zip(p_lo).zip(p_hi) {
+        *o = 0.5 * (a + b);
+    }
+}
