@@ -19,7 +19,8 @@
 //!   With `centre = true`, the state at x0 (`centre_density_error`,
 //!   `centre_temperature_ratio`: a double rarefaction's near-vacuum centre), the layer about
 //!   it where |ρ/ρ_exact − 1| > `centre_tolerance` (default 0.1; `centre_layer_cells`) and
-//!   the star state off it (`mid_star_density_error`); with
+//!   the star state off it (`mid_star_density_error`), and the mean density over the whole
+//!   star region (`star_mean_density_error`); with
 //!   `wall_tolerance = ε`, the layer at a reflecting wall at the tube's upper end, x0 there
 //!   (`wall_layer_cells`: cells from the wall out to the last one with |ρ/ρ_exact − 1| > ε in
 //!   the half of the reflected shock's region next to the wall; `wall_peak_error`,
@@ -143,7 +144,12 @@ struct CellSample {
 /// the two waves' inner edges [x_lo, x_hi] (half-width w about x0): `centre_layer_cells`,
 /// the cells whose |ρ/ρ_exact − 1| exceeds `tol`, and `centre_layer_width` = that × Δx; and
 /// `mid_star_density_error`, the mean |ρ/ρ_exact − 1| over the cells with ¼w < |x − x0| <
-/// ¾w (the star state off the centre).
+/// ¾w (the star state off the centre); `star_mean_density_error` = ∫ρ dx / ∫ρ_exact dx − 1
+/// over [x_lo, x_hi] (each cell weighted by its overlap with it). The point value at x0 carries
+/// a start-up layer of a fixed number of cells (the gas that was at the initial velocity jump,
+/// overheated while the jump was unresolved, as wall heating at a reflecting wall), so it
+/// need not converge; the layer's mass is O(Δx), so the mean over the star region, a fixed
+/// physical width (2c*t for the 1-2-3 problem), converges whenever the solution does in L1.
 fn centre_metrics(
     cells: &[CellSample],
     (x0, x_lo, x_hi): (f64, f64, f64),
@@ -156,6 +162,18 @@ fn centre_metrics(
     let layer = star.iter().filter(|c| err(c) > tol).count();
     m.insert("centre_layer_cells".into(), json!(layer));
     m.insert("centre_layer_width".into(), json!(layer as f64 * dx));
+    let overlap =
+        |c: &CellSample| ((c.x + 0.5 * dx).min(x_hi) - (c.x - 0.5 * dx).max(x_lo)).max(0.0);
+    let (mass, mass_exact) = cells.iter().fold((0.0, 0.0), |(a, b), c| {
+        let o = overlap(c);
+        (a + o * c.rho, b + o * c.rho_exact)
+    });
+    if mass_exact > 0.0 {
+        m.insert(
+            "star_mean_density_error".into(),
+            json!(mass / mass_exact - 1.0),
+        );
+    }
     let w = 0.5 * (x_hi - x_lo);
     let mid: Vec<f64> = star
         .iter()
