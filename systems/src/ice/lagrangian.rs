@@ -528,9 +528,10 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         let mut pf_x = [0.0; TILE + 1];
         let mut pf_lo = [[0.0; TILE]; 3];
         let mut pf_hi = [[0.0; TILE]; 3];
-        let single = nm == 1;
+        // one material: the central face pressure with its hydrostatic term per axis
+        let single = |d: usize| (nm == 1).then(|| 0.25 * grav[d] * l.dx[d]);
         tile_face_pressures(
-            single,
+            single(0),
             &mut pf_x[..n_t + 1],
             (&press[base - 1..base + n_t], &press[base..base + n_t + 1]),
             (
@@ -542,13 +543,13 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             let s = stride[d];
             let (lo, mid, hi) = (base - s, base, base + s);
             tile_face_pressures(
-                single,
+                single(d),
                 &mut pf_lo[d][..n_t],
                 (&press[lo..lo + n_t], &press[mid..mid + n_t]),
                 (&sum_rho[lo..lo + n_t], &sum_rho[mid..mid + n_t]),
             );
             tile_face_pressures(
-                single,
+                single(d),
                 &mut pf_hi[d][..n_t],
                 (&press[mid..mid + n_t], &press[hi..hi + n_t]),
                 (&sum_rho[mid..mid + n_t], &sum_rho[hi..hi + n_t]),
@@ -746,20 +747,20 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
     }
 }
 
-/// Step 6 on consecutive faces from the (lower, upper) cells' P and Σρ̄: the central
-/// P_f = (P_L + P_R)/2 for a single material, else the paper's inverse-density weighting
-/// (see [`central_face_pressures`]).
+/// Step 6 on consecutive faces from the (lower, upper) cells' P and Σρ̄: for a single
+/// material the central P_f = (P_L + P_R)/2 + ¼ g Δx (ρ_L − ρ_R) (`g_dx_quarter` = ¼ g_d Δx_d
+/// along the faces' axis), else the paper's inverse-density weighting (see
+/// [`central_face_pressures`]).
 #[inline(always)]
 fn tile_face_pressures(
-    single: bool,
+    single: Option<f64>,
     out: &mut [f64],
     press: (&[f64], &[f64]),
     rho: (&[f64], &[f64]),
 ) {
-    if single {
-        central_face_pressures(out, press.0, press.1);
-    } else {
-        face_pressures(out, press.0, press.1, rho.0, rho.1);
+    match single {
+        Some(g_dx_quarter) => central_face_pressures(out, press, rho, g_dx_quarter),
+        None => face_pressures(out, press.0, press.1, rho.0, rho.1),
     }
 }
 

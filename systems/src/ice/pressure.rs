@@ -517,8 +517,10 @@ pub fn face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64], rho_lo: &[f64
     }
 }
 
-/// Step 6 for a single material: the central face pressure P_f = (P_L + P_R)/2 of
-/// consecutive faces (`out[i]` between the cells of `p_lo[i]` and `p_hi[i]`).
+/// Step 6 for a single material: the central face pressure
+/// P_f = (P_L + P_R)/2 + ¼ g Δx (ρ_L − ρ_R) of consecutive faces (`out[i]` between the cells
+/// of `p_lo[i]`, `rho_lo[i]` and `p_hi[i]`, `rho_hi[i]`; `g_dx_quarter` = ¼ g_d Δx_d along the
+/// faces' axis, L the lower cell).
 ///
 /// The inverse-density weighting of [`face_pressure`] gives both half-cells of a face the same
 /// acceleration, which keeps a material interface of a mixture together (an air | helium
@@ -528,10 +530,19 @@ pub fn face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64], rho_lo: &[f64
 /// LeBlanc's cold gas (density ratio 1e3) got the heavy gas's acceleration instead of its
 /// push, the heavy gas over-expanded and the shocked gas next to the contact came out too
 /// hot, the shock 4.5 % of its travel ahead at 800 cells. The two forms differ by
-/// (P_R − P_L)(ρ_L − ρ_R)/(2(ρ_L + ρ_R)) = O(Δx²) in smooth flow.
+/// (P_R − P_L)(ρ_L − ρ_R)/(2(ρ_L + ρ_R)) = O(Δx²) in smooth flow. The gravity term is that
+/// difference in a hydrostatic state, P_R − P_L = g Δx (ρ_L + ρ_R)/2 (step 3's balance with
+/// the harmonic v̂_f): with it the cell force −(P_f+ − P_f−)A + M g vanishes there exactly, as
+/// with the weighted form (a column at rest stays at rest to round-off).
 #[inline(always)]
-pub fn central_face_pressures(out: &mut [f64], p_lo: &[f64], p_hi: &[f64]) {
-    for ((o, &a), &b) in out.iter_mut().zip(p_lo).zip(p_hi) {
-        *o = 0.5 * (a + b);
+pub fn central_face_pressures(
+    out: &mut [f64],
+    (p_lo, p_hi): (&[f64], &[f64]),
+    (rho_lo, rho_hi): (&[f64], &[f64]),
+    g_dx_quarter: f64,
+) {
+    let sides = p_lo.iter().zip(p_hi).zip(rho_lo.iter().zip(rho_hi));
+    for (o, ((&a, &b), (&ra, &rb))) in out.iter_mut().zip(sides) {
+        *o = 0.5 * (a + b) + g_dx_quarter * (ra - rb);
     }
 }
