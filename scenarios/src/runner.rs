@@ -810,14 +810,23 @@ fn invariant_report(
         // the solids' sanity checks (mpm::sanity): the energy budget and the extremes seen
         let budget = match (&s.unchecked, s.start) {
             (Some(why), _) => json!({ "checked": false, "why_not": why }),
-            (None, Some(_)) => json!({
-                "checked": true,
-                "max_excess": s.max_excess,
-                "tolerance": mpmice_systems::mpm::sanity::ENERGY_TOLERANCE,
-                "energy_scale": s.scale,
-                "load_work": s.load_work,
-                "gravity_work": s.gravity_work,
-            }),
+            (None, Some(_)) => {
+                let mut b = json!({
+                    "checked": true,
+                    "max_excess": s.max_excess,
+                    "tolerance": mpmice_systems::mpm::sanity::ENERGY_TOLERANCE,
+                    "energy_scale": s.scale,
+                    "load_work": s.load_work,
+                    "gravity_work": s.gravity_work,
+                });
+                if s.coupled {
+                    // the fluids' work on the solids (coupling::work), its two parts
+                    b["coupling_work"] = json!(s.coupling_work());
+                    b["coupling_pressure_work"] = json!(s.pressure_work);
+                    b["coupling_exchange_work"] = json!(s.exchange_work);
+                }
+                b
+            }
             (None, None) => json!({ "checked": false, "why_not": "no step taken" }),
         };
         m.insert("solid_energy_budget".into(), budget);

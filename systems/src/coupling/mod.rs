@@ -49,6 +49,7 @@
 //! cell before the run starts.
 
 pub mod transfer;
+pub mod work;
 
 use crate::eos::SolidEos;
 use crate::eos::{FluidEos, MaterialEos};
@@ -210,6 +211,23 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
         ShapeFunction::Linear => 2,
         ShapeFunction::Gimp => 3,
     };
+    // the fluids' work on the solids, for their energy budget (`work`)
+    let solids: Vec<(Entity, usize)> = b
+        .world
+        .query_filtered::<(Entity, &Particles), With<MpmScratch>>()
+        .iter(&b.world)
+        .map(|(e, p)| (e, p.len()))
+        .collect();
+    for (e, n) in solids {
+        let slots = work::CouplingWorkSlots::new(n, &grid);
+        b.world.entity_mut(e).insert(slots);
+    }
+    if let Some(mut s) = b
+        .world
+        .get_resource_mut::<crate::mpm::sanity::SolidSanity>()
+    {
+        s.coupled = true;
+    }
     // the solids' temperature path, only with heat exchange (effect-driven)
     let heat = scene.effect_set().has(Effect::HeatExchange);
     if heat {
@@ -266,6 +284,11 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
                 Step::Exchange,
                 Part::Coupling,
                 transfer::exchange_to_nodes::<$d>,
+            );
+            b.add(
+                Step::Exchange,
+                Part::Coupling,
+                work::coupling_work::<$d, $n>,
             );
         }};
     }

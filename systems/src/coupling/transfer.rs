@@ -43,7 +43,7 @@ fn corner_offsets<const D: usize>(grid: &Grid) -> ([usize; 8], usize) {
 /// `f(c)` for the 2^D storage cells around node `ijk`: node i touches cells i − 1 and i on
 /// each active axis (clamped to storage at the outer ghost layer).
 #[inline(always)]
-fn for_cells_of_node<const D: usize>(
+pub(super) fn for_cells_of_node<const D: usize>(
     grid: &Grid,
     cell_dims: [usize; 3],
     ijk: [usize; 3],

@@ -19,7 +19,8 @@
 //! do the same arithmetic in the same order (a test checks they agree bit for bit).
 //!
 //! * Step 14 ([`sanity`]): the solids' energy budget (kinetic + strain energy against its
-//!   start plus the work of gravity and surface loads), summed in the step-13 pass.
+//!   start plus the work of gravity, surface loads and, in coupled scenes, the fluids),
+//!   summed in the step-13 pass (the fluids' work after step 10, `coupling::work`).
 //! * With the `surface_pressure` effect ([`surface_pressure`]): the scene's pressure loads as
 //!   an external nodal force, added to a_i and v*_i right after they are formed.
 //!
@@ -208,13 +209,7 @@ fn inactive_region_velocities(scene: &Scene, grid: &Grid) -> Vec<SceneError> {
 
 /// Why the solids' energy budget cannot be checked in `scene` (its external work is not
 /// known), if it cannot; see [`sanity`].
-fn unbudgeted(scene: &Scene, constraints: &[NodeConstraint]) -> Option<String> {
-    if scene
-        .effect_set()
-        .has(mpmice_engine::effects::Effect::FluidFlow)
-    {
-        return Some("the fluids' pressure work on the solids is not accounted".into());
-    }
+fn unbudgeted(constraints: &[NodeConstraint]) -> Option<String> {
     constraints
         .iter()
         .any(|c| matches!(c.bc, NodeBc::Value(u) if u != DVec3::ZERO))
@@ -364,9 +359,9 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             .insert((NodeFields::new(grid.num_nodes()), scratch));
     }
     b.world
-        .insert_resource(sanity::SolidSanity::new(unbudgeted(scene, &constraints)));
+        .insert_resource(sanity::SolidSanity::new(unbudgeted(&constraints)));
     b.add(Step::TimeStep, Part::Solid, sanity::start_energy_budget);
-    b.add(Step::Diagnostics, Part::Solid, sanity::check_energy_budget);
+    b.add(Step::Diagnostics, Part::Solid, sanity::check_solid_sanity);
     macro_rules! add_all {
         ($d:literal, $n:literal) => {{
             match path {

@@ -6,18 +6,30 @@
 //!
 //! * **Energy budget.** With E_mech = Σ_p ½ m_p |v_p|² + Σ_p V_p⁰ ψ(F_p) (kinetic plus the
 //!   model's stored energy, from its own strain-energy function) and the external work
-//!   W(t) = Σ_steps Σ_p (m_p g + f_p)·Δx_p (gravity, and the surface-pressure loads f_p, on
-//!   the displacement Δx_p = Δt Σ_i S_ip v*_i the particle update gives the particle; summed
-//!   step by step, not as a difference of potentials, which would lose a small step's work
-//!   to round-off), a run must keep
+//!   W(t) = Σ_steps (W_g + W_f + W_P + W_X), a run must keep
 //!   E_mech(t) ≤ E_mech(0) + W(t) + τ S(t), S(t) = max_{t' ≤ t} (E_mech(0) + W(t')) the
-//!   largest energy the budget has allowed so far and τ = [`ENERGY_TOLERANCE`]. Damping,
-//!   walls and the grid transfers only remove energy (MPM dissipates at impact and cell
-//!   crossing), so growth is the diagnosis. The budget is applied only where W is known:
-//!   scenes without fluids (a fluid's pressure does work on the solid that is not
-//!   accounted), without prescribed non-zero boundary velocities, and whose models have a
-//!   strain-energy function; otherwise the summary says why it was not checked. It is taken
-//!   at the start of the run (after a restart: from the restored state).
+//!   largest energy the budget has allowed so far and τ = [`ENERGY_TOLERANCE`]. The parts of
+//!   W are summed step by step where each force is applied (not as a difference of
+//!   potentials, which would lose a small step's work to round-off), all on the velocity
+//!   v*_i the particles move with (Δx_p = Δt Σ_i S_ip v*_i):
+//!   - W_g = Σ_p m_p g·Δx_p, gravity (summed in the particle update of step 13);
+//!   - W_f = Σ_p f_p·Δx_p, the surface-pressure loads ([`super::surface_pressure`]);
+//!   - coupled scenes only ([`crate::coupling::work`], after step 10): W_P = −Δt Σ_p V_p p_p
+//!     Σ_i ∇S_ip·v*_i, the fluid pressure p_p at the particles in the internal force of step
+//!     8 (−Σ_p p_p ΔV_p over the nodes that force reaches), and W_X = Σ_i m_i v*_i·Δv_i, the
+//!     cell pressure source and the momentum exchange returned to the nodes in step 10
+//!     (negative when the gas drags the solid to rest).
+//!
+//!   Damping, walls and the grid transfers only remove energy (MPM dissipates at impact and
+//!   cell crossing), so growth is the diagnosis. Pairing every force with v*_i (not the
+//!   mid-step ½(v_i + v*_i)) is what the explicit update needs: ψ(F) responds to the
+//!   displacement Δt v*_i, and a body loaded from rest gains ½ Δt² Σ_i f·Δv_i of strain
+//!   energy per step that the mid-step work does not pay (measured: the coupled cylinder
+//!   stopped at its 7th step by 5.9 % with it). **Checked in** every scene whose models
+//!   have a strain-energy function and whose boundaries prescribe no non-zero velocity
+//!   (solids alone or with fluids); otherwise the summary says why it was not checked. It is
+//!   taken at the start of the run (after a restart: from the restored state, the work sums
+//!   travel in the checkpoint).
 //! * **Volume floor.** J < [`J_FLOOR`]: a solid squeezed below 1 % of its volume. No
 //!   built-in model is meant for that (the linear elastic ψ stays finite as J → 0, so the
 //!   energy budget alone does not stop a supersonic collapse: colliding disks at 30× their
@@ -31,6 +43,10 @@
 //!   that node, and so does each neighbour to its own, yet the body is intact. The check is
 //!   armed only for materials none of whose particles is unsupported in the first step of
 //!   the run (a single particle is a valid test body).
+//!
+//! The volume floor and the support are checked in every scene with solids, in step 13;
+//! [`start_energy_budget`] (step 0 of the first step) and [`check_solid_sanity`] (step 14:
+//! the extremes of J and support for the summary, and the budget) keep the run's record.
 
 use super::MpmScratch;
 use crate::models::StrainEnergyProbe;
@@ -229,6 +245,17 @@ pub struct SolidSanity {
     pub load_work: f64,
     /// Work of gravity since the start (J).
     pub gravity_work: f64,
+    /// Does a fluid do work on the solids (a coupled scene: the two entries below count)?
+    #[serde(default)]
+    pub coupled: bool,
+    /// Work of the fluid pressure at the particles in the internal force (step 8) since the
+    /// start (J; `coupling::work`).
+    #[serde(default)]
+    pub pressure_work: f64,
+    /// Work of the exchange increment the cells return to the nodes (step 10: the cell
+    /// pressure source and the momentum exchange) since the start (J; `coupling::work`).
+    #[serde(default)]
+    pub exchange_work: f64,
     /// S: the largest E_mech(0) + W so far (J).
     pub scale: f64,
     /// Largest (E_mech − E_mech(0) − W)/S so far.
@@ -240,6 +267,11 @@ pub struct SolidSanity {
 }
 
 impl SolidSanity {
+    /// The work of the fluids on the solids since the start (J; 0 without fluids).
+    pub fn coupling_work(&self) -> f64 {
+        self.pressure_work + self.exchange_work
+    }
+
     /// A record whose energy budget is checked unless `unchecked` gives why not.
     pub fn new(unchecked: Option<String>) -> Self {
         Self {
@@ -247,6 +279,9 @@ impl SolidSanity {
             start: None,
             load_work: 0.0,
             gravity_work: 0.0,
+            coupled: false,
+            pressure_work: 0.0,
+            exchange_work: 0.0,
             scale: 0.0,
             max_excess: f64::NEG_INFINITY,
             min_j: f64::INFINITY,
@@ -332,7 +367,7 @@ fn fastest_particle(world: &mut World) -> String {
 }
 
 /// Step 14: the extremes of J and support, and the energy budget (module doc).
-pub fn check_energy_budget(world: &mut World) {
+pub fn check_solid_sanity(world: &mut World) {
     let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
     let (mut mech, mut gravity_work) = (0.0, 0.0);
     let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
@@ -362,7 +397,8 @@ pub fn check_energy_budget(world: &mut World) {
         return;
     };
     s.gravity_work += gravity_work;
-    let allowed = mech0 + s.gravity_work + s.load_work;
+    // (in this order: a scene without fluids adds an exact 0)
+    let allowed = mech0 + s.gravity_work + s.load_work + s.coupling_work();
     s.scale = s.scale.max(allowed);
     let excess = if s.scale > 0.0 {
         (mech - allowed) / s.scale

@@ -1,0 +1,104 @@
+//! Coupled (MPM–ICE) runs that go wrong must not end "ok" (issue #8): the solids' energy
+//! budget (`mpm::sanity`) is checked in coupled scenes too, with the fluids' work on the
+//! solids measured where the coupling applies it (`coupling::work`).
+//!
+//! * The uGIMP cylinder at 24 cells keeps its budget with a wide margin, and the work the gas
+//!   does on the steel is what a quasi-static loading stores: the cylinder analysis' own
+//!   strain energy (Σ V⁰ ψ from the model's probe) plus a few % the damping removed.
+//! * The same cylinder with linear shape functions (stress error 0.86 at 24 cells, "ok"
+//!   before) stops on the energy budget, naming the step and the material.
+//! * A fixed step above the stable one (honestly unstable: the same run without the check
+//!   inverted a particle at step 11) stops on the energy budget.
+//! * The gas dragging a solid to rest does negative work on it, and the budget holds.
+
+use mpmice_engine::scene::Scene;
+use mpmice_scenarios::builtin;
+use mpmice_scenarios::runner::{self, RunOptions, Summary};
+use mpmice_systems::models::ModelRegistry;
+use mpmice_systems::mpm::sanity::ENERGY_TOLERANCE;
+
+fn scene(name: &str) -> Scene {
+    (builtin::find(name).expect("registered").make)()
+}
+
+fn run(scene: &Scene, overrides: &[&str]) -> Summary {
+    let opts = RunOptions {
+        threads: 2,
+        overrides: overrides.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    };
+    runner::run(scene, &opts).expect("runs")
+}
+
+/// The summary's energy-budget record (panics if it was not checked).
+fn budget(s: &Summary) -> &serde_json::Map<String, serde_json::Value> {
+    let b = s.invariants["solid_energy_budget"]
+        .as_object()
+        .expect("a budget record");
+    assert_eq!(b["checked"], serde_json::Value::Bool(true), "{b:?}");
+    b
+}
+
+fn entry(b: &serde_json::Map<String, serde_json::Value>, name: &str) -> f64 {
+    b[name]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{name} in {b:?}"))
+}
+
+#[test]
+fn ugimp_cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
+    let s = run(&scene("cylinder"), &["resolution=24"]);
+    assert!(s.ok(), "{}", s.status);
+    let b = budget(&s);
+    // measured: the energy never exceeded its budget (largest excess −0.057 of the scale)
+    let excess = entry(b, "max_excess");
+    assert!(excess < 0.2 * ENERGY_TOLERANCE, "{b:?}");
+    // the two parts of the fluids' work are reported and add up to it
+    let (w, wp, wx) = (
+        entry(b, "coupling_work"),
+        entry(b, "coupling_pressure_work"),
+        entry(b, "coupling_exchange_work"),
+    );
+    assert_eq!(w, wp + wx, "{b:?}");
+    // A quasi-static loading stores the work it receives, less what damping removes of the
+    // transient: the analysis' strain energy (measured 1235 J against W = 1312 J).
+    let stored = s.metric("strain_energy");
+    assert!(w > stored && w < 1.1 * stored, "W = {w}, Ψ = {stored}");
+}
+
+#[test]
+fn linear_shape_cylinder_stops_on_the_energy_budget_instead_of_ending_ok() {
+    let s = run(
+        &scene("cylinder"),
+        &["resolution=24", "shape_function=linear"],
+    );
+    assert!(!s.ok(), "{:?}", s.metrics);
+    for what in ["14 diagnostics", "solid energy budget", "material `steel`"] {
+        assert!(s.status.contains(what), "{what}: {}", s.status);
+    }
+    assert!(s.status.starts_with("failed: timestep"), "{}", s.status);
+}
+
+#[test]
+fn fixed_step_above_the_stable_one_is_caught_by_the_energy_budget() {
+    let mut sc = scene("cylinder")
+        .with_overrides(&["resolution=24".to_string(), "end_time=1e-3".to_string()])
+        .expect("valid overrides");
+    let (stable, limited_by) =
+        mpmice_systems::setup::stable_time_step(&sc, &ModelRegistry::default())
+            .expect("a stable step");
+    assert!(limited_by.contains("steel"), "{limited_by}");
+    // 1.2 × the CFL-1 step: accepted (the refusal is above 2×), and unstable
+    sc.fixed_dt = Some(1.2 * stable);
+    let s = run(&sc, &[]);
+    assert!(s.status.contains("solid energy budget"), "{}", s.status);
+}
+
+#[test]
+fn gas_drag_does_negative_work_on_the_solid_and_the_budget_holds() {
+    let s = run(&scene("solid-gas-drag"), &[]);
+    assert!(s.ok(), "{}", s.status);
+    let b = budget(&s);
+    assert!(entry(b, "coupling_exchange_work") < 0.0, "{b:?}");
+    assert!(entry(b, "max_excess") < 0.2 * ENERGY_TOLERANCE, "{b:?}");
+}
