@@ -49,6 +49,7 @@
 //! the extremes of J and support for the summary, and the budget) keep the run's record.
 
 use super::MpmScratch;
+use crate::eos::SolidEos;
 use crate::models::StrainEnergyProbe;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -64,6 +65,13 @@ pub const SUPPORT_OWN_FRACTION: f64 = 0.9;
 
 /// τ: the energy growth above E_mech(0) + W allowed, as a fraction of the energy scale S.
 pub const ENERGY_TOLERANCE: f64 = 0.05;
+
+/// In coupled scenes the energy scale S is at least ½ Σ_s M_s (ε c_s)², ε this fraction and
+/// c_s the solid's sound speed at its reference density: a body at rest in a gas moves at
+/// round-off speeds (measured 2e-21 m/s in the 2D `solid-gas-heat-exchange`, 3e-12 m/s in
+/// `steel-disk-in-air`), whose energies (1e-39 J against an S of 5e-68 J) the budget cannot
+/// judge. 1e-9 of steel's c is 5e-6 m/s.
+pub const ROUND_OFF_SPEED_FRACTION: f64 = 1e-9;
 
 /// Why a particle failed the health check of step 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -317,11 +325,16 @@ pub fn start_energy_budget(world: &mut World) {
         return;
     }
     let mut q = world.query::<(Entity, &Material, &Particles)>();
-    let (mut mech, mut missing) = (0.0, None);
+    let (mut mech, mut missing, mut floor) = (0.0, None, 0.0);
     for (e, mat, p) in q.iter(world) {
         match mechanical_energy(world, e, p, None) {
             Some(m) => mech += m,
             None => missing = missing.or(Some(mat.name.clone())),
+        }
+        if let Some(eos) = world.get::<SolidEos>(e) {
+            let c2 = eos.sound_speed_sq(eos.density0);
+            let mass = mpmice_engine::par::sum_by(p.len(), |i| p.mass[i]);
+            floor += 0.5 * mass * ROUND_OFF_SPEED_FRACTION.powi(2) * c2;
         }
     }
     let mut s = world.resource_mut::<SolidSanity>();
@@ -333,7 +346,8 @@ pub fn start_energy_budget(world: &mut World) {
         }
         None => {
             s.start = Some(mech);
-            s.scale = mech;
+            // (the floor is 0 without fluids: only coupled solids have a `SolidEos`)
+            s.scale = mech.max(floor);
         }
     }
 }
