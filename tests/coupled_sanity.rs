@@ -2,11 +2,11 @@
 //! budget (`mpm::sanity`) is checked in coupled scenes too, with the fluids' work on the
 //! solids measured where the coupling applies it (`coupling::work`).
 //!
-//! * The uGIMP cylinder at 24 cells keeps its budget with a wide margin, and the work the gas
-//!   does on the steel is what a quasi-static loading stores: the cylinder analysis' own
-//!   strain energy (Σ V⁰ ψ from the model's probe) plus a few % the damping removed.
-//! * The same cylinder with linear shape functions (stress error 0.86 at 24 cells, "ok"
-//!   before) stops on the energy budget, naming the step and the material.
+//! * The cylinder at 24 cells keeps its budget with a wide margin, and the work the gas does
+//!   on the steel is what a quasi-static loading stores: the cylinder analysis' own strain
+//!   energy (Σ V⁰ ψ from the model's probe) plus a few % the damping removed. With linear
+//!   shape functions (stress error 0.86 and "ok" while light nodes got no internal force; it
+//!   stopped on this budget once it was checked) it is as accurate as uGIMP.
 //! * A fixed step above the stable one (honestly unstable: the same run without the check
 //!   inverted a particle at step 11) stops on the energy budget.
 //! * The gas dragging a solid to rest does negative work on it, and the budget holds.
@@ -46,11 +46,12 @@ fn entry(b: &serde_json::Map<String, serde_json::Value>, name: &str) -> f64 {
 }
 
 #[test]
-fn ugimp_cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
-    let s = run(&scene("cylinder"), &["resolution=24"]);
-    assert!(s.ok(), "{}", s.status);
-    let b = budget(&s);
-    // measured: the energy never exceeded its budget (largest excess −0.057 of the scale)
+fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
+    let gimp = run(&scene("cylinder"), &["resolution=24"]);
+    assert!(gimp.ok(), "{}", gimp.status);
+    let b = budget(&gimp);
+    // measured: the energy never exceeded its budget (largest excess −3e-27 of the scale, in
+    // the first step from rest; −0.057 from the second on)
     let excess = entry(b, "max_excess");
     assert!(excess < 0.2 * ENERGY_TOLERANCE, "{b:?}");
     // the two parts of the fluids' work are reported and add up to it
@@ -62,21 +63,25 @@ fn ugimp_cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy(
     assert_eq!(w, wp + wx, "{b:?}");
     // A quasi-static loading stores the work it receives, less what damping removes of the
     // transient: the analysis' strain energy (measured 1235 J against W = 1312 J).
-    let stored = s.metric("strain_energy");
+    let stored = gimp.metric("strain_energy");
     assert!(w > stored && w < 1.1 * stored, "W = {w}, Ψ = {stored}");
-}
 
-#[test]
-fn linear_shape_cylinder_stops_on_the_energy_budget_instead_of_ending_ok() {
-    let s = run(
+    // Linear shapes: E_Σ was 0.86 ("ok") when light nodes got no internal force; with the
+    // force on the raised mass it is 0.0447 (uGIMP 0.0473), within its budget.
+    let linear = run(
         &scene("cylinder"),
         &["resolution=24", "shape_function=linear"],
     );
-    assert!(!s.ok(), "{:?}", s.metrics);
-    for what in ["14 diagnostics", "solid energy budget", "material `steel`"] {
-        assert!(s.status.contains(what), "{what}: {}", s.status);
-    }
-    assert!(s.status.starts_with("failed: timestep"), "{}", s.status);
+    assert!(linear.ok(), "{}", linear.status);
+    assert!(budget(&linear)["max_excess"].as_f64().unwrap() < 0.2 * ENERGY_TOLERANCE);
+    let (e_lin, e_gimp) = (linear.metric("stress_error"), gimp.metric("stress_error"));
+    assert!(e_lin < 2.0 * e_gimp, "E_Σ linear {e_lin}, uGIMP {e_gimp}");
+    assert_eq!(
+        linear.metrics["quasi_static"],
+        serde_json::Value::Bool(true),
+        "{:?}",
+        linear.metrics
+    );
 }
 
 #[test]

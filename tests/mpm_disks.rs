@@ -10,7 +10,7 @@
 //!
 //! The energy bound is asserted for uGIMP, the shape function the reference uses for this
 //! problem. Linear shape functions (with the light-node rule of `mpm::forces`) rebound too but
-//! dissipate much more through cell crossing (about 20 % at 20 cells/m); for them the test
+//! dissipate more through cell crossing (about 10 % at 20 cells/m); for them the test
 //! asserts the rebound and that no energy is gained.
 
 mod mpm_common;

@@ -46,10 +46,10 @@ fn vibrating_bar_converges_with_gimp() {
 
 /// Linear shape functions suffer grid-crossing error (Steffen et al. 2008): once the free-end
 /// particle crosses into a cell with no other material, its new node is light and the
-/// light-node rule of `mpm::forces` drops its internal force. The end displacement v0/ω =
+/// light-node rule of `mpm::forces` scales its internal force. The end displacement v0/ω =
 /// 6.4 mm crosses the end particle's quarter-cell offset above 39 cells/m: at 64 cells/m the
-/// error jumps to about 0.17 (measured). The linear study therefore uses 8, 16, 32 cells/m, the
-/// range without crossing at the free end.
+/// error jumps to about 0.075 (measured; 0.17 when the rule dropped the force). The linear
+/// study therefore uses 8, 16, 32 cells/m, the range without crossing at the free end.
 #[test]
 fn vibrating_bar_converges_with_linear() {
     convergence(ShapeFunction::Linear, [8, 16, 32]);

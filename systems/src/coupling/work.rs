@@ -3,7 +3,8 @@
 //! are neither its elastic stress, damping, gravity nor a surface load:
 //!
 //! * **step 8**, the particle pressure in the internal force: f_P,i = −Σ_p V_p p_p ∇S_ip
-//!   (gauge p_p of step 7; applied only on nodes heavier than the light-node mass, see
+//!   (gauge p_p of step 7), of which a node receives the share χ_i = min(1, m_i/m_light) with
+//!   linear shapes, and χ_i = 1 above the light-node mass, else 0, with uGIMP (see
 //!   [`crate::mpm::forces`]);
 //! * **step 10**, the cell velocity change of the pressure source −θ_s∇P and the momentum
 //!   exchange returned to the nodes: Δv_i = Δt 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass.
@@ -13,11 +14,11 @@
 //! gravity and of the surface loads; see [`crate::mpm::sanity`] for why not the mid-step
 //! velocity):
 //!
-//! W_P = Δt Σ_i f_P,i · v*_i = −Δt Σ_p V_p p_p Σ_{i: m_i > m_light} ∇S_ip · v*_i,
+//! W_P = Δt Σ_i χ_i f_P,i · v*_i = −Δt Σ_p V_p p_p Σ_i χ_i ∇S_ip · v*_i,
 //! W_X = Σ_i m_i v*_i · Δv_i.
 //!
-//! W_P is −Σ_p p_p ΔV_p, the gauge pressure's work on the particles' volume change, over the
-//! nodes the force reaches. The constrained components of v* are zero on a symmetry or wall
+//! W_P is −Σ_p p_p ΔV_p, the gauge pressure's work on the particles' volume change, as far as
+//! the force reaches the nodes. The constrained components of v* are zero on a symmetry or wall
 //! plane, so the part of Δv_i the BCs remove does no work. Partial sums go per chunk of
 //! particles and per node row into preallocated slots, combined serially in order: bitwise
 //! independent of the thread count. Nothing here changes the state.
@@ -86,7 +87,7 @@ pub fn coupling_work<const D: usize, const N: usize>(
     sanity.exchange_work += exchange_work;
 }
 
-/// W_P = −Δt Σ_p V_p p_p Σ_{i: m_i > m_light} ∇S_ip · v*_i (J).
+/// W_P = −Δt Σ_p V_p p_p Σ_i χ_i ∇S_ip · v*_i (J).
 fn particle_pressure_work<const D: usize, const N: usize>(
     p: &Particles,
     nodes: &NodeFields,
@@ -117,15 +118,25 @@ fn particle_pressure_work<const D: usize, const N: usize>(
                 let mut div = 0.0;
                 st.for_each::<D>(geom.strides, |o, _, grad| {
                     let n = base + o;
-                    if mass[n] > light {
-                        div += grad.dot(vel_new[n]);
-                    }
+                    div += force_share::<N>(mass[n], light) * grad.dot(vel_new[n]);
                 });
                 sum -= vol * press * div;
             }
             *out = dt * sum;
         });
     slots.particle_chunks.iter().sum()
+}
+
+/// χ_i: the share of its internal force a node of mass `m` receives (`mpm::forces`).
+#[inline(always)]
+fn force_share<const N: usize>(m: f64, light: f64) -> f64 {
+    if m > light {
+        1.0
+    } else if N == 2 && m > 0.0 {
+        m / light
+    } else {
+        0.0
+    }
 }
 
 /// W_X = Σ_i m_i v*_i · Δv_i with Δv_i = Δt 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass (J).

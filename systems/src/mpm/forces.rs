@@ -8,11 +8,12 @@
 //! acceleration a_i = f_int,i/m_i + g − c_damp v_i and v*_i = v_i + Δt a_i, then the velocity
 //! BCs on v* (and a = (v* − v)/Δt on the constrained nodes).
 //!
-//! Nodes lighter than `MpmScratch::tiny_mass` get no internal-force acceleration (only g and
-//! damping): 10⁻¹² of a full node's mass for uGIMP, where f/m of a nearly empty node is
-//! round-off; 0.1 for linear shape functions, whose light nodes are explicitly unstable (see
-//! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]). The forces dropped there make Σ_i f_int,i
-//! differ from zero by the dropped part, so linear runs do not conserve momentum exactly.
+//! Light nodes (`MpmScratch::tiny_mass`): with uGIMP a node below 10⁻¹² of a full node's mass
+//! gets no internal-force acceleration (only g and damping; its f/m is round-off). With linear
+//! shape functions a node below 0.1 of a full node's mass, whose explicit update would be
+//! unstable, is accelerated by f_int,i/m_light, as if it had that mass (see
+//! [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]): it receives m_i/m_light of its force, so linear
+//! runs do not conserve momentum exactly.
 
 use super::shape::{lanes, mat_vec, scaled_block};
 use super::{MpmScratch, apply_constraints};
@@ -47,27 +48,32 @@ pub fn grid_acceleration<const D: usize, const N: usize>(
                 }
             },
         );
-        integrate_grid::<D>(&mut nodes, scratch, physics.gravity, physics.damping, dt);
+        integrate_grid::<D, N>(&mut nodes, scratch, physics.gravity, physics.damping, dt);
         constrain_updated_velocity(&grid.0, &scratch.constraints, &mut nodes, dt);
     }
 }
 
-/// Eq. 8 at one node: a_i = f_int,i/m_i + g − c v_i; a node lighter than `tiny` feels only
-/// gravity and damping, an empty node nothing. Only the first `D` lanes are computed (the
-/// others are 0: see the `mpm` module doc).
+/// Eq. 8 at one node: a_i = f_int,i/m_i + g − c v_i. A node lighter than `light`
+/// (`MpmScratch::tiny_mass`) but not empty: with linear shape functions (N = 2) the internal
+/// force accelerates it as if it had the mass m_light, a_i = f_int,i/m_light + g − c v_i (see
+/// [`super::LIGHT_NODE_MASS_FRACTION_LINEAR`]); with uGIMP it feels only gravity and damping
+/// (its f/m is round-off). An empty node gets nothing. Only the first `D` lanes are computed
+/// (the others are 0: see the `mpm` module doc).
 #[inline(always)]
-pub fn node_acceleration<const D: usize>(
+pub fn node_acceleration<const D: usize, const N: usize>(
     m: f64,
     v: DVec3,
     f: DVec3,
-    tiny: f64,
+    light: f64,
     gravity: DVec3,
     damping: f64,
 ) -> DVec3 {
     let mut a = DVec3::ZERO;
-    if m > tiny {
+    if m > light || (N == 2 && m > 0.0) {
+        // m.max(light) is m on every node above the threshold
+        let m_eff = m.max(light);
         for d in 0..D {
-            a[d] = f[d] / m + gravity[d] - damping * v[d];
+            a[d] = f[d] / m_eff + gravity[d] - damping * v[d];
         }
     } else if m > 0.0 {
         for d in 0..D {
@@ -97,7 +103,7 @@ pub fn constrain_updated_velocity(
 }
 
 /// f_int from the slab buffers, then a_i and v*_i on every plane that holds mass.
-fn integrate_grid<const D: usize>(
+fn integrate_grid<const D: usize, const N: usize>(
     nodes: &mut NodeFields,
     scratch: &MpmScratch,
     gravity: DVec3,
@@ -133,7 +139,7 @@ fn integrate_grid<const D: usize>(
             src.for_each_node(|i, s| {
                 let fi = lanes::<D>(&s[..3]);
                 f[i] = fi;
-                let ai = node_acceleration::<D>(m[i], v[i], fi, tiny, gravity, damping);
+                let ai = node_acceleration::<D, N>(m[i], v[i], fi, tiny, gravity, damping);
                 a[i] = ai;
                 vn[i] = v[i] + dt * ai;
             });

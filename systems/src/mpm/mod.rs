@@ -60,22 +60,26 @@ use slabs::Slabs;
 /// acceleration (f/m of a nearly empty node is round-off).
 pub const TINY_NODE_MASS_FRACTION: f64 = 1e-12;
 
-/// Linear shape functions: fraction of a full node's mass below which a node gets no
-/// internal-force acceleration.
+/// Linear shape functions: fraction of a full node's mass below which a node's internal-force
+/// acceleration is f_int,i/m_light (m_light this fraction of a full node) instead of f_int,i/m_i.
 ///
 /// With the tent function ∇S_ip does not shrink with S_ip, so a node that a particle has just
 /// reached (mass fraction s of a full node) feels a full-size internal force: its explicit
 /// stiffness-to-mass ratio grows as 1/s, and its stable step as √s. With CFL ≈ 0.4 the node
-/// update is unstable below s ≈ CFL²/… ≈ 0.05–0.15: the falling `bench-block` inverts particles
-/// at the second node crossing (step 446) with 1e-12, 1e-3 and still at floor impact with 1e-2;
-/// 0.1 runs 5000 steps through the impact. uGIMP does not need it (∇S → 0 as S → 0).
+/// update is unstable below s ≈ 0.05–0.15: the falling `bench-block` inverted particles at the
+/// second node crossing with 1e-12, 1e-3 and still at floor impact with 1e-2 (when such nodes
+/// had f/m). Raising the mass of the node to m_light in the division bounds that ratio like a
+/// node of 0.1 of a full mass. uGIMP does not need it (∇S → 0 as S → 0).
 ///
-/// Measured limits (issue #9, `docs/README.md` "Solid sanity"): the forces it drops leave
-/// Σ_i f_int,i ≠ 0 on those nodes (no exact momentum conservation); a free end crossing into
-/// an empty cell gains energy there (the vibrating bar: +4.4 % at 64 cells/m, velocity error
-/// 0.174; +0.26 % at 128 cells/m), inside the 5 % energy budget of [`sanity`]; the linear
-/// colliding disks lose 20.5 % of their energy. A massless stencil node is a separate case:
-/// it carries no velocity and is left out of L_p (see [`g2p`]).
+/// Before (issue #8) these nodes got no internal-force acceleration at all. The dropped force
+/// created energy on the staircased surfaces of the cylinders: `cylinder` with linear shapes
+/// at 24 cells ended "ok" with E_Σ = 0.86, `cylinder-mpm` stopped on its energy budget; with
+/// the scaled mass both give E_Σ = 0.0447 (uGIMP 0.0473), the vibrating bar at 64 cells/m
+/// gains 0.49 % instead of 4.4 % (velocity error 0.075 instead of 0.174), the linear colliding
+/// disks lose 9.9 % of their energy instead of 20.5 %, `bench-block` runs 5000 steps through
+/// its floor impact (min J 0.84; 0.62 before). Such a node gets m_i/m_light of its force, so
+/// Σ_i f_int,i is not conserved exactly (no exact momentum conservation). A massless stencil
+/// node is a separate case: it carries no velocity and is left out of L_p (see [`g2p`]).
 pub const LIGHT_NODE_MASS_FRACTION_LINEAR: f64 = 0.1;
 
 /// What a boundary does to the nodal velocity on its boundary-plane and ghost nodes.
@@ -116,7 +120,8 @@ pub struct MpmScratch {
     /// In-plane node range of plane k written by the last P2G (`None`: no mass; such planes
     /// and the nodes outside the range are zero and skipped).
     pub plane_range: Vec<Option<[usize; 2]>>,
-    /// Nodes lighter than this get no internal-force acceleration (kg).
+    /// The light-node mass m_light (kg): below it a node gets no internal-force acceleration
+    /// (uGIMP) or f/m_light (linear; see [`LIGHT_NODE_MASS_FRACTION_LINEAR`]).
     pub tiny_mass: f64,
     /// Velocity BCs of the domain faces.
     pub constraints: Vec<NodeConstraint>,

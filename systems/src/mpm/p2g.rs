@@ -138,7 +138,7 @@ fn fused<const D: usize, const N: usize, const W: usize>(
         src.for_each_node(|i, s| {
             let (mi, vi) = (s[0], velocity::<D, W>(&s));
             let fi = lanes::<D>(&s[1 + D..]);
-            let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
+            let ai = node_acceleration::<D, N>(mi, vi, fi, tiny, gravity, damping);
             n.m[i] = mi;
             n.v[i] = vi;
             n.f[i] = fi;
