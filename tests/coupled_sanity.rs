@@ -10,8 +10,10 @@
 //! * A fixed step above the stable one (honestly unstable: the same run without the check
 //!   inverted a particle at step 11) stops on the energy budget.
 //! * The gas dragging a solid to rest does negative work on it, and the budget holds.
+//! * A prescribed inflow velocity the solid never reaches leaves the budget checked; once such
+//!   a face carries solid mass the budget is dropped, saying why.
 
-use mpmice_engine::scene::Scene;
+use mpmice_engine::scene::{Scene, Shape};
 use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{self, RunOptions, Summary};
 use mpmice_systems::models::ModelRegistry;
@@ -106,4 +108,23 @@ fn gas_drag_does_negative_work_on_the_solid_and_the_budget_holds() {
     let b = budget(&s);
     assert!(entry(b, "coupling_exchange_work") < 0.0, "{b:?}");
     assert!(entry(b, "max_excess") < 0.2 * ENERGY_TOLERANCE, "{b:?}");
+}
+
+#[test]
+fn an_inflow_the_solid_never_reaches_keeps_the_budget_one_it_touches_drops_it() {
+    // the block moves away from the inflow face: the prescribed velocity does no work on it
+    let away = run(&scene("solid-translation"), &[]);
+    assert!(away.ok(), "{}", away.status);
+    assert!(entry(budget(&away), "max_excess") < 0.2 * ENERGY_TOLERANCE);
+    // the same block reaching back to the inflow face: its work is not accounted
+    let mut touching = scene("solid-translation");
+    touching.materials[0].regions[0].shape = Shape::Box {
+        lower: [0.0; 3],
+        upper: [0.25, 0.0, 0.0],
+    };
+    let s = run(&touching, &[]);
+    let b = &s.invariants["solid_energy_budget"];
+    assert_eq!(b["checked"], serde_json::Value::Bool(false), "{b:?}");
+    let why = b["why_not"].as_str().unwrap_or_default();
+    assert!(why.contains("prescribed non-zero velocity"), "{why}");
 }

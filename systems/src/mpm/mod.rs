@@ -212,13 +212,17 @@ fn inactive_region_velocities(scene: &Scene, grid: &Grid) -> Vec<SceneError> {
     errs
 }
 
-/// Why the solids' energy budget cannot be checked in `scene` (its external work is not
-/// known), if it cannot; see [`sanity`].
-fn unbudgeted(constraints: &[NodeConstraint]) -> Option<String> {
-    constraints
-        .iter()
-        .any(|c| matches!(c.bc, NodeBc::Value(u) if u != DVec3::ZERO))
-        .then(|| "a boundary prescribes a non-zero velocity (its work is not accounted)".into())
+/// Does a boundary prescribe a non-zero velocity? Its work is not accounted: the energy budget
+/// of [`sanity`] stops being checked once such a boundary carries solid mass.
+fn prescribes_velocity(constraints: &[NodeConstraint]) -> bool {
+    constraints.iter().any(|c| c.bc.is_prescribed_motion())
+}
+
+impl NodeBc {
+    /// A prescribed non-zero velocity (which does work on what it touches)?
+    pub fn is_prescribed_motion(&self) -> bool {
+        matches!(self, NodeBc::Value(u) if *u != DVec3::ZERO)
+    }
 }
 
 /// Calls `f(node, constraint)` for every node of every constrained plane.
@@ -363,8 +367,9 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             .entity_mut(e)
             .insert((NodeFields::new(grid.num_nodes()), scratch));
     }
-    b.world
-        .insert_resource(sanity::SolidSanity::new(unbudgeted(&constraints)));
+    let mut record = sanity::SolidSanity::new(None);
+    record.prescribed_motion = prescribes_velocity(&constraints);
+    b.world.insert_resource(record);
     b.add(Step::TimeStep, Part::Solid, sanity::start_energy_budget);
     b.add(Step::Diagnostics, Part::Solid, sanity::check_solid_sanity);
     macro_rules! add_all {

@@ -26,8 +26,10 @@
 //!   displacement Δt v*_i, and a body loaded from rest gains ½ Δt² Σ_i f·Δv_i of strain
 //!   energy per step that the mid-step work does not pay (measured: the coupled cylinder
 //!   stopped at its 7th step by 5.9 % with it). **Checked in** every scene whose models
-//!   have a strain-energy function and whose boundaries prescribe no non-zero velocity
-//!   (solids alone or with fluids); otherwise the summary says why it was not checked. It is
+//!   have a strain-energy function (solids alone or with fluids), until a boundary that
+//!   prescribes a non-zero velocity carries solid mass (its work is not accounted: an inflow
+//!   face the solid never reaches does none); otherwise the summary says why it was not
+//!   checked. It is
 //!   taken at the start of the run (after a restart: from the restored state, the work sums
 //!   travel in the checkpoint).
 //! * **Volume floor.** J < [`J_FLOOR`]: a solid squeezed below 1 % of its volume. No
@@ -53,8 +55,8 @@ use crate::eos::SolidEos;
 use crate::models::StrainEnergyProbe;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
-use mpmice_engine::components::{Material, Particles};
-use mpmice_engine::resources::{RunStatus, SimClock};
+use mpmice_engine::components::{Material, NodeFields, Particles};
+use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
 
 /// The smallest volume ratio J = det F a solid particle may reach.
 pub const J_FLOOR: f64 = 1e-2;
@@ -253,6 +255,10 @@ pub struct SolidSanity {
     pub load_work: f64,
     /// Work of gravity since the start (J).
     pub gravity_work: f64,
+    /// Does a boundary prescribe a non-zero velocity (the budget is then dropped once one
+    /// carries solid mass)?
+    #[serde(default)]
+    pub prescribed_motion: bool,
     /// Does a fluid do work on the solids (a coupled scene: the two entries below count)?
     #[serde(default)]
     pub coupled: bool,
@@ -287,6 +293,7 @@ impl SolidSanity {
             start: None,
             load_work: 0.0,
             gravity_work: 0.0,
+            prescribed_motion: false,
             coupled: false,
             pressure_work: 0.0,
             exchange_work: 0.0,
@@ -380,14 +387,38 @@ fn fastest_particle(world: &mut World) -> String {
     best.map(|b| b.1).unwrap_or_default()
 }
 
+/// Does a node of a plane with a prescribed non-zero velocity carry solid mass in this step?
+fn prescribed_motion_touches_solid(world: &mut World) -> bool {
+    let Some(grid) = world.get_resource::<GridRes>().map(|g| g.0.clone()) else {
+        return false;
+    };
+    let mut q = world.query::<(&MpmScratch, &NodeFields)>();
+    let mut touched = false;
+    for (scratch, nodes) in q.iter(world) {
+        super::for_each_constrained_node(&grid, &scratch.constraints, |n, c| {
+            touched |= c.bc.is_prescribed_motion() && nodes.mass[n] > 0.0;
+        });
+    }
+    touched
+}
+
 /// Step 14: the extremes of J and support, and the energy budget (module doc).
 pub fn check_solid_sanity(world: &mut World) {
+    let watch_motion = world
+        .get_resource::<SolidSanity>()
+        .is_some_and(|s| s.prescribed_motion && s.unchecked.is_none());
+    if watch_motion && prescribed_motion_touches_solid(world) {
+        let step = world.resource::<SimClock>().step;
+        world.resource_mut::<SolidSanity>().unchecked = Some(format!(
+            "a boundary with a prescribed non-zero velocity carried solid mass at step {step} (its work is not accounted)"
+        ));
+    }
     let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
     let (mut mech, mut gravity_work) = (0.0, 0.0);
     let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
     let checked = world
         .get_resource::<SolidSanity>()
-        .is_some_and(|s| s.start.is_some());
+        .is_some_and(|s| s.start.is_some() && s.unchecked.is_none());
     for (e, p, scratch) in q.iter(world) {
         let t = &scratch.health.total;
         min_j = min_j.min(t.min_j);
@@ -407,7 +438,7 @@ pub fn check_solid_sanity(world: &mut World) {
     };
     s.min_j = s.min_j.min(min_j);
     s.max_own_fraction = s.max_own_fraction.max(max_own);
-    let Some(mech0) = s.start else {
+    let (Some(mech0), None) = (s.start, &s.unchecked) else {
         return;
     };
     s.gravity_work += gravity_work;
