@@ -191,7 +191,7 @@ fn fused<const D: usize, const N: usize, const W: usize>(
             src.for_each_node(|i, s| {
                 let (mi, vi) = (s[0], velocity::<D, W>(&s));
                 let fi = lanes::<D>(&s[1 + D..]);
-                let ai = node_acceleration::<D>(mi, vi, fi, tiny, gravity, damping);
+                let ai = node_acceleration::<D, N>(mi, vi, fi, tiny, gravity, damping);
                 n.m[i] = mi;
                 n.v[i] = vi;
                 n.f[i] = fi;
@@ -214,7 +214,7 @@ fn fused<const D: usize, const N: usize, const W: usize>(
         });
         fold_periodic(nodes, scratch, true);
         periodic_velocity::<D>(nodes);
-        super::forces::periodic_acceleration::<D>(nodes, tiny, gravity, damping, dt);
+        super::forces::periodic_acceleration::<D, N>(nodes, tiny, gravity, damping, dt);
     }
     apply_constraints(ctx.grid, &scratch.constraints, &mut nodes.vel);
     constrain_updated_velocity(ctx.grid, &scratch.constraints, nodes, dt);

@@ -6,18 +6,32 @@
 //!
 //! * **Energy budget.** With E_mech = Σ_p ½ m_p |v_p|² + Σ_p V_p⁰ ψ(F_p) (kinetic plus the
 //!   model's stored energy, from its own strain-energy function) and the external work
-//!   W(t) = Σ_steps Σ_p (m_p g + f_p)·Δx_p (gravity, and the surface-pressure loads f_p, on
-//!   the displacement Δx_p = Δt Σ_i S_ip v*_i the particle update gives the particle; summed
-//!   step by step, not as a difference of potentials, which would lose a small step's work
-//!   to round-off), a run must keep
+//!   W(t) = Σ_steps (W_g + W_f + W_P + W_X), a run must keep
 //!   E_mech(t) ≤ E_mech(0) + W(t) + τ S(t), S(t) = max_{t' ≤ t} (E_mech(0) + W(t')) the
-//!   largest energy the budget has allowed so far and τ = [`ENERGY_TOLERANCE`]. Damping,
-//!   walls and the grid transfers only remove energy (MPM dissipates at impact and cell
-//!   crossing), so growth is the diagnosis. The budget is applied only where W is known:
-//!   scenes without fluids (a fluid's pressure does work on the solid that is not
-//!   accounted), without prescribed non-zero boundary velocities, and whose models have a
-//!   strain-energy function; otherwise the summary says why it was not checked. It is taken
-//!   at the start of the run (after a restart: from the restored state).
+//!   largest energy the budget has allowed so far and τ = [`ENERGY_TOLERANCE`]. The parts of
+//!   W are summed step by step where each force is applied (not as a difference of
+//!   potentials, which would lose a small step's work to round-off), all on the velocity
+//!   v*_i the particles move with (Δx_p = Δt Σ_i S_ip v*_i):
+//!   - W_g = Σ_p m_p g·Δx_p, gravity (summed in the particle update of step 13);
+//!   - W_f = Σ_p f_p·Δx_p, the surface-pressure loads ([`super::surface_pressure`]);
+//!   - coupled scenes only ([`crate::coupling::work`], after step 10): W_P = −Δt Σ_p V_p p_p
+//!     Σ_i ∇S_ip·v*_i, the fluid pressure p_p at the particles in the internal force of step
+//!     8 (−Σ_p p_p ΔV_p over the nodes that force reaches), and W_X = Σ_i m_i v*_i·Δv_i, the
+//!     cell pressure source and the momentum exchange returned to the nodes in step 10
+//!     (negative when the gas drags the solid to rest).
+//!
+//!   Damping, walls and the grid transfers only remove energy (MPM dissipates at impact and
+//!   cell crossing), so growth is the diagnosis. Pairing every force with v*_i (not the
+//!   mid-step ½(v_i + v*_i)) is what the explicit update needs: ψ(F) responds to the
+//!   displacement Δt v*_i, and a body loaded from rest gains ½ Δt² Σ_i f·Δv_i of strain
+//!   energy per step that the mid-step work does not pay (measured: the coupled cylinder
+//!   stopped at its 7th step by 5.9 % with it). **Checked in** every scene whose models
+//!   have a strain-energy function (solids alone or with fluids), until a boundary that
+//!   prescribes a non-zero velocity carries solid mass (its work is not accounted: an inflow
+//!   face the solid never reaches does none); otherwise the summary says why it was not
+//!   checked. It is
+//!   taken at the start of the run (after a restart: from the restored state, the work sums
+//!   travel in the checkpoint).
 //! * **Volume floor.** J < [`J_FLOOR`]: a solid squeezed below 1 % of its volume. No
 //!   built-in model is meant for that (the linear elastic ψ stays finite as J → 0, so the
 //!   energy budget alone does not stop a supersonic collapse: colliding disks at 30× their
@@ -31,13 +45,18 @@
 //!   that node, and so does each neighbour to its own, yet the body is intact. The check is
 //!   armed only for materials none of whose particles is unsupported in the first step of
 //!   the run (a single particle is a valid test body).
+//!
+//! The volume floor and the support are checked in every scene with solids, in step 13;
+//! [`start_energy_budget`] (step 0 of the first step) and [`check_solid_sanity`] (step 14:
+//! the extremes of J and support for the summary, and the budget) keep the run's record.
 
 use super::MpmScratch;
+use crate::eos::SolidEos;
 use crate::models::StrainEnergyProbe;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
-use mpmice_engine::components::{Material, Particles};
-use mpmice_engine::resources::{RunStatus, SimClock};
+use mpmice_engine::components::{Material, NodeFields, Particles};
+use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
 
 /// The smallest volume ratio J = det F a solid particle may reach.
 pub const J_FLOOR: f64 = 1e-2;
@@ -48,6 +67,13 @@ pub const SUPPORT_OWN_FRACTION: f64 = 0.9;
 
 /// τ: the energy growth above E_mech(0) + W allowed, as a fraction of the energy scale S.
 pub const ENERGY_TOLERANCE: f64 = 0.05;
+
+/// In coupled scenes the energy scale S is at least ½ Σ_s M_s (ε c_s)², ε this fraction and
+/// c_s the solid's sound speed at its reference density: a body at rest in a gas moves at
+/// round-off speeds (measured 2e-21 m/s in the 2D `solid-gas-heat-exchange`, 3e-12 m/s in
+/// `steel-disk-in-air`), whose energies (1e-39 J against an S of 5e-68 J) the budget cannot
+/// judge. 1e-9 of steel's c is 5e-6 m/s.
+pub const ROUND_OFF_SPEED_FRACTION: f64 = 1e-9;
 
 /// Why a particle failed the health check of step 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -229,6 +255,21 @@ pub struct SolidSanity {
     pub load_work: f64,
     /// Work of gravity since the start (J).
     pub gravity_work: f64,
+    /// Does a boundary prescribe a non-zero velocity (the budget is then dropped once one
+    /// carries solid mass)?
+    #[serde(default)]
+    pub prescribed_motion: bool,
+    /// Does a fluid do work on the solids (a coupled scene: the two entries below count)?
+    #[serde(default)]
+    pub coupled: bool,
+    /// Work of the fluid pressure at the particles in the internal force (step 8) since the
+    /// start (J; `coupling::work`).
+    #[serde(default)]
+    pub pressure_work: f64,
+    /// Work of the exchange increment the cells return to the nodes (step 10: the cell
+    /// pressure source and the momentum exchange) since the start (J; `coupling::work`).
+    #[serde(default)]
+    pub exchange_work: f64,
     /// S: the largest E_mech(0) + W so far (J).
     pub scale: f64,
     /// Largest (E_mech − E_mech(0) − W)/S so far.
@@ -240,6 +281,11 @@ pub struct SolidSanity {
 }
 
 impl SolidSanity {
+    /// The work of the fluids on the solids since the start (J; 0 without fluids).
+    pub fn coupling_work(&self) -> f64 {
+        self.pressure_work + self.exchange_work
+    }
+
     /// A record whose energy budget is checked unless `unchecked` gives why not.
     pub fn new(unchecked: Option<String>) -> Self {
         Self {
@@ -247,6 +293,10 @@ impl SolidSanity {
             start: None,
             load_work: 0.0,
             gravity_work: 0.0,
+            prescribed_motion: false,
+            coupled: false,
+            pressure_work: 0.0,
+            exchange_work: 0.0,
             scale: 0.0,
             max_excess: f64::NEG_INFINITY,
             min_j: f64::INFINITY,
@@ -282,11 +332,16 @@ pub fn start_energy_budget(world: &mut World) {
         return;
     }
     let mut q = world.query::<(Entity, &Material, &Particles)>();
-    let (mut mech, mut missing) = (0.0, None);
+    let (mut mech, mut missing, mut floor) = (0.0, None, 0.0);
     for (e, mat, p) in q.iter(world) {
         match mechanical_energy(world, e, p, None) {
             Some(m) => mech += m,
             None => missing = missing.or(Some(mat.name.clone())),
+        }
+        if let Some(eos) = world.get::<SolidEos>(e) {
+            let c2 = eos.sound_speed_sq(eos.density0);
+            let mass = mpmice_engine::par::sum_by(p.len(), |i| p.mass[i]);
+            floor += 0.5 * mass * ROUND_OFF_SPEED_FRACTION.powi(2) * c2;
         }
     }
     let mut s = world.resource_mut::<SolidSanity>();
@@ -298,7 +353,8 @@ pub fn start_energy_budget(world: &mut World) {
         }
         None => {
             s.start = Some(mech);
-            s.scale = mech;
+            // (the floor is 0 without fluids: only coupled solids have a `SolidEos`)
+            s.scale = mech.max(floor);
         }
     }
 }
@@ -331,14 +387,38 @@ fn fastest_particle(world: &mut World) -> String {
     best.map(|b| b.1).unwrap_or_default()
 }
 
+/// Does a node of a plane with a prescribed non-zero velocity carry solid mass in this step?
+fn prescribed_motion_touches_solid(world: &mut World) -> bool {
+    let Some(grid) = world.get_resource::<GridRes>().map(|g| g.0.clone()) else {
+        return false;
+    };
+    let mut q = world.query::<(&MpmScratch, &NodeFields)>();
+    let mut touched = false;
+    for (scratch, nodes) in q.iter(world) {
+        super::for_each_constrained_node(&grid, &scratch.constraints, |n, c| {
+            touched |= c.bc.is_prescribed_motion() && nodes.mass[n] > 0.0;
+        });
+    }
+    touched
+}
+
 /// Step 14: the extremes of J and support, and the energy budget (module doc).
-pub fn check_energy_budget(world: &mut World) {
+pub fn check_solid_sanity(world: &mut World) {
+    let watch_motion = world
+        .get_resource::<SolidSanity>()
+        .is_some_and(|s| s.prescribed_motion && s.unchecked.is_none());
+    if watch_motion && prescribed_motion_touches_solid(world) {
+        let step = world.resource::<SimClock>().step;
+        world.resource_mut::<SolidSanity>().unchecked = Some(format!(
+            "a boundary with a prescribed non-zero velocity carried solid mass at step {step} (its work is not accounted)"
+        ));
+    }
     let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
     let (mut mech, mut gravity_work) = (0.0, 0.0);
     let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
     let checked = world
         .get_resource::<SolidSanity>()
-        .is_some_and(|s| s.start.is_some());
+        .is_some_and(|s| s.start.is_some() && s.unchecked.is_none());
     for (e, p, scratch) in q.iter(world) {
         let t = &scratch.health.total;
         min_j = min_j.min(t.min_j);
@@ -358,11 +438,12 @@ pub fn check_energy_budget(world: &mut World) {
     };
     s.min_j = s.min_j.min(min_j);
     s.max_own_fraction = s.max_own_fraction.max(max_own);
-    let Some(mech0) = s.start else {
+    let (Some(mech0), None) = (s.start, &s.unchecked) else {
         return;
     };
     s.gravity_work += gravity_work;
-    let allowed = mech0 + s.gravity_work + s.load_work;
+    // (in this order: a scene without fluids adds an exact 0)
+    let allowed = mech0 + s.gravity_work + s.load_work + s.coupling_work();
     s.scale = s.scale.max(allowed);
     let excess = if s.scale > 0.0 {
         (mech - allowed) / s.scale
