@@ -16,4 +16,4 @@ $bin study advect --metric l1_error_vol_frac --resolutions 32,64,128,256,512 --v
 # MPM: the 1D vibrating bar, linear vs uGIMP shape functions, velocity error.
 $bin study vibrating-bar --metric velocity_error --resolutions 16,32,64,128,256 --vary shape_function=linear,gimp --threads 1 --out "$out/vibrating-bar"
 # MPM–ICE: the paper's cylinder, uGIMP vs linear shape functions, E_Σ against Lamé (2 threads).
-$bin study cylinder --metric stress_error --resolutions 24,48 --vary shape_function=gimp,linear --threads 2 --out "$out/cylinder"
+$bin study cylinder --metric stress_error --resolutions 24,48,96 --vary shape_function=gimp,linear --threads 2 --out "$out/cylinder"
