@@ -16,13 +16,18 @@ fn cylinder() -> mpmice_engine::scene::Scene {
 }
 
 fn run_at(resolution: usize) -> runner::Summary {
+    run_with(&[format!("resolution={resolution}")])
+}
+
+fn run_with(overrides: &[String]) -> runner::Summary {
+    let what = overrides.join(" ");
     let opts = RunOptions {
         threads: 2,
-        overrides: vec![format!("resolution={resolution}")],
+        overrides: overrides.to_vec(),
         ..Default::default()
     };
     let s = runner::run(&cylinder(), &opts).expect("runs");
-    assert!(s.ok(), "resolution {resolution}: {}", s.status);
+    assert!(s.ok(), "{what}: {}", s.status);
     s
 }
 
@@ -55,6 +60,22 @@ fn twin_converges_to_lame_at_24_and_48_cells() {
     );
     assert!(fine.metric("stress_error_rtheta") < coarse.metric("stress_error_rtheta"));
     assert!(fine.metric("pressure_error") < coarse.metric("pressure_error"));
+}
+
+/// Linear shape functions on the twin (its particles never cross a cell): with the bore load
+/// accelerating light nodes by the same rule as the internal force (as if they had the
+/// light-node mass), E_Σ at 48 cells is no worse than uGIMP's; while the load skipped the
+/// nodes below 10 % of a full node's mass it was 3 % worse (0.02654 against 0.02569).
+#[test]
+fn linear_twin_is_as_accurate_as_gimp_at_48_cells() {
+    let error = |shape: &str| {
+        let s = run_with(&["resolution=48".into(), format!("shape_function={shape}")]);
+        assert_eq!(s.metrics["quasi_static"], serde_json::Value::Bool(true));
+        s.metric("stress_error")
+    };
+    let (linear, gimp) = (error("linear"), error("gimp"));
+    eprintln!("cylinder-mpm at 48 cells: E_Σ linear {linear:.5}, uGIMP {gimp:.5}");
+    assert!(linear <= gimp, "linear {linear} against uGIMP {gimp}");
 }
 
 #[test]

@@ -27,8 +27,8 @@
 //!   E_Σ would carry), and equal shares of the exact total (exact total, but the lattice
 //!   aliasing makes the load per unit arc non-uniform in angle).
 //! * **Scatter.** f_p is spread to the nodes with the material's shape functions (uGIMP or
-//!   linear), as the internal force is; nodes lighter than `MpmScratch::tiny_mass` get no
-//!   force acceleration, as for f_int. The velocity BCs are then re-applied to v* (the
+//!   linear), as the internal force is, and accelerates the nodes by the same light-node
+//!   rule as f_int (`forces::node_acceleration`). The velocity BCs are then re-applied to v* (the
 //!   symmetry planes of the quarter cylinder take the normal component out again).
 //!
 //! The system runs in the `Solid` part of the step that forms a_i and v*_i, right after that
@@ -356,8 +356,10 @@ pub fn apply_surface_pressure<const D: usize, const N: usize>(
         touched.dedup();
         for &n in touched.iter() {
             let m = nodes.mass[n];
-            if m > scratch.tiny_mass {
-                let da = nodes.f_ext[n] / m;
+            // the light-node rule of the internal force (`forces::node_acceleration`): with
+            // linear shapes a light node is accelerated as if it had the mass m_light
+            if m > scratch.tiny_mass || (N == 2 && m > 0.0) {
+                let da = nodes.f_ext[n] / m.max(scratch.tiny_mass);
                 nodes.acc[n] += da;
                 nodes.vel_new[n] += dt * da;
             }
