@@ -66,3 +66,23 @@ fn gas_over_the_plate_converges_to_the_erfc_profile() {
 fn rayleigh_plate_is_bitwise_independent_of_the_thread_count() {
     assert_eq!(at(20, 1), at(20, 2));
 }
+
+/// The exact solution follows the plate: at ten times the speed (U = 100 m/s, Mach 0.3) the
+/// analysis takes U from the plate's region, and the relative error stays that of U = 10 m/s
+/// (Stokes' problem is linear in U while the gas stays nearly incompressible: measured 0.1002
+/// against 0.1024 at 40 cells; the pressure rises by 0.26 % from the viscous heating).
+#[test]
+fn the_exact_profile_follows_the_plate_speed() {
+    let mut slow = rayleigh_plate();
+    slow.resolution = 20;
+    let mut fast = slow.clone();
+    fast.materials[0].regions[0].velocity = [100.0, 0.0, 0.0];
+    let (slow, fast) = (run(&slow, 2).1, run(&fast, 2).1);
+    let (e_slow, e_fast) = (num(&slow, "l1_error"), num(&fast, "l1_error"));
+    eprintln!("rayleigh-plate at 20 cells: l1_error {e_slow:.4e} (10 m/s), {e_fast:.4e} (100 m/s)");
+    assert!((e_fast / e_slow - 1.0).abs() < 0.05, "{slow:?} {fast:?}");
+    assert!(
+        num(&fast, "plate_max_velocity_deviation") < 5e-4,
+        "{fast:?}"
+    );
+}

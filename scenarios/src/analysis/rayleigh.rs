@@ -1,8 +1,11 @@
 //! Stokes' first problem driven by an MPM plate (`type = "rayleigh_plate"`, validation.md
 //! §2C F6), against `exact::rayleigh`.
 //!
-//! **Where the wall is.** The exact profile is taken from the plate's physical surface,
-//! y_s = `plate_top`, as the reference implementation's test compares it. The discrete
+//! U and the plate's surface y_s are the plate's own: its regions' velocity (along x) and the
+//! top of its box regions, so a `--set` of either moves the exact solution with it.
+//!
+//! **Where the wall is.** The exact profile is taken from the plate's physical surface y_s,
+//! as the reference implementation's test compares it. The discrete
 //! no-slip surface is not there. With the plate's top on a cell face, the plate's surface
 //! nodes are the lower corners of the first cell above it, so the node → cell average of
 //! step 1 gives that cell a share of the plate's mass; the exchange then holds the gas of
@@ -29,7 +32,7 @@ use bevy_ecs::world::World;
 use mpmice_engine::components::{CellFields, Material, Particles, SharedCells};
 use mpmice_engine::error::SceneError;
 use mpmice_engine::resources::{GridRes, SimClock};
-use mpmice_engine::scene::Scene;
+use mpmice_engine::scene::{Scene, Shape};
 use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
@@ -40,10 +43,41 @@ struct RayleighParams {
     plate: usize,
     /// The viscous gas over it.
     gas: usize,
-    /// U (m/s).
-    plate_speed: f64,
-    /// y_s (m).
-    plate_top: f64,
+}
+
+/// U and y_s of the plate `m`: every region a box moving at the same (U, 0, 0), U ≠ 0; y_s
+/// the highest box top.
+fn plate_speed_and_top(scene: &Scene, m: usize) -> Result<(f64, f64), SceneError> {
+    let regions = &scene.materials[m].regions;
+    let field = format!("materials[{m}].regions");
+    let mut speed = None;
+    let mut top = f64::NEG_INFINITY;
+    for (k, r) in regions.iter().enumerate() {
+        let Shape::Box { upper, .. } = r.shape else {
+            return Err(SceneError::new(
+                format!("{field}[{k}].shape"),
+                "rayleigh_plate: the plate must be made of boxes",
+            ));
+        };
+        let [ux, uy, uz] = r.velocity;
+        if !(ux.is_finite() && ux != 0.0 && uy == 0.0 && uz == 0.0) {
+            return Err(SceneError::new(
+                format!("{field}[{k}].velocity"),
+                "rayleigh_plate: the plate must move along x, [U, 0, 0] with U finite and non-zero",
+            ));
+        }
+        if speed.is_some_and(|s| s != ux) {
+            return Err(SceneError::new(
+                format!("{field}[{k}].velocity"),
+                "rayleigh_plate: every region of the plate must move at the same U",
+            ));
+        }
+        speed = Some(ux);
+        top = top.max(upper[1]);
+    }
+    let speed =
+        speed.ok_or_else(|| SceneError::new(field, "rayleigh_plate: the plate has no region"))?;
+    Ok((speed, top))
 }
 
 /// The analysis of `rayleigh-plate` (see the module doc).
@@ -86,17 +120,12 @@ impl RayleighPlate {
                 "rayleigh_plate needs a viscous gas (μ > 0 Pa·s)",
             ));
         }
-        if !(p.plate_speed.is_finite() && p.plate_speed != 0.0) {
-            return Err(SceneError::new(
-                "analysis.plate_speed",
-                "must be a non-zero, finite speed (m/s)",
-            ));
-        }
+        let (u, y_s) = plate_speed_and_top(scene, p.plate)?;
         Ok(Self {
             plate: p.plate,
             gas: p.gas,
-            u: p.plate_speed,
-            y_s: p.plate_top,
+            u,
+            y_s,
             mu: gas.viscosity,
             rho: None,
             p0: None,

@@ -18,7 +18,7 @@
 //! over H, Δ = 1.25 µm), to the time at which δ = (H − y_p)/4 (t = 0.373 µs, 6641 steps,
 //! 2 s on 2 cores; the plate crosses the periodic x faces about once). The reference's own
 //! box is `--set` away (`domain.upper`, `materials[0].regions[0].shape`, `reference_length`,
-//! `end_time`, `analysis.plate_top`).
+//! `end_time`; the analysis reads U and the plate's top from the plate's region).
 
 use super::coupled::{AIR, steel};
 use super::ice::{P_ATM, ideal_gas, region};
@@ -108,7 +108,5 @@ pub fn rayleigh_plate() -> Scene {
         plate = 0
         gas = 1
     };
-    s.analysis.insert("plate_speed".into(), PLATE_SPEED.into());
-    s.analysis.insert("plate_top".into(), PLATE_TOP.into());
     s
 }
