@@ -35,6 +35,16 @@ fn bad_values_exit_2_naming_the_field() {
             &["gravity=[nan, -9.8, 0.0]"],
             &["gravity[0]", "finite"],
         ),
+        // a start below the ICE step's absolute pressure floor (LeBlanc's tube at 1000× its
+        // pressure ratio) is refused instead of failing at step 1 on 267 clamped cells
+        (
+            "leblanc",
+            &[
+                "materials.0.regions.1.pressure=6.7e-14",
+                "materials.0.regions.1.temperature=6.7e-11",
+            ],
+            &["materials[0].regions", "pressure floor"],
+        ),
         (
             "elastic-drop",
             &["materials.0.regions.0.velocity=[nan, 0.0, 0.0]"],

@@ -64,7 +64,8 @@ use crate::eos::{FluidEos, MaterialEos};
 use bc::{StateMut, fill_state_ghosts};
 use bevy_ecs::entity::Entity;
 use fields::{
-    AdvectionScratch, FaceVelocity, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
+    AdvectionScratch, FaceVelocity, IceConfig, IceWork, LagrangianCells, Layout, PRESSURE_FLOOR,
+    ViscousSource,
 };
 use glam::DVec3;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
@@ -357,6 +358,19 @@ pub fn spawn_fluid(
         cf.kappa[c] = 1.0 / (rho * c2);
         if theta > 0.0 {
             press[c] = eos.pressure(rho, t);
+            // step 5 keeps the cell pressure above an absolute floor: a start below it would
+            // be clamped on the first step, a stop that says nothing about the scene's physics
+            if !(press[c] > PRESSURE_FLOOR) {
+                errors.push(SceneError::new(
+                    field("regions"),
+                    format!(
+                        "initial pressure {:e} Pa in cell {:?} is at or below the pressure floor {PRESSURE_FLOOR:e} Pa of the ICE step (rescale the scene's units)",
+                        press[c],
+                        grid.cell_ijk(c)
+                    ),
+                ));
+                break;
+            }
         }
     }
     if !errors.is_empty() {
