@@ -80,6 +80,50 @@ fn steel_disk_at_rest_in_air_stays_at_rest() {
     }
 }
 
+/// The same disk at rest in water (stiffened gas, γ = 4.4, p∞ = 6e8 Pa, at 101325 Pa:
+/// T = (p + p∞)/((γ − 1) ρ c_v) = 97.1918445517 K as a user writes it, to 12 digits, so
+/// the water's pressure is p_ref to ~1e-5 Pa and the disk moves at round-off speeds): still
+/// at rest, and the solid energy budget must not take round-off for energy growth. Its strain energy was evaluated in F itself, whose
+/// tr b̄ − 3 left ~1e-16 μ per unit volume at J − 1 = 8e-16: 1.9e-8 J of "strain" against
+/// an energy scale of 7.5e-9 J, and the run stopped at step 560 on the budget.
+#[test]
+fn steel_disk_at_rest_in_water_stays_at_rest_and_passes_its_energy_budget() {
+    let mut scene = (builtin::find("steel-disk-in-air").unwrap().make)();
+    let (gamma, p_inf, rho, c_v) = (4.4, 6e8, 1000.0, 1816.0);
+    let water = &mut scene.materials[1];
+    water.name = "water".into();
+    water.density = rho;
+    water.specific_heat = c_v;
+    let eos = water.eos.as_mut().unwrap();
+    eos.law = "stiffened_gas".into();
+    eos.params.insert("gamma".into(), gamma.into());
+    eos.params.insert("p_inf".into(), p_inf.into());
+    for r in &mut water.regions {
+        r.temperature = 97.1918445517;
+        let p = (gamma - 1.0) * rho * c_v * r.temperature - p_inf;
+        assert!((p / scene.reference_pressure - 1.0).abs() < 1e-9, "p = {p}");
+    }
+    let s = runner::run(
+        &scene,
+        &RunOptions {
+            threads: 2,
+            overrides: vec!["end_time=1.5e-3".into(), "output.frames=0".into()],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(s.ok(), "{}", s.status);
+    assert!(s.metric("max_particle_speed") < 1e-9, "{:?}", s.metrics);
+    assert!(s.metric("max_cell_speed") < 1e-9, "{:?}", s.metrics);
+    let budget = &s.invariants["solid_energy_budget"];
+    assert_eq!(budget["checked"], serde_json::Value::Bool(true), "{budget}");
+    let excess = budget["max_excess"].as_f64().unwrap();
+    assert!(
+        excess < 1e-6,
+        "largest budget excess {excess} of the energy scale"
+    );
+}
+
 #[test]
 fn coupled_schedule_orders_solid_coupling_fluid_within_each_step() {
     let scene = (builtin::find("cylinder").unwrap().make)();

@@ -95,13 +95,27 @@ impl NeoHookean {
         DMat3::from_diagonal(glam::DVec3::splat(vol)) + dev * (self.shear / j)
     }
 
-    /// Strain-energy density per unit reference volume.
+    /// Strain-energy density per unit reference volume, written in the displacement gradient
+    /// H = F − I so that it is O(|H|²) to round-off: with F itself, tr b̄ − 3 and
+    /// ½(J² − 1) − ln J lose their first-order terms to cancellation and leave ~1e-16 μ per
+    /// unit volume at rest, which the solid energy budget took for energy growth (a steel disk
+    /// at rest in water, 1.9e-8 J of "strain" at J − 1 = 8e-16). Here
+    /// J − 1 = tr H + ½((tr H)² − tr H²) + det H,
+    /// ½(J² − 1) − ln J = (J − 1) + ½(J − 1)² − ln(1 + (J − 1)), and
+    /// tr b̄ − 3 = J^(−2/3) [(2 tr H + |H|²) − 3 (J^(2/3) − 1)].
     #[inline]
     pub fn energy_density(&self, f: &DMat3) -> f64 {
-        let j = f.determinant();
-        let b = *f * f.transpose();
-        let tr = (b.x_axis.x + b.y_axis.y + b.z_axis.z) * j.powf(-2.0 / 3.0);
-        0.5 * self.bulk * (0.5 * (j * j - 1.0) - j.ln()) + 0.5 * self.shear * (tr - 3.0)
+        let h = *f - DMat3::IDENTITY;
+        let tr_h = h.x_axis.x + h.y_axis.y + h.z_axis.z;
+        let tr_h2 = (h * h).x_axis.x + (h * h).y_axis.y + (h * h).z_axis.z;
+        let norm2 =
+            h.x_axis.length_squared() + h.y_axis.length_squared() + h.z_axis.length_squared();
+        let j1 = tr_h + 0.5 * (tr_h * tr_h - tr_h2) + h.determinant();
+        let ln_j = j1.ln_1p();
+        let volumetric = j1 + 0.5 * j1 * j1 - ln_j;
+        let j23_m1 = (2.0 / 3.0 * ln_j).exp_m1();
+        let isochoric = (2.0 * tr_h + norm2 - 3.0 * j23_m1) / (1.0 + j23_m1);
+        0.5 * self.bulk * volumetric + 0.5 * self.shear * isochoric
     }
 }
 
@@ -148,6 +162,40 @@ impl ConstitutiveModel for NeoHookean {
 mod tests {
     use super::*;
     use glam::DVec3;
+
+    /// Near F = I the energy is the linear-elastic ½λ tr(ε)² + μ ε:ε (λ = K − ⅔μ) of the
+    /// small strain ε = sym H, to O(|H|³) plus the round-off of the cancelled first-order
+    /// terms, ~1e-16 μ |H|. The form in F itself had a round-off floor of ~1e-16 μ whatever
+    /// |H| (at |H| = 1e-12 it gave ψ ~ 1e-6 μ ... 1e-5 μ instead of ~1e-24 μ).
+    #[test]
+    fn energy_is_quadratic_in_small_strains_to_round_off() {
+        let (bulk, shear) = (117e9, 43.8e9);
+        let e = 9.0 * bulk * shear / (3.0 * bulk + shear);
+        let nu = (3.0 * bulk - 2.0 * shear) / (2.0 * (3.0 * bulk + shear));
+        let m = NeoHookean::new(e, nu, 8900.0, false);
+        let dir = DMat3::from_cols(
+            DVec3::new(0.7, 0.2, -0.1),
+            DVec3::new(-0.4, -0.3, 0.25),
+            DVec3::new(0.15, 0.05, 0.5),
+        );
+        let lambda = m.bulk - 2.0 / 3.0 * m.shear;
+        for scale in [1e-6, 1e-9, 1e-12] {
+            let h = dir * scale;
+            let eps = (h + h.transpose()) * 0.5;
+            let tr = eps.x_axis.x + eps.y_axis.y + eps.z_axis.z;
+            let eps2 = eps.x_axis.length_squared()
+                + eps.y_axis.length_squared()
+                + eps.z_axis.length_squared();
+            let linear = 0.5 * lambda * tr * tr + m.shear * eps2;
+            let psi = m.energy_density(&(DMat3::IDENTITY + h));
+            let tol = 10.0 * scale * linear + 1e-14 * m.shear * scale;
+            assert!(
+                (psi - linear).abs() < tol,
+                "|H| ~ {scale:e}: ψ {psi:e} vs {linear:e} (tolerance {tol:e})"
+            );
+        }
+        assert_eq!(m.energy_density(&DMat3::IDENTITY), 0.0);
+    }
 
     #[test]
     fn stress_is_the_derivative_of_the_energy() {
