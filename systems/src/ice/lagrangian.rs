@@ -40,7 +40,7 @@ use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
-use super::pressure::{central_face_pressures, face_pressures, upwind};
+use super::pressure::{central_face_pressures, face_pressures};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use crate::eos::FluidEos;
 use crate::eos::MaterialEos;
@@ -260,8 +260,8 @@ fn lagrangian_pass(p: LagrangianPass) {
     };
     let ctx = &ctx;
     // the material count and the dimension as constants for the common cases (fully
-    // unrolled loops over materials and axes); 0 = read at run time
-    // (all three velocity components, only the D resolved ones)
+    // unrolled loops over materials and axes); otherwise up to MAX_MATERIALS materials and
+    // DIM = 0, both read at run time (all three velocity components, only the D resolved ones)
     // and, for one or two materials, whether the step has plain fluids only: no solid, no
     // active heat source, no density-dependent energy (the branches for those compiled out)
     let plain = (0..n).all(|m| !solid[m] && heat_power[m] <= 0.0)
@@ -310,16 +310,16 @@ fn lagrangian_pass(p: LagrangianPass) {
             pass_rows::<2, 3, false, DVec3>,
         ),
         (_, 1, _) => (
-            pass_rows::<0, 0, false, DVec3>,
-            pass_rows::<0, 0, false, f64>,
+            pass_rows::<MAX_MATERIALS, 0, false, DVec3>,
+            pass_rows::<MAX_MATERIALS, 0, false, f64>,
         ),
         (_, 2, _) => (
-            pass_rows::<0, 0, false, DVec3>,
-            pass_rows::<0, 0, false, DVec2>,
+            pass_rows::<MAX_MATERIALS, 0, false, DVec3>,
+            pass_rows::<MAX_MATERIALS, 0, false, DVec2>,
         ),
         _ => (
-            pass_rows::<0, 0, false, DVec3>,
-            pass_rows::<0, 0, false, DVec3>,
+            pass_rows::<MAX_MATERIALS, 0, false, DVec3>,
+            pass_rows::<MAX_MATERIALS, 0, false, DVec3>,
         ),
     };
     // Only the D velocity components along resolved axes need arithmetic in a row where
@@ -440,9 +440,12 @@ struct PassCtx<'a> {
 }
 
 /// Steps 8–11 on the interior cells of the row starting at `start` (piece offset `off`);
-/// `N` materials and `DIM` axes when non-zero, else taken from `ctx`; velocities with the
-/// lanes of `V` (the components past them are zero and stay zero); `PLAIN`: fluids only, no
-/// heat source and no density-dependent energy (else read per material).
+/// `N` materials when below [`MAX_MATERIALS`], else as many as `ctx` says (at most `N`; the
+/// per-cell arrays have `N` entries), `DIM` axes when non-zero, else taken from `ctx`;
+/// velocities with the lanes of `V` (the components past them are zero and stay zero);
+/// `PLAIN`: fluids only, no heat source and no density-dependent energy (else read per
+/// material). The cells are taken a tile at a time, every array as a slice over the tile's
+/// cells ([`TileCells`]), so that indexing inside a tile needs no bounds checks.
 #[inline(never)]
 fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
     ctx: &PassCtx,
@@ -477,43 +480,37 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         del_press,
         bad,
     } = ctx;
+    let nm = if N < MAX_MATERIALS { N } else { *n };
     let heat_min_theta = *heat_min_theta;
-    // per-material constants as locals (not re-read through `ctx` after each store)
-    let (solid, volume_law, expansivity) = (*solid, *volume_law, *expansivity);
-    let (heat_power, inv_cv, area) = (*heat_power, *inv_cv, *area);
+    // per-material constants as locals of N entries (not re-read through `ctx` after each
+    // store)
+    let solid: [bool; N] = std::array::from_fn(|m| solid[m]);
+    let volume_law: [VolumeLaw; N] = std::array::from_fn(|m| volume_law[m]);
+    let expansivity: [Expansivity; N] = std::array::from_fn(|m| expansivity[m]);
+    let heat_power: [f64; N] = std::array::from_fn(|m| heat_power[m]);
+    let inv_cv: [f64; N] = std::array::from_fn(|m| inv_cv[m]);
+    let area = *area;
     let (dt, inv_dt, vol, grav, visc_any) = (*dt, *inv_dt, *vol, *grav, *visc_any);
     let (k_mom, k_heat, sum_kappa, del_press) = (*k_mom, *k_heat, *sum_kappa, *del_press);
     let (press, face_q, sum_rho) = (*press, *face_q, *sum_rho);
-    let nm = if N > 0 { N } else { *n };
     // materials whose e(ρ, T) has a density term (p∞ ≠ 0)
-    let mut density_energy = [false; MAX_MATERIALS];
-    for m in 0..nm {
-        density_energy[m] =
-            !PLAIN && matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0);
-    }
+    let density_energy: [bool; N] = std::array::from_fn(|m| {
+        !PLAIN && m < nm && matches!(&eos[m], MaterialEos::Fluid(fl) if fl.p_inf() != 0.0)
+    });
     let dim = if DIM > 0 { DIM } else { l.dim };
     let stride = l.stride;
     // the output rows of every material, taken out of their slots once per row (not
     // re-read through `o` and checked after every store)
-    let mut out: [LagrangianRows; MAX_MATERIALS] =
+    let mut out: [LagrangianRows; N] =
         std::array::from_fn(|_| (&mut [][..], &mut [][..], &mut [][..], &mut [][..]));
-    for (m, slot) in o.0.iter_mut().enumerate().take(nm) {
+    for (rows, slot) in out.iter_mut().zip(o.0.iter_mut()).take(nm) {
         let (ml, ul, tl, svl) = slot.as_mut().expect("material slot");
-        out[m] = (&mut ml[..], &mut ul[..], &mut tl[..], &mut svl[..]);
+        *rows = (&mut ml[..], &mut ul[..], &mut tl[..], &mut svl[..]);
     }
-    let CellSlices {
-        mass,
-        vel,
-        temp,
-        sp_vol,
-        vol_frac,
-        kappa,
-        rho_micro,
-        face_vel,
-    } = *fields;
+    let rho_micro = &fields.rho_micro;
     // tiles of the row: steps 8 + 9 of a tile first (into the output rows), then the
     // exchange and step 11, so that each loop's division chains overlap across cells
-    let mut inv_m = [[0.0; MAX_MATERIALS]; TILE];
+    let mut inv_m = [[0.0; N]; TILE];
     let mut inv_sk = [0.0; TILE];
     // per cell of the tile: W − C + Σ_m ½ M_m |u_m⁰|² and 1/Σ_m M_m (the mixture's share)
     let mut rest_and_ke0 = [0.0; TILE];
@@ -560,9 +557,27 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 &mut pf_x, &mut pf_lo, &mut pf_hi, &face_q, base, n_t, dim, &stride,
             );
         }
+        // the tile's cells of every array (index ti = cell base + ti)
+        let tc = TileCells::<N>::of(fields, nm, base, n_t, dim, &stride);
+        let (press_t, dp_t, sk_t) = (
+            &press[base..base + n_t],
+            &del_press[base..base + n_t],
+            &sum_kappa[base..base + n_t],
+        );
+        let r0 = base - off;
+        let mut out_t: [LagrangianRows; N] =
+            std::array::from_fn(|_| (&mut [][..], &mut [][..], &mut [][..], &mut [][..]));
+        for (t, rows) in out_t.iter_mut().zip(out.iter_mut()).take(nm) {
+            let (ml, ul, tl, svl) = rows;
+            *t = (
+                &mut ml[r0..r0 + n_t],
+                &mut ul[r0..r0 + n_t],
+                &mut tl[r0..r0 + n_t],
+                &mut svl[r0..r0 + n_t],
+            );
+        }
         for ti in 0..n_t {
             let c = base + ti;
-            let r = c - off;
             // step 8: pressure work of the face pressures on the mixture's volume flux
             let mut pf = [(0.0, 0.0); 3];
             pf[0] = (pf_x[ti], pf_x[ti + 1]);
@@ -571,19 +586,18 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             }
             let (mut acc, mut div) = (0.0, 0.0);
             for d in 0..dim {
-                let s = stride[d];
                 let (mut u_hi, mut u_lo) = (0.0, 0.0);
                 for m in 0..nm {
-                    let th = vol_frac[m];
-                    let (a, b) = (face_vel[m][d][c + s], face_vel[m][d][c]);
-                    u_hi += upwind(a, th, c, c + s);
-                    u_lo += upwind(b, th, c - s, c);
+                    let th = tc.vol_frac[m][ti];
+                    let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
+                    u_hi += upwind_theta(f_hi[ti], th, th_hi[ti]);
+                    u_lo += upwind_theta(f_lo[ti], th_lo[ti], th);
                 }
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
                 div += area[d] * (u_hi - u_lo);
             }
             let press_work = dt * acc;
-            let inv_sum_kappa = 1.0 / sum_kappa[c];
+            let inv_sum_kappa = 1.0 / sk_t[ti];
             let mut dpf = [0.0; 3];
             for d in 0..dim {
                 dpf[d] = (pf[d].1 - pf[d].0) * area[d];
@@ -592,12 +606,12 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             // material by its share of the volume change, f_θ; what is left after the
             // change of the cell's kinetic energy (known after the exchange) goes to each
             // material by its mass fraction (see the system's doc)
-            let compression_work = -dt * press[c] * div;
+            let compression_work = -dt * press_t[ti] * div;
             let (mut ke0, mut mass_sum) = (0.0, 0.0);
             for m in 0..nm {
-                let u = V::from_vec3(vel[m][c]);
-                ke0 += 0.5 * mass[m][c] * u.dot(u);
-                mass_sum += mass[m][c];
+                let u = V::from_vec3(tc.vel[m][ti]);
+                ke0 += 0.5 * tc.mass[m][ti] * u.dot(u);
+                mass_sum += tc.mass[m][ti];
             }
             rest_and_ke0[ti] = press_work - compression_work + ke0;
             inv_mass_sums[ti] = 1.0 / mass_sum;
@@ -605,21 +619,21 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             let inv_mass = &mut inv_m[ti];
             // steps 8 + 9 per material
             for m in 0..nm {
-                let (mass, th) = (mass[m][c], vol_frac[m][c]);
-                let (u0, t0, ka) = (V::from_vec3(vel[m][c]), temp[m][c], kappa[m][c]);
+                let (mass, th) = (tc.mass[m][ti], tc.vol_frac[m][ti]);
+                let (u0, t0, ka) = (V::from_vec3(tc.vel[m][ti]), tc.temp[m][ti], tc.kappa[m][ti]);
                 inv_mass[m] = 1.0 / mass;
                 let mut press_force = [0.0; 3];
                 for d in 0..dim {
                     press_force[d] -= th * dpf[d];
                 }
                 let press_force = V::from_vec3(DVec3::from_array(press_force));
+                let (ml, ul, tl, _) = &mut out_t[m];
                 if !PLAIN && solid[m] {
                     // a solid: u⁰ is its MPM Lagrangian velocity (gravity and stress in it);
                     // only the cell pressure force −θ_s ∇P V is added, no energy source
-                    let (ml, ul, tl, _) = &mut out[m];
-                    ml[r] = mass;
-                    ul[r] = (u0 + press_force * (dt * inv_mass[m])).to_vec3();
-                    tl[r] = t0;
+                    ml[ti] = mass;
+                    ul[ti] = (u0 + press_force * (dt * inv_mass[m])).to_vec3();
+                    tl[ti] = t0;
                     continue;
                 }
                 let mut force = V::from_vec3(grav) * mass + press_force;
@@ -636,14 +650,13 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 if !PLAIN && heat_power[m] > 0.0 && th > heat_min_theta {
                     q_work += heat_power[m] * dt * mass;
                 }
-                let (ml, ul, tl, _) = &mut out[m];
-                ml[r] = mass;
-                ul[r] = u1.to_vec3();
-                tl[r] = if density_energy[m]
+                ml[ti] = mass;
+                ul[ti] = u1.to_vec3();
+                tl[ti] = if density_energy[m]
                     && let MaterialEos::Fluid(fl) = &eos[m]
                 {
-                    let cell = (press[c], del_press[c], vol);
-                    let mat = (mass, sp_vol[m][c], t0, th * ka);
+                    let cell = (press_t[ti], dp_t[ti], vol);
+                    let mat = (mass, tc.sp_vol[m][ti], t0, th * ka);
                     density_energy_temperature(fl, volume_law[m], cell, mat, q_work * inv_mass[m])
                 } else {
                     t0 + q_work * inv_mass[m] * inv_cv[m]
@@ -652,24 +665,23 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         }
         for ti in 0..n_t {
             let c = base + ti;
-            let r = c - off;
             let (inv_mass, inv_sum_kappa) = (&inv_m[ti], inv_sk[ti]);
             // this cell's state of every material, with u_L and T_L of steps 8 + 9
-            let mut m_c = [0.0; MAX_MATERIALS];
-            let mut t0 = [0.0; MAX_MATERIALS];
-            let mut v = [0.0; MAX_MATERIALS];
-            let mut f = [0.0; MAX_MATERIALS];
-            let mut ka = [0.0; MAX_MATERIALS];
-            let mut u = [V::ZERO; MAX_MATERIALS];
-            let mut t = [0.0; MAX_MATERIALS];
+            let mut m_c = [0.0; N];
+            let mut t0 = [0.0; N];
+            let mut v = [0.0; N];
+            let mut f = [0.0; N];
+            let mut ka = [0.0; N];
+            let mut u = [V::ZERO; N];
+            let mut t = [0.0; N];
             for m in 0..nm {
-                m_c[m] = mass[m][c];
-                t0[m] = temp[m][c];
-                v[m] = sp_vol[m][c];
-                f[m] = vol_frac[m][c];
-                ka[m] = kappa[m][c];
-                let (_, ul, tl, _) = &mut out[m];
-                (u[m], t[m]) = (V::from_vec3(ul[r]), tl[r]);
+                m_c[m] = tc.mass[m][ti];
+                t0[m] = tc.temp[m][ti];
+                v[m] = tc.sp_vol[m][ti];
+                f[m] = tc.vol_frac[m][ti];
+                ka[m] = tc.kappa[m][ti];
+                let (_, ul, tl, _) = &out_t[m];
+                (u[m], t[m]) = (V::from_vec3(ul[ti]), tl[ti]);
             }
             // step 10
             if !k_mom.is_empty() {
@@ -699,7 +711,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 );
             }
             // step 11: Σ_n θ_n α_n Ṫ_n (fluids, α = 1/T; solids have α = 0)
-            let mut th_al_td = [0.0; MAX_MATERIALS];
+            let mut th_al_td = [0.0; N];
             let mut sum = 0.0;
             if nm > 1 {
                 for m in 0..nm {
@@ -713,12 +725,11 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                     sum += th_al_td[m];
                 }
             }
-            let dp = del_press[c];
+            let (p, dp) = (press_t[ti], dp_t[ti]);
             let dp_vol = vol * dp;
             for m in 0..nm {
                 let th_k = f[m] * ka[m];
-                let mut mv =
-                    pressure_volume(volume_law[m], m_c[m] * v[m], th_k, dp_vol, press[c], dp);
+                let mut mv = pressure_volume(volume_law[m], m_c[m] * v[m], th_k, dp_vol, p, dp);
                 if nm > 1 {
                     // The thermal change Δ: explicit, Mv + Δ, while it removes at most half
                     // the volume; beyond, the tail (Mv)²/(−4Δ), which continues it with the
@@ -737,13 +748,77 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 if !(sv > 0.0) {
                     bad.raise();
                 }
-                let (_, ul, tl, svl) = &mut out[m];
-                ul[r] = u[m].to_vec3();
-                tl[r] = t[m];
-                svl[r] = sv;
+                let (_, ul, tl, svl) = &mut out_t[m];
+                ul[ti] = u[m].to_vec3();
+                tl[ti] = t[m];
+                svl[ti] = sv;
             }
         }
         t_start += n_t;
+    }
+}
+
+/// θ_up f for a face velocity `f` between cells with volume fractions `theta_lo` and
+/// `theta_hi` (f ≥ 0: flow to the upper cell, whose donor is the lower one); the values of
+/// [`super::pressure::upwind`].
+#[inline(always)]
+fn upwind_theta(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
+    if f >= 0.0 { theta_lo * f } else { theta_hi * f }
+}
+
+/// The cell arrays of every material over one tile of a row, as slices of the tile's length
+/// (index 0 = the tile's first cell), so that the passes over the tile index them without
+/// bounds checks; per axis the face velocities at the cells' (lower, upper) faces and θ of
+/// the (lower, upper) neighbours (the upwind θ of step 8's volume flux). Axes past D and
+/// materials past the count are empty.
+struct TileCells<'a, const N: usize> {
+    mass: [&'a [f64]; N],
+    vel: [&'a [DVec3]; N],
+    temp: [&'a [f64]; N],
+    sp_vol: [&'a [f64]; N],
+    vol_frac: [&'a [f64]; N],
+    kappa: [&'a [f64]; N],
+    face_vel: [[(&'a [f64], &'a [f64]); 3]; N],
+    vol_frac_nb: [[(&'a [f64], &'a [f64]); 3]; N],
+}
+
+impl<'a, const N: usize> TileCells<'a, N> {
+    /// The `n_t` cells from flat index `base` of `nm` ≤ N materials on a `dim`-axis grid.
+    #[inline(always)]
+    fn of(
+        f: &CellSlices<'a>,
+        nm: usize,
+        base: usize,
+        n_t: usize,
+        dim: usize,
+        stride: &[usize; 3],
+    ) -> Self {
+        let at = |a: &'a [f64], from: usize| &a[from..from + n_t];
+        let none: &'a [f64] = &[];
+        let mut t = Self {
+            mass: [none; N],
+            vel: [&[]; N],
+            temp: [none; N],
+            sp_vol: [none; N],
+            vol_frac: [none; N],
+            kappa: [none; N],
+            face_vel: [[(none, none); 3]; N],
+            vol_frac_nb: [[(none, none); 3]; N],
+        };
+        for m in 0..nm {
+            t.mass[m] = at(f.mass[m], base);
+            t.vel[m] = &f.vel[m][base..base + n_t];
+            t.temp[m] = at(f.temp[m], base);
+            t.sp_vol[m] = at(f.sp_vol[m], base);
+            t.vol_frac[m] = at(f.vol_frac[m], base);
+            t.kappa[m] = at(f.kappa[m], base);
+            for d in 0..dim {
+                let (s, fv, th) = (stride[d], f.face_vel[m][d], f.vol_frac[m]);
+                t.face_vel[m][d] = (at(fv, base), at(fv, base + s));
+                t.vol_frac_nb[m][d] = (at(th, base - s), at(th, base + s));
+            }
+        }
+        t
     }
 }
 
