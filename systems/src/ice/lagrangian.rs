@@ -259,8 +259,8 @@ fn lagrangian_pass(p: LagrangianPass) {
         bad,
     };
     let ctx = &ctx;
-    // the material count and the dimension as constants for the common cases (fully
-    // unrolled loops over materials and axes); otherwise up to MAX_MATERIALS materials and
+    // the material count (one to three) and the dimension as constants for the common cases
+    // (fully unrolled loops over materials and axes); otherwise up to MAX_MATERIALS materials and
     // DIM = 0, both read at run time (all three velocity components, only the D resolved ones)
     // and, for one or two materials, whether the step has plain fluids only: no solid, no
     // active heat source, no density-dependent energy (the branches for those compiled out)
@@ -308,6 +308,19 @@ fn lagrangian_pass(p: LagrangianPass) {
         (2, 3, _) => (
             pass_rows::<2, 3, false, DVec3>,
             pass_rows::<2, 3, false, DVec3>,
+        ),
+        // three materials (a solid between two gases, three gases): with the branches
+        (3, 1, _) => (
+            pass_rows::<3, 1, false, DVec3>,
+            pass_rows::<3, 1, false, f64>,
+        ),
+        (3, 2, _) => (
+            pass_rows::<3, 2, false, DVec3>,
+            pass_rows::<3, 2, false, DVec2>,
+        ),
+        (3, 3, _) => (
+            pass_rows::<3, 3, false, DVec3>,
+            pass_rows::<3, 3, false, DVec3>,
         ),
         (_, 1, _) => (
             pass_rows::<MAX_MATERIALS, 0, false, DVec3>,
