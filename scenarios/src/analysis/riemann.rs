@@ -17,7 +17,8 @@
 //!   `shock_speed_error` = (x_s − x0)/(t s) − 1 of the right-moving shock (x_s where p falls
 //!   through ½(p* + p_R)) is also the error of its position relative to its travel.
 //!   With `centre = true`, the state at x0 (`centre_density_error`,
-//!   `centre_temperature_ratio`: a double rarefaction's near-vacuum centre), the layer about
+//!   `centre_temperature_ratio`, `centre_pressure_error`, `centre_entropy_ratio`: a double
+//!   rarefaction's near-vacuum centre), the layer about
 //!   it where |ρ/ρ_exact − 1| > `centre_tolerance` (default 0.1; `centre_layer_cells`) and
 //!   the star state off it (`mid_star_density_error`), and the mean density over the whole
 //!   star region (`star_mean_density_error`); with
@@ -139,20 +140,34 @@ struct CellSample {
 
 /// `centre_*` metrics: the mean state of the two cells nearest x0 (one if a cell centre is
 /// at x0) against the exact one there: `centre_density`, `centre_density_exact`,
-/// `centre_density_error` = ρ/ρ_exact − 1 and `centre_temperature_ratio` =
-/// (p/ρ)/(p/ρ)_exact, which is T/T_exact for an ideal gas. Over the star region between
+/// `centre_density_error` = ρ/ρ_exact − 1, `centre_temperature_ratio` =
+/// (p/ρ)/(p/ρ)_exact, which is T/T_exact for an ideal gas, `centre_pressure_error` =
+/// p/p_exact − 1 and `centre_entropy_ratio` = s/s_exact of the entropy function
+/// s = (p + p∞)/ρ^γ (γ, p∞ of the gas at x0). Over the star region between
 /// the two waves' inner edges [x_lo, x_hi] (half-width w about x0): `centre_layer_cells`,
 /// the cells whose |ρ/ρ_exact − 1| exceeds `tol`, and `centre_layer_width` = that × Δx; and
 /// `mid_star_density_error`, the mean |ρ/ρ_exact − 1| over the cells with ¼w < |x − x0| <
 /// ¾w (the star state off the centre); `star_mean_density_error` = ∫ρ dx / ∫ρ_exact dx − 1
-/// over [x_lo, x_hi] (each cell weighted by its overlap with it). The point value at x0 carries
-/// a start-up layer of a fixed number of cells (the gas that was at the initial velocity jump,
-/// overheated while the jump was unresolved, as wall heating at a reflecting wall), so it
-/// need not converge; the layer's mass is O(Δx), so the mean over the star region, a fixed
-/// physical width (2c*t for the 1-2-3 problem), converges whenever the solution does in L1.
+/// over [x_lo, x_hi] (each cell weighted by its overlap with it).
+///
+/// The point value ρ at x0 of a symmetric double rarefaction does not converge, in ICE as in
+/// an exact-Riemann Godunov scheme; p there does. No mass crosses x0 (u_f = 0 there by
+/// symmetry), so the gas at x0 at the end is the gas that sat at the velocity jump while it
+/// was a cell wide and expanded by O(1) of its volume per step: its cell-averaged state
+/// gained entropy then (as wall heating at a reflecting wall). A scheme without a length
+/// scale gives the same discrete solution at step n, cell by cell, at every resolution, so
+/// that entropy does not depend on Δx: `centre_entropy_ratio` settles to a fixed value
+/// (1-2-3 problem: 3.742 in ICE at 800–3200 cells, 4.46 with MUSCL–Hancock Godunov, 5.52
+/// first order) while `centre_pressure_error` → 0, so ρ → ρ* 3.742^(−1/γ) = 0.39 ρ* and
+/// T → 2.57 T*. The error is carried by a fixed *mass*, about one initial cell ρ_L Δx,
+/// which fills ρ_L/ρ* ≈ 46 cells of the star region per initial cell: `centre_layer_cells`
+/// is a fixed count (~50, its width shrinking like h) once the star region holds more than
+/// that mass (ρ* 2c*t = 0.0023, i.e. 0.23 initial cells at 100 cells, 1.8 at 800); below
+/// ~400 cells the layer is the whole star region. The star region's mean converges whenever
+/// the solution does in L1, since the layer's mass is O(Δx).
 fn centre_metrics(
     cells: &[CellSample],
-    (x0, x_lo, x_hi): (f64, f64, f64),
+    ((x0, x_lo, x_hi), (gamma, p_inf)): ((f64, f64, f64), (f64, f64)),
     dx: f64,
     tol: f64,
     m: &mut Map<String, Value>,
@@ -203,6 +218,13 @@ fn centre_metrics(
     m.insert(
         "centre_temperature_ratio".into(),
         json!((p / rho) / (p_e / rho_e)),
+    );
+    m.insert("centre_pressure_error".into(), json!(p / p_e - 1.0));
+    // the entropy function (p + p∞)/ρ^γ of the gas at x0 against the exact one
+    let entropy = |p: f64, rho: f64| (p + p_inf) / rho.powf(gamma);
+    m.insert(
+        "centre_entropy_ratio".into(),
+        json!(entropy(p, rho) / entropy(p_e, rho_e)),
     );
 }
 
@@ -404,7 +426,10 @@ impl Analysis for RiemannTube {
             };
             let (wl, wr) = self.exact.waves();
             let span = (self.x0, self.x0 + inner(wl) * t, self.x0 + inner(wr) * t);
-            centre_metrics(&samples, span, grid.dx.x, self.centre_tolerance, &mut m);
+            // the gas at x0 (left of the contact if u* ≥ 0), for its entropy
+            let gas = (self.exact.shifted().gamma_at(0.0), self.exact.p_inf());
+            let star = (span, gas);
+            centre_metrics(&samples, star, grid.dx.x, self.centre_tolerance, &mut m);
         }
         if let (Some(tol), Wave::Shock { speed }) = (self.wall_tolerance, self.exact.waves().0) {
             wall_metrics(&samples, self.x0 + speed * t, grid.dx.x, tol, &mut m);
