@@ -214,9 +214,14 @@ fn leblanc_shock_position_is_within_two_percent_of_its_travel() {
 /// (¼ to ¾ of the star region's half-width from x0) converges to ρ* = 0.0219: its mean
 /// relative density error falls over 100/200/400 cells, by more than 2× from 200 to 400, and the
 /// mean density over the whole star region (|x − x0| < c* t) falls by more than 1.6× per
-/// doubling. (The cells at x0 itself hold a start-up layer of a fixed number of cells, whose
-/// centre value does not converge: see docs/README.md. The star-region mean converged before
-/// the one-material changes of issue #9 A.4 too: −0.76, −0.35, −0.19.)
+/// doubling. The gas at x0 keeps the entropy it gained while the velocity jump was a cell
+/// wide (no mass crosses x0), the same at every resolution (see the test below), so the
+/// centre density does not converge to ρ* (nor in an exact-Riemann Godunov scheme): what the
+/// test checks there is that the centre's entropy settles to that resolution-independent
+/// value, the change from 200 to 400 cells less than half that from 100 to 200 (5.64, 4.15,
+/// 3.77; 3.743 at 800, 3.742 at 1600 and 3200 cells, where the centre pressure is within
+/// 0.5 % of p*). (The star-region mean converged before the one-material changes of issue #9
+/// A.4 too: −0.76, −0.35, −0.19.)
 #[test]
 fn vacuum_tube_stays_positive_and_its_star_state_converges() {
     let runs: Vec<_> = [100, 200, 400]
@@ -233,9 +238,13 @@ fn vacuum_tube_stays_positive_and_its_star_state_converges() {
         .iter()
         .map(|s| s.metric("star_mean_density_error"))
         .collect();
+    let entropy: Vec<f64> = runs
+        .iter()
+        .map(|s| s.metric("centre_entropy_ratio"))
+        .collect();
     eprintln!(
         "vacuum tube: L1(ρ) {errs:?}, mid-star ρ error {star:?}, star-region mean ρ error \
-         {mean:?}, centre ρ {centre:?} (exact 0.0219)"
+         {mean:?}, centre ρ {centre:?} (exact 0.0219), centre entropy / exact {entropy:?}"
     );
     for s in &runs {
         assert_eq!(s.invariant("pressure_clamped_cells"), 0.0);
@@ -250,4 +259,59 @@ fn vacuum_tube_stays_positive_and_its_star_state_converges() {
     // the mass of the star region converges (the start-up layer at x0 is O(Δx) of it)
     assert!(mean.windows(2).all(|w| w[0] / w[1] > 1.6), "{mean:?}");
     assert!(mean[2].abs() < 0.25, "{mean:?}");
+    // the gas at x0 settles to its start-up entropy
+    assert!(
+        entropy.iter().all(|s| s.is_finite() && *s > 0.0),
+        "{entropy:?}"
+    );
+    assert!(
+        (entropy[2] - entropy[1]).abs() < 0.5 * (entropy[1] - entropy[0]).abs(),
+        "{entropy:?}"
+    );
+}
+
+/// The 1-2-3 problem has no length scale and neither has the scheme (Δt ∝ Δx by the CFL
+/// condition): the discrete solution after n steps is the same, cell by cell about x0, at
+/// every resolution. So the state the gas at x0 reaches in the steps while the velocity jump
+/// spans a few cells (here after 60 steps, over-expanded to ρ ≈ 1.3e-3 ρ*) does not depend on
+/// Δx, which is why the centre value carries a fixed start-up error instead of converging
+/// (see `centre_metrics` in the Riemann analysis). Checked at 100 and 200 cells: the
+/// centre metrics agree and L1(ρ) scales exactly with Δx; an absolute floor, tolerance or
+/// length entering the scheme breaks this.
+#[test]
+fn vacuum_tube_start_up_is_the_same_at_every_resolution() {
+    let at = |n: usize| {
+        let scene = (builtin::find("vacuum-tube").unwrap().make)();
+        let s = run(
+            &scene,
+            &RunOptions {
+                threads: 2,
+                overrides: vec![format!("resolution={n}"), "output.frames=0".into()],
+                max_steps: Some(60),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(s.ok(), "{n} cells: {}", s.status);
+        assert_eq!(s.steps, 60);
+        s
+    };
+    let (coarse, fine) = (at(100), at(200));
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+    for key in [
+        "centre_density",
+        "centre_entropy_ratio",
+        "centre_temperature_ratio",
+        "centre_pressure_error",
+        "centre_layer_cells",
+    ] {
+        let (a, b) = (coarse.metric(key), fine.metric(key));
+        eprintln!("after 60 steps, {key}: {a} (100 cells), {b} (200 cells)");
+        assert!(same(a, b), "{key}: {a} vs {b}");
+    }
+    let (l1_c, l1_f) = (coarse.metric("l1_density"), fine.metric("l1_density"));
+    assert!(
+        (l1_c / (2.0 * l1_f) - 1.0).abs() < 1e-10,
+        "{l1_c} vs 2 × {l1_f}"
+    );
 }
