@@ -34,6 +34,9 @@ pub struct ShapeGeom {
     pub node_dims: [usize; 3],
     /// Flat-index strides of node storage.
     pub strides: [usize; 3],
+    /// Largest first stencil node per axis, `node_dims − N` as f64, for N = 2 (`[0]`) and
+    /// N = 3 (`[1]`) (see [`base_index`]).
+    pub max_base: [[f64; 3]; 2],
 }
 
 impl ShapeGeom {
@@ -45,11 +48,14 @@ impl ShapeGeom {
             inv_dx[d] = 1.0 / grid.dx[d];
             l[d] = half_width[d] / grid.dx[d];
         }
+        let node_dims = grid.node_dims();
+        let max_base = [2, 3].map(|n| node_dims.map(|k| k.saturating_sub(n) as f64));
         Self {
             lower: grid.lower,
             inv_dx,
             half_width: l,
-            node_dims: grid.node_dims(),
+            node_dims,
+            max_base,
             strides: [
                 grid.node_stride(0),
                 grid.node_stride(1),
@@ -118,15 +124,24 @@ fn gimp(r: f64, l: f64) -> (f64, f64) {
     }
 }
 
-/// Index of the first stencil node along one axis for node coordinate ξ (node k sits at ξ = k).
+/// Index of the first stencil node along one axis for node coordinate ξ (node k sits at ξ = k),
+/// clamped to `[0, max]` (`max` = node_dims − N, from [`ShapeGeom::max_base`]).
 #[inline(always)]
-pub fn base_index<const N: usize>(xi: f64, nodes: usize) -> usize {
+pub fn base_index<const N: usize>(xi: f64, max: f64) -> usize {
     // Linear: ⌊ξ⌋; GIMP: round(ξ) − 1 = ⌊ξ − ½⌋. For t ≥ 0 the truncating cast is the floor
-    // (no libm call on baseline x86-64); a particle outside the grid (t < 0, NaN, or too large,
-    // reported by the health check) is clamped, never indexed out of bounds.
-    // The signed saturating cast (NaN → 0) is cheaper than the unsigned one.
+    // (no libm call on baseline x86-64). A particle outside the grid (t < 0, NaN, or too large,
+    // reported by the health check) is clamped, never indexed out of bounds: the clamp is done
+    // on the float (maxsd/minsd, NaN → 0), the same index the integer clamp of the saturating
+    // cast gave for every t.
     let t = if N == 2 { xi } else { xi - 0.5 };
-    (t as i64).clamp(0, (nodes - N) as i64) as usize
+    let t = if t > 0.0 { t } else { 0.0 };
+    let t = if t < max { t } else { max };
+    // SAFETY: t is finite and in [0, max], max = node_dims − N < 2^53, so it fits an i64 (and
+    // the truncation is exact). The checked `as` cast would test the range and NaN again: 8
+    // more instructions (measured), and this runs per axis three times per particle-step (the
+    // P2G stencil, the G2P stencil and the slab key).
+    let b = unsafe { t.to_int_unchecked::<i64>() };
+    b as usize
 }
 
 impl<const N: usize> Stencil<N> {
@@ -140,7 +155,7 @@ impl<const N: usize> Stencil<N> {
         };
         for d in 0..D {
             let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
-            let b = base_index::<N>(xi, g.node_dims[d]);
+            let b = base_index::<N>(xi, g.max_base[N - 2][d]);
             s.base[d] = b;
             let h = g.inv_dx[d];
             if N == 2 {

@@ -185,7 +185,8 @@ impl Slabs {
         add: impl Fn(&P, f64, DVec3, &mut [f64; W]) + Sync,
     ) {
         let slab_len = self.slab_len();
-        let (h, last, ps) = (self.h, self.last_axis, self.plane_size);
+        debug_assert_eq!(self.last_axis, D - 1);
+        let (h, last, ps) = (self.h, D - 1, self.plane_size);
         let used = &self.used;
         let bins = Bins {
             order: &self.order,
@@ -436,21 +437,23 @@ pub struct Keyer {
 
 impl Keyer {
     /// Bin of a particle at `x`: slab in the high 32 bits, in-plane offset of its first
-    /// stencil node in the low 32 bits.
+    /// stencil node in the low 32 bits. The last active axis is `D − 1` ([`Slabs::new`]).
     #[inline(always)]
     pub fn key_of<const D: usize, const N: usize>(&self, x: DVec3, g: &ShapeGeom) -> u64 {
-        let mut slab = 0;
+        debug_assert_eq!(self.last_axis, D - 1);
         let mut offset = 0;
-        for d in 0..D {
-            let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
-            let b = base_index::<N>(xi, g.node_dims[d]);
-            if d == self.last_axis {
-                slab = b >> self.h_shift;
-            } else {
-                offset += b * g.strides[d];
-            }
+        for d in 0..D - 1 {
+            offset += self.base::<N>(x, g, d) * g.strides[d];
         }
+        let slab = self.base::<N>(x, g, D - 1) >> self.h_shift;
         ((slab as u64) << 32) | offset as u64
+    }
+
+    /// First stencil node of a particle at `x` along axis `d`.
+    #[inline(always)]
+    fn base<const N: usize>(&self, x: DVec3, g: &ShapeGeom, d: usize) -> usize {
+        let xi = (x[d] - g.lower[d]) * g.inv_dx[d] + 1.0;
+        base_index::<N>(xi, g.max_base[N - 2][d])
     }
 }
 
