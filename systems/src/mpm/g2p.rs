@@ -259,6 +259,23 @@ fn det<const D: usize>(f: &DMat3) -> f64 {
     }
 }
 
+/// F as the models see it: its D×D block, and outside it the identity that F keeps there (see
+/// `gather_chunk`) as constants, so a law's arithmetic on the inactive entries folds away
+/// (bitwise the same σ and ψ as from the stored F).
+#[inline(always)]
+fn active_block<const D: usize>(f: &DMat3) -> DMat3 {
+    let (a, b) = (f.x_axis, f.y_axis);
+    match D {
+        1 => DMat3::from_cols(DVec3::new(a.x, 0.0, 0.0), DVec3::Y, DVec3::Z),
+        2 => DMat3::from_cols(
+            DVec3::new(a.x, a.y, 0.0),
+            DVec3::new(b.x, b.y, 0.0),
+            DVec3::Z,
+        ),
+        _ => *f,
+    }
+}
+
 struct Ctx<'a> {
     geom: &'a ShapeGeom,
     nodes: &'a NodeFields,
@@ -372,7 +389,7 @@ struct ChunkMut<'a> {
 /// weight can have them, see the module doc), on the first `D` lanes.
 #[inline(never)]
 fn massless_node_gradient<const D: usize, const N: usize>(
-    st: &Stencil<N>,
+    st: Stencil<N>,
     origin: usize,
     strides: [usize; 3],
     mass: &[f64],
@@ -440,8 +457,15 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         mut stress,
     } = ch;
     let s = ctx.geom.strides;
-    let (acc, vel_new, node_mass) = (&ctx.nodes.acc, &ctx.nodes.vel_new, &ctx.nodes.mass);
+    // The three node columns cut to one length, so a stencil row is bounds-checked once.
+    let n_nodes = ctx.nodes.mass.len();
+    let node_mass = &ctx.nodes.mass[..n_nodes];
+    let acc = &ctx.nodes.acc[..n_nodes];
+    let vel_new = &ctx.nodes.vel_new[..n_nodes];
     let mut out = ChunkHealth::default();
+    // AND of every particle's health; only a chunk with a sick particle is scanned again to
+    // name the first one (no per-particle branch).
+    let mut all_healthy = true;
     let rows = x
         .iter_mut()
         .zip(v.iter_mut())
@@ -489,7 +513,7 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         }
         if N == 2 && (0..D).any(|d| st.w[d][1] == 0.0) {
             // L += v̄_p ⊗ Σ_{m_i = 0} ∇S_ip (module doc): column d of L is ∂v/∂x_d.
-            let g = massless_node_gradient::<D, N>(&st, origin, s, node_mass);
+            let g = massless_node_gradient::<D, N>(st, origin, s, node_mass);
             for (col, gd) in cols.iter_mut().zip(g).take(D) {
                 for r in 0..D {
                     col[r] += v_p[r] * gd;
@@ -531,7 +555,7 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         if H::ON
             && let Some(s) = stress.as_deref_mut()
         {
-            s[k] = hook.stress(&*fp, &lv, &s[k], dt);
+            s[k] = hook.stress(&active_block::<D>(fp), &lv, &s[k], dt);
         }
         let xk = *xp;
         *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
@@ -540,29 +564,64 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         // them Σ_i S_ip m_p = m_p).
         out.support(index, *mp, seen);
         let psi = if H::ENERGY {
-            *vol0p * hook.energy(fp)
+            *vol0p * hook.energy(&active_block::<D>(fp))
         } else {
             0.0
         };
         let displacement = DVec3::from_array(v_p) * dt;
         out.energy(*mp, vp, psi, ctx.gravity, displacement);
-        let inside = (0..D).all(|d| xk[d] >= ctx.bounds[0][d] && xk[d] < ctx.bounds[1][d]);
-        // The inactive lanes of x_p and v_p never change (finite at setup).
-        let finite = (0..D).all(|d| xk[d].is_finite() & vp[d].is_finite());
         out.volume_ratio(j);
-        let healthy = finite & (j >= sanity::J_FLOOR) & j.is_finite() & inside;
-        if !healthy && out.sick.is_none() {
-            let why = if !finite {
-                Sick::NonFinite
-            } else if !(j > 0.0 && j.is_finite()) {
-                Sick::Inverted
-            } else if !inside {
-                Sick::LeftGrid
-            } else {
-                Sick::Compressed
-            };
-            out.sick = Some((index, why));
-        }
+        all_healthy &= is_healthy::<D>(&xk, vp, j, &ctx.bounds);
+    }
+    if !all_healthy {
+        out.sick = first_sick::<D>(c * CHUNK, x, v, f, &ctx.bounds);
     }
     out
+}
+
+/// Does a particle at `x` with velocity `v` and volume ratio `j` pass the health check
+/// (finite, J ≥ [`sanity::J_FLOOR`], inside the grid)? Every check is evaluated (no branch).
+#[inline(always)]
+fn is_healthy<const D: usize>(x: &DVec3, v: &DVec3, j: f64, bounds: &[DVec3; 2]) -> bool {
+    let mut ok = (j >= sanity::J_FLOOR) & j.is_finite();
+    for d in 0..D {
+        // The inactive lanes of x_p and v_p never change (finite at setup).
+        ok &= x[d].is_finite() & v[d].is_finite();
+        ok &= (x[d] >= bounds[0][d]) & (x[d] < bounds[1][d]);
+    }
+    ok
+}
+
+/// Why a particle fails [`is_healthy`], the first of: non-finite, inverted, outside the grid,
+/// below the volume floor.
+fn diagnosis<const D: usize>(x: &DVec3, v: &DVec3, j: f64, bounds: &[DVec3; 2]) -> Option<Sick> {
+    if is_healthy::<D>(x, v, j, bounds) {
+        return None;
+    }
+    let finite = (0..D).all(|d| x[d].is_finite() && v[d].is_finite());
+    let inside = (0..D).all(|d| x[d] >= bounds[0][d] && x[d] < bounds[1][d]);
+    Some(if !finite {
+        Sick::NonFinite
+    } else if !(j > 0.0 && j.is_finite()) {
+        Sick::Inverted
+    } else if !inside {
+        Sick::LeftGrid
+    } else {
+        Sick::Compressed
+    })
+}
+
+/// The first unhealthy particle of a chunk (global index `first` + k) after its update.
+#[cold]
+#[inline(never)]
+fn first_sick<const D: usize>(
+    first: usize,
+    x: &[DVec3],
+    v: &[DVec3],
+    f: &[DMat3],
+    bounds: &[DVec3; 2],
+) -> Option<(usize, Sick)> {
+    (0..x.len()).find_map(|k| {
+        diagnosis::<D>(&x[k], &v[k], det::<D>(&f[k]), bounds).map(|why| (first + k, why))
+    })
 }
