@@ -569,7 +569,7 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
             0.0
         };
         let displacement = DVec3::from_array(v_p) * dt;
-        out.energy(*mp, vp, psi, ctx.gravity, displacement);
+        out.energy::<D>(*mp, vp, psi, ctx.gravity, displacement);
         out.volume_ratio(j);
         all_healthy &= is_healthy::<D>(&xk, vp, j, &ctx.bounds);
     }

@@ -126,12 +126,19 @@ impl Default for ChunkHealth {
 
 impl ChunkHealth {
     /// Add a particle's energies (mass `m`, velocity `v`, stored energy `psi`) and the work
-    /// of gravity `g` on its displacement `dx`.
+    /// of gravity `g` on its displacement `dx`, summed over the `D` active lanes. (The others
+    /// are zero in v, g and dx: their terms would only add ±0 to a non-negative |v|² and to
+    /// m g·Δx, which cannot change the sums, so these equal the 3-lane sums bitwise.)
     #[inline(always)]
-    pub fn energy(&mut self, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
-        self.kinetic += 0.5 * m * v.length_squared();
+    pub fn energy<const D: usize>(&mut self, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
+        let (mut v2, mut work) = (v.x * v.x, g.x * dx.x);
+        for d in 1..D {
+            v2 += v[d] * v[d];
+            work += g[d] * dx[d];
+        }
+        self.kinetic += 0.5 * m * v2;
         self.strain += psi;
-        self.gravity_work += m * g.dot(dx);
+        self.gravity_work += m * work;
     }
 
     /// Record particle `i` of mass `own` whose stencil nodes carry `stencil` (kg).

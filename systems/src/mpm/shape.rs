@@ -158,8 +158,10 @@ impl<const N: usize> Stencil<N> {
             let b = base_index::<N>(xi, g.max_base[N - 2][d]);
             s.base[d] = b;
             let h = g.inv_dx[d];
+            // (b as i64: the signed conversion is one instruction, the unsigned one ten)
+            let bf = b as i64 as f64;
             if N == 2 {
-                let f = xi - b as f64;
+                let f = xi - bf;
                 s.w[d][0] = 1.0 - f;
                 s.w[d][1] = f;
                 s.dw[d][0] = -h;
@@ -167,7 +169,7 @@ impl<const N: usize> Stencil<N> {
             } else {
                 let l = g.half_width[d];
                 for o in 0..N {
-                    let (w, dw) = gimp(xi - (b + o) as f64, l);
+                    let (w, dw) = gimp(xi - (bf + o as f64), l);
                     s.w[d][o] = w;
                     s.dw[d][o] = dw * h;
                 }
