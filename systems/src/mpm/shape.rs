@@ -112,13 +112,16 @@ pub struct Stencil<const N: usize> {
 #[inline(always)]
 fn gimp(r: f64, l: f64) -> (f64, f64) {
     let a = r.abs();
+    // Past the first branch |r| ≥ l > 0 (r is not 0 or NaN), so −sign(r) is a copysign (two
+    // bit operations; `signum` also tests for NaN).
+    let minus_sign = 1.0f64.copysign(-r);
     if a < l {
         (1.0 - (r * r + l * l) / (2.0 * l), -r / l)
     } else if a < 1.0 - l {
-        (1.0 - a, -r.signum())
+        (1.0 - a, minus_sign)
     } else if a < 1.0 + l {
         let t = 1.0 + l - a;
-        (t * t / (4.0 * l), -r.signum() * t / (2.0 * l))
+        (t * t / (4.0 * l), minus_sign * t / (2.0 * l))
     } else {
         (0.0, 0.0)
     }
