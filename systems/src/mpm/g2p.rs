@@ -625,3 +625,47 @@ fn first_sick<const D: usize>(
         diagnosis::<D>(&x[k], &v[k], det::<D>(&f[k]), bounds).map(|why| (first + k, why))
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chunk rescan names the lowest-index sick particle and why, whatever the order of
+    /// the kinds of sickness in the chunk, and agrees with the per-particle flag.
+    #[test]
+    fn rescan_names_the_first_sick_particle_of_the_chunk() {
+        let bounds = [DVec3::splat(-0.05), DVec3::new(1.05, 1.05, 0.0)];
+        let n = 700;
+        let mut x = vec![DVec3::new(0.5, 0.5, 0.0); n];
+        let mut v = vec![DVec3::ZERO; n];
+        let mut f = vec![DMat3::IDENTITY; n];
+        let first = 3 * CHUNK;
+        let sick = |x: &[DVec3], v: &[DVec3], f: &[DMat3]| first_sick::<2>(first, x, v, f, &bounds);
+        let flagged = |x: &[DVec3], v: &[DVec3], f: &[DMat3]| {
+            (0..n).any(|k| !is_healthy::<2>(&x[k], &v[k], det::<2>(&f[k]), &bounds))
+        };
+        assert_eq!(sick(&x, &v, &f), None);
+        assert!(!flagged(&x, &v, &f));
+        // sick particles at 650 (left the grid), 400 (compressed), 520 (non-finite v), 610
+        // (inverted): each time the lowest index is named with its own diagnosis
+        x[650].y = 1.06;
+        assert_eq!(sick(&x, &v, &f), Some((first + 650, Sick::LeftGrid)));
+        f[400].x_axis.x = 0.005;
+        assert_eq!(sick(&x, &v, &f), Some((first + 400, Sick::Compressed)));
+        v[520].x = f64::NAN;
+        f[610].x_axis.x = -1.0;
+        assert_eq!(sick(&x, &v, &f), Some((first + 400, Sick::Compressed)));
+        f[400] = DMat3::IDENTITY;
+        assert_eq!(sick(&x, &v, &f), Some((first + 520, Sick::NonFinite)));
+        v[520].x = 0.0;
+        assert_eq!(sick(&x, &v, &f), Some((first + 610, Sick::Inverted)));
+        assert!(flagged(&x, &v, &f));
+        // a particle on the upper bound is outside, on the lower one inside
+        f[610] = DMat3::IDENTITY;
+        x[650].y = 0.5;
+        x[3].x = -0.05;
+        assert_eq!(sick(&x, &v, &f), None);
+        x[3].x = 1.05;
+        assert_eq!(sick(&x, &v, &f), Some((first + 3, Sick::LeftGrid)));
+    }
+}
