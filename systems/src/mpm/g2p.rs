@@ -23,7 +23,9 @@
 //! (finite x and v, J above [`super::sanity::J_FLOOR`], inside the grid, inside its
 //! material's support) and sums the solid's energy for the energy budget (see
 //! [`super::sanity`]): per chunk of particles into preallocated slots, combined in chunk
-//! order, so the sums are bitwise independent of the thread count. The first offending
+//! order, so the sums are bitwise independent of the thread count. The health check is a flag
+//! per particle AND-ed over the chunk (no branch per particle); only a chunk whose flag is
+//! down is scanned again to name its first offending particle and why. The first offending
 //! particle (lowest index, so the report is deterministic) is recorded in `RunStatus`.
 
 use super::sanity::{self, ChunkHealth, Sick};
