@@ -45,6 +45,29 @@ fn bad_values_exit_2_naming_the_field() {
             ],
             &["materials[0].regions", "pressure floor"],
         ),
+        // gravity without the `gravity` effect was ignored: the disk never fell, status `ok`
+        (
+            "steel-disk-in-air",
+            &["gravity=[0.0, -9.81, 0.0]"],
+            &["gravity", "`gravity` effect is off"],
+        ),
+        (
+            "solid-gas-drag",
+            &["effects=[\"solid_mechanics\", \"fluid_flow\"]"],
+            &["exchange.momentum", "`momentum_exchange` effect is off"],
+        ),
+        // a 2D gas is unstable from CFL ≈ 0.57: the disk at rest stopped at step 8 on the
+        // solid energy budget at 0.9, a gas with a 10 % pressure bump at the pressure floor
+        (
+            "steel-disk-in-air",
+            &["cfl=0.9"],
+            &["cfl", "(0, 0.5]", "2D scene with fluids"],
+        ),
+        (
+            "bench-gas-3d",
+            &["cfl=0.45"],
+            &["cfl", "(0, 0.4]", "3D scene with fluids"],
+        ),
         (
             "elastic-drop",
             &["materials.0.regions.0.velocity=[nan, 0.0, 0.0]"],

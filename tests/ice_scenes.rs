@@ -104,6 +104,7 @@ fn uniform_column_under_gravity_moves() {
     // develops a flow at once
     let mut uniform = hydrostatic();
     uniform.effects = vec![mpmice_engine::effects::Effect::FluidFlow];
+    uniform.gravity = [0.0; 3];
     let mut sim = mpmice_systems::setup::build(&uniform, 2).unwrap();
     sim.world
         .resource_mut::<mpmice_systems::ice::fields::IceConfig>()

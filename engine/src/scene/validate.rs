@@ -14,6 +14,23 @@ use crate::effects::Effect;
 use crate::error::{SceneError, SceneErrors};
 
 impl Scene {
+    /// The largest CFL number a 2D or 3D scene with fluids accepts (none in 1D or without
+    /// fluids). The ICE step takes Δt = CFL·min_d Δx_d/(c + |u_d|), the fastest axis alone,
+    /// but its explicit pressure update (step 5) couples the axes: a gas at rest with a 10 %
+    /// pressure bump stays sane at CFL 0.55 in 2D and 0.45 in 3D and reaches the pressure
+    /// floor within 15 steps at 0.6 (2D) and 0.5 (3D); in 1D it runs at 0.99. A steel disk at
+    /// rest in air stops at 0.65 (2D). The limits keep a margin below those.
+    pub fn fluid_cfl_limit(&self) -> Option<f64> {
+        if !self.effects.contains(&Effect::FluidFlow) {
+            return None;
+        }
+        match self.dimension {
+            2 => Some(0.5),
+            3 => Some(0.4),
+            _ => None,
+        }
+    }
+
     /// Check ranges and consistency; report every problem at once.
     pub fn validate(&self) -> Result<(), SceneErrors> {
         let mut errs = Vec::new();
@@ -50,6 +67,18 @@ impl Scene {
         }
         if !(self.cfl > 0.0 && self.cfl < 1.0) {
             bad("cfl".into(), format!("must be in (0, 1), got {}", self.cfl));
+        } else if let Some(max) = self.fluid_cfl_limit()
+            && self.cfl > max
+        {
+            bad(
+                "cfl".into(),
+                format!(
+                    "must be in (0, {max}] in a {}D scene with fluids (the time step takes the \
+                     fastest axis, and the explicit pressure step is unstable in 2D above about \
+                     0.57, in 3D above about 0.47), got {}",
+                    self.dimension, self.cfl
+                ),
+            );
         }
         if !(self.artificial_viscosity >= 0.0 && self.artificial_viscosity.is_finite()) {
             bad(
@@ -139,6 +168,34 @@ impl Scene {
             );
         }
         let has = |e: Effect| self.effects.contains(&e);
+        // A parameter whose effect is off is never read: gravity = [0, −9.81, 0] without the
+        // `gravity` effect ran `ok` with a steel disk that never fell.
+        let ignored = |set: bool, e: Effect| set && !has(e);
+        let unused = |e: Effect| {
+            format!(
+                "is set but the `{}` effect is off, so it would be ignored: add \"{}\" to `effects` or set it to 0",
+                e.name(),
+                e.name()
+            )
+        };
+        if ignored(self.gravity.iter().any(|&g| g != 0.0), Effect::Gravity) {
+            bad("gravity".into(), unused(Effect::Gravity));
+        }
+        if ignored(self.damping != 0.0, Effect::ArtificialDamping) {
+            bad("damping".into(), unused(Effect::ArtificialDamping));
+        }
+        for (key, list, e) in [
+            (
+                "momentum",
+                &self.exchange.momentum,
+                Effect::MomentumExchange,
+            ),
+            ("heat", &self.exchange.heat, Effect::HeatExchange),
+        ] {
+            if ignored(list.iter().any(|&k| k != 0.0), e) {
+                bad(format!("exchange.{key}"), unused(e));
+            }
+        }
         for (i, m) in self.materials.iter().enumerate() {
             let f = |k: &str| format!("materials[{i}].{k}");
             if !(m.density > 0.0 && m.density.is_finite()) {
