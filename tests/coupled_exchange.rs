@@ -254,3 +254,35 @@ fn the_heat_path_and_the_translation_do_not_depend_on_the_thread_count() {
         assert_eq!(one, two, "{name}");
     }
 }
+
+#[test]
+fn the_energy_invariant_counts_the_heat_the_solid_gives_the_gas() {
+    // The summary's `energy_relative_change` left out the solid's m c_v T: with the exchange
+    // alone acting it reported +0.31 for this box, while the analysis's own total was 2e-15.
+    let s = run("solid-gas-heat-exchange", &[]);
+    let totals = |when: &str, name: &str, key: &str| {
+        s.invariants[when]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["name"] == name)
+            .unwrap_or_else(|| panic!("{when} {name}"))[key]
+            .as_f64()
+            .unwrap()
+    };
+    let gas_gain = totals("final", "air", "stored") - totals("initial", "air", "stored");
+    let solid_loss = totals("initial", "steel", "thermal") - totals("final", "steel", "thermal");
+    // the heat moved (the gas gained 47 kJ, 31 % of its energy) and came from the particles
+    assert!(
+        gas_gain > 0.1 * totals("initial", "air", "stored"),
+        "{gas_gain}"
+    );
+    // to round-off of the solid's heat, 6.6e8 J (the difference of two such sums)
+    let solid_heat = totals("initial", "steel", "thermal");
+    assert!(
+        (solid_loss - gas_gain).abs() < ROUND_OFF * solid_heat,
+        "solid gave {solid_loss} J, gas gained {gas_gain} J"
+    );
+    let de = s.invariant("energy_relative_change");
+    assert!(de.abs() < ROUND_OFF, "energy_relative_change = {de}");
+}

@@ -3,7 +3,9 @@
 //!
 //! Energy = kinetic + strain (solids, from the constitutive model's ψ) + internal (fluids,
 //! M·e(ρ, T) from the fluid's own EOS at ρ = 1/v: c_v T for an ideal gas, c_v T + p∞/ρ for a
-//! stiffened gas) + gravitational potential −m g·x.
+//! stiffened gas) + gravitational potential −m g·x + the solids' heat Σ m_p c_v T_p when
+//! heat is exchanged with them (otherwise it cannot change, and would only dilute the
+//! relative change of the mechanical energy).
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -11,6 +13,7 @@ use mpmice_engine::components::{CellFields, Material, Particles, Phase};
 use mpmice_engine::par::sum_by;
 use mpmice_engine::resources::{GridRes, Physics};
 use mpmice_systems::eos::FluidEos;
+use mpmice_systems::ice::fields::IceConfig;
 use mpmice_systems::models::StrainEnergyProbe;
 use serde::Serialize;
 
@@ -29,12 +32,16 @@ pub struct MaterialTotals {
     pub stored: f64,
     /// Gravitational potential energy relative to the origin (J).
     pub potential: f64,
+    /// Heat of a solid, Σ m_p c_v T_p (J), when the scene exchanges heat (else 0; fluids carry
+    /// theirs in `stored`).
+    #[serde(default)]
+    pub thermal: f64,
 }
 
 impl MaterialTotals {
-    /// Kinetic + stored + potential.
+    /// Kinetic + stored + potential + thermal.
     pub fn energy(&self) -> f64 {
-        self.kinetic + self.stored + self.potential
+        self.kinetic + self.stored + self.potential + self.thermal
     }
 }
 
@@ -45,6 +52,10 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
         .map(|p| p.gravity)
         .unwrap_or(DVec3::ZERO);
     let grid = world.resource::<GridRes>().0.clone();
+    // the solid–fluid heat exchange moves m c_v T between particles and cells
+    let solids_exchange_heat = world
+        .get_resource::<IceConfig>()
+        .is_some_and(|c| c.k_heat.iter().any(|&k| k > 0.0));
     let mut out = Vec::new();
     let mut q = world.query::<(
         Entity,
@@ -73,6 +84,10 @@ pub fn totals(world: &mut World) -> Vec<MaterialTotals> {
                 }
                 t.kinetic = sum_by(n, |i| 0.5 * p.mass[i] * p.v[i].length_squared());
                 t.potential = sum_by(n, |i| -p.mass[i] * g.dot(p.x[i]));
+                if solids_exchange_heat {
+                    let cv = mat.specific_heat;
+                    t.thermal = sum_by(n, |i| p.mass[i] * cv * p.temp[i]);
+                }
             }
             if let Some(probe) = probe {
                 t.stored = (probe.0)(world, e).unwrap_or(0.0);
