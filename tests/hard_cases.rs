@@ -78,13 +78,17 @@ fn a_watched_run_stops_at_the_first_broken_invariant_and_keeps_the_state_before(
         let first = unwatched.invariants["pressure_clamped_first_step"]
             .as_u64()
             .unwrap();
-        assert_eq!(
-            watched.status,
-            format!(
-                "failed: invariant `pressure floor` broken after step {}: {} cell(s) clamped to the pressure floor in this step",
-                first + 1,
-                watched.invariants["pressure_clamped_cells"]
-            ),
+        let diagnosis = format!(
+            "failed: invariant `pressure floor` broken after step {}: {} cell(s) clamped to the pressure floor in this step; the first, cell [",
+            first + 1,
+            watched.invariants["pressure_clamped_cells"]
+        );
+        // the stop names the cell and the non-positive pressure step 5 asked for there
+        assert!(
+            watched.status.starts_with(&diagnosis)
+                && watched.status.contains("]: step 5 asked for P = -"),
+            "{}",
+            watched.status
         );
         assert_eq!(watched.steps, first + 1);
     } else {

@@ -153,8 +153,12 @@ impl InvariantWatch {
                 return Err(fail(
                     "pressure floor",
                     format!(
-                        "{} cell(s) clamped to the pressure floor in this step",
-                        c.cells - self.clamped_cells
+                        "{} cell(s) clamped to the pressure floor in this step{}",
+                        c.cells - self.clamped_cells,
+                        c.latest_cell.map_or(String::new(), |(cell, p)| format!(
+                            "; the first, cell {:?}: step 5 asked for P = {p:e} Pa",
+                            grid.cell_ijk(cell)
+                        ))
                     ),
                 ));
             }

@@ -189,6 +189,9 @@ pub struct PressureClamps {
     pub max_per_step: u64,
     /// First step with a clamp.
     pub first_step: Option<u64>,
+    /// The lowest-index cell clamped in the latest step with a clamp, and the pressure
+    /// P_eq + ΔP step 5 asked for there (Pa).
+    pub latest_cell: Option<(usize, f64)>,
 }
 
 /// The floor of the step-5 pressure (Pa).

@@ -348,6 +348,7 @@ pub fn pressure_increment(
         face: face.map(|f| [0, 1, 2].map(|d| &f[d][..])),
     };
     let clamped = std::sync::atomic::AtomicU64::new(0);
+    let first_clamped = std::sync::atomic::AtomicUsize::new(usize::MAX);
     par_rows(
         (&mut press[..], &mut del_press[..]),
         l.len(),
@@ -355,6 +356,7 @@ pub fn pressure_increment(
         MIN_LEN,
         &|off, (p, dp)| {
             let mut n_clamped = 0u64;
+            let mut first = usize::MAX;
             l.rows(off, p.len(), |start, j, k| {
                 let r = start - off;
                 let interior = l.interior_row(j, k);
@@ -376,12 +378,14 @@ pub fn pressure_increment(
                     if !(pc > PRESSURE_FLOOR) {
                         flag.raise();
                         n_clamped += 1;
+                        first = first.min(c);
                     }
                     p[r + i] = pc.max(PRESSURE_FLOOR);
                 }
             });
             if n_clamped > 0 {
                 clamped.fetch_add(n_clamped, std::sync::atomic::Ordering::Relaxed);
+                first_clamped.fetch_min(first, std::sync::atomic::Ordering::Relaxed);
             }
         },
     );
@@ -391,6 +395,8 @@ pub fn pressure_increment(
         clamps.steps += 1;
         clamps.max_per_step = clamps.max_per_step.max(n_clamped);
         clamps.first_step.get_or_insert(clock.step);
+        let c = first_clamped.into_inner();
+        clamps.latest_cell = Some((c, press_eq[c] + del_press[c]));
     }
     pressure_ghosts(&l, &bcs.0, press_eq, press, del_press);
     if cfg.artificial_viscosity > 0.0 {
