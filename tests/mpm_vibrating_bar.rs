@@ -57,7 +57,8 @@ fn vibrating_bar_converges_with_linear() {
 
 /// The `artificial_damping` effect: a_i gets −c·v_i, so the bar's mode obeys
 /// ü + c u̇ + ω²u = 0 and its kinetic energy after one period (all energy kinetic) is the
-/// undamped run's times exp(−cT). Without the effect the `damping` value must be ignored.
+/// undamped run's times exp(−cT). Without the effect a `damping` value is refused (it would be
+/// ignored).
 #[test]
 fn artificial_damping_decays_the_bar_at_the_modal_rate() {
     use mpmice_engine::components::Particles;
@@ -78,16 +79,17 @@ fn artificial_damping_decays_the_bar_at_the_modal_rate() {
     ignored.damping = 0.5;
     let mut damped = ignored.clone();
     damped.effects.push(Effect::ArtificialDamping);
-    let (k0, k_ignored, k_damped) = (kinetic(&plain), kinetic(&ignored), kinetic(&damped));
+    let refused = ignored.validate().expect_err("damping without its effect");
+    assert!(
+        refused.to_string().contains("damping")
+            && refused.to_string().contains("artificial_damping"),
+        "{refused}"
+    );
+    let (k0, k_damped) = (kinetic(&plain), kinetic(&damped));
     let expected = (-0.5 * plain.end_time).exp();
     eprintln!(
         "artificial damping c = 0.5/s: KE(T) ratio {:.4}, modal theory {expected:.4}",
         k_damped / k0
-    );
-    assert_eq!(
-        k0.to_bits(),
-        k_ignored.to_bits(),
-        "damping applied without the effect"
     );
     assert!(
         (k_damped / k0 - expected).abs() < 0.01,
