@@ -56,7 +56,7 @@ fn bad_values_exit_2_naming_the_field() {
             &["effects=[\"solid_mechanics\", \"fluid_flow\"]"],
             &["exchange.momentum", "`momentum_exchange` effect is off"],
         ),
-        // a 2D gas is unstable from CFL ≈ 0.57: the disk at rest stopped at step 8 on the
+        // a 2D gas went unstable at CFL 0.6 (sane at 0.55): the disk at rest stopped at step 8 on the
         // solid energy budget at 0.9, a gas with a 10 % pressure bump at the pressure floor
         (
             "steel-disk-in-air",

@@ -74,8 +74,8 @@ impl Scene {
                 "cfl".into(),
                 format!(
                     "must be in (0, {max}] in a {}D scene with fluids (the time step takes the \
-                     fastest axis, and the explicit pressure step is unstable in 2D above about \
-                     0.57, in 3D above about 0.47), got {}",
+                     fastest axis, and the explicit pressure step went unstable at 0.6 in 2D and \
+                     0.5 in 3D), got {}",
                     self.dimension, self.cfl
                 ),
             );

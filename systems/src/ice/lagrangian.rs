@@ -40,7 +40,7 @@ use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
-use super::pressure::{central_face_pressures, face_pressures};
+use super::pressure::{central_face_pressures, face_pressures, upwind_flux};
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use crate::eos::FluidEos;
 use crate::eos::MaterialEos;
@@ -603,8 +603,8 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 for m in 0..nm {
                     let th = tc.vol_frac[m][ti];
                     let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
-                    u_hi += upwind_theta(f_hi[ti], th, th_hi[ti]);
-                    u_lo += upwind_theta(f_lo[ti], th_lo[ti], th);
+                    u_hi += upwind_flux(f_hi[ti], th, th_hi[ti]);
+                    u_lo += upwind_flux(f_lo[ti], th_lo[ti], th);
                 }
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
                 div += area[d] * (u_hi - u_lo);
@@ -769,14 +769,6 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         }
         t_start += n_t;
     }
-}
-
-/// θ_up f for a face velocity `f` between cells with volume fractions `theta_lo` and
-/// `theta_hi` (f ≥ 0: flow to the upper cell, whose donor is the lower one); the values of
-/// [`super::pressure::upwind`].
-#[inline(always)]
-fn upwind_theta(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
-    if f >= 0.0 { theta_lo * f } else { theta_hi * f }
 }
 
 /// The cell arrays of every material over one tile of a row, as slices of the tile's length

@@ -296,11 +296,13 @@ fn ideal_gas_piece<const N: usize>(
 /// upwind cell, for a face velocity or Courant number `f` (≥ 0: flow to `hi`).
 #[inline(always)]
 pub fn upwind(f: f64, theta: &[f64], lo: usize, hi: usize) -> f64 {
-    if f >= 0.0 {
-        theta[lo] * f
-    } else {
-        theta[hi] * f
-    }
+    upwind_flux(f, theta[lo], theta[hi])
+}
+
+/// [`upwind`] from the two cells' θ values: `theta_lo` if f ≥ 0, else `theta_hi`, times f.
+#[inline(always)]
+pub fn upwind_flux(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
+    if f >= 0.0 { theta_lo * f } else { theta_hi * f }
 }
 
 /// Step 5: ΔP = −Σ_m (net outflow of θ_m through the faces)/Σθκ on interior cells, with

@@ -166,7 +166,7 @@ mod tests {
     /// Near F = I the energy is the linear-elastic ½λ tr(ε)² + μ ε:ε (λ = K − ⅔μ) of the
     /// small strain ε = sym H, to O(|H|³) plus the round-off of the cancelled first-order
     /// terms, ~1e-16 μ |H|. The form in F itself had a round-off floor of ~1e-16 μ whatever
-    /// |H| (at |H| = 1e-12 it gave ψ ~ 1e-6 μ ... 1e-5 μ instead of ~1e-24 μ).
+    /// |H| (it failed this already at |H| = 1e-6, off by 4e-5 relative).
     #[test]
     fn energy_is_quadratic_in_small_strains_to_round_off() {
         let (bulk, shear) = (117e9, 43.8e9);
