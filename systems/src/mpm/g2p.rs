@@ -23,9 +23,10 @@
 //! (finite x and v, J above [`super::sanity::J_FLOOR`], inside the grid, inside its
 //! material's support) and sums the solid's energy for the energy budget (see
 //! [`super::sanity`]): per chunk of particles into preallocated slots, combined in chunk
-//! order, so the sums are bitwise independent of the thread count. The health check is a flag
-//! per particle AND-ed over the chunk (no branch per particle); only a chunk whose flag is
-//! down is scanned again to name its first offending particle and why. The first offending
+//! order, so the sums are bitwise independent of the thread count. The health check keeps a
+//! chunk's running extremes (the box of its positions, its smallest J, a sum that turns NaN
+//! at the first non-finite value: no branch per particle); only a chunk outside the limits
+//! is scanned again to name its first offending particle and why. The first offending
 //! particle (lowest index, so the report is deterministic) is recorded in `RunStatus`.
 
 use super::sanity::{self, ChunkHealth, Sick};
@@ -465,9 +466,9 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
     let acc = &ctx.nodes.acc[..n_nodes];
     let vel_new = &ctx.nodes.vel_new[..n_nodes];
     let mut out = ChunkHealth::default();
-    // AND of every particle's health; only a chunk with a sick particle is scanned again to
+    // The chunk's running extremes; only a chunk with a sick particle is scanned again to
     // name the first one (no per-particle branch).
-    let mut all_healthy = true;
+    let mut extent = ChunkExtent::<D>::new();
     let rows = x
         .iter_mut()
         .zip(v.iter_mut())
@@ -573,12 +574,56 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         let displacement = DVec3::from_array(v_p) * dt;
         out.energy::<D>(*mp, vp, psi, ctx.gravity, displacement);
         out.volume_ratio(j);
-        all_healthy &= is_healthy::<D>(&xk, vp, j, &ctx.bounds);
+        extent.add(&xk, vp, j);
     }
-    if !all_healthy {
+    if !extent.healthy(out.min_j, &ctx.bounds) {
         out.sick = first_sick::<D>(c * CHUNK, x, v, f, &ctx.bounds);
     }
     out
+}
+
+/// The health check of a chunk as running extremes, a few min/max and multiply-adds per
+/// particle instead of a flag: the box its moved positions span, and z = Σ_p (J_p·0 +
+/// Σ_d (x_d·0 + v_d·0)), which stays ±0 while every value is finite and is NaN once one is
+/// ±∞ or NaN (y·0 is NaN exactly then). With the chunk's smallest J it decides what
+/// [`is_healthy`] of every particle would: the chunk passes iff each of its particles does.
+struct ChunkExtent<const D: usize> {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    non_finite: f64,
+}
+
+impl<const D: usize> ChunkExtent<D> {
+    fn new() -> Self {
+        Self {
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+            non_finite: 0.0,
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, x: &DVec3, v: &DVec3, j: f64) {
+        let mut z = j * 0.0;
+        for d in 0..D {
+            z += x[d] * 0.0 + v[d] * 0.0;
+            // (a NaN keeps the old extreme; z records it)
+            self.lo[d] = if x[d] < self.lo[d] { x[d] } else { self.lo[d] };
+            self.hi[d] = if x[d] > self.hi[d] { x[d] } else { self.hi[d] };
+        }
+        self.non_finite += z;
+    }
+
+    /// Every particle finite, J ≥ [`sanity::J_FLOOR`] (`min_j`: the chunk's smallest, NaN
+    /// ignored) and inside the grid?
+    fn healthy(&self, min_j: f64, bounds: &[DVec3; 2]) -> bool {
+        let mut ok = (self.non_finite == 0.0) & (min_j >= sanity::J_FLOOR);
+        let [lower, upper] = bounds;
+        for (d, (lo, hi)) in self.lo.iter().zip(&self.hi).enumerate().take(D) {
+            ok &= (*lo >= lower[d]) & (*hi < upper[d]);
+        }
+        ok
+    }
 }
 
 /// Does a particle at `x` with velocity `v` and volume ratio `j` pass the health check
@@ -643,8 +688,18 @@ mod tests {
         let mut f = vec![DMat3::IDENTITY; n];
         let first = 3 * CHUNK;
         let sick = |x: &[DVec3], v: &[DVec3], f: &[DMat3]| first_sick::<2>(first, x, v, f, &bounds);
+        // the per-particle flag and the chunk's extremes agree
         let flagged = |x: &[DVec3], v: &[DVec3], f: &[DMat3]| {
-            (0..n).any(|k| !is_healthy::<2>(&x[k], &v[k], det::<2>(&f[k]), &bounds))
+            let any = (0..n).any(|k| !is_healthy::<2>(&x[k], &v[k], det::<2>(&f[k]), &bounds));
+            let mut extent = ChunkExtent::<2>::new();
+            let mut min_j = f64::INFINITY;
+            for k in 0..n {
+                let j = det::<2>(&f[k]);
+                min_j = min_j.min(j);
+                extent.add(&x[k], &v[k], j);
+            }
+            assert_eq!(any, !extent.healthy(min_j, &bounds));
+            any
         };
         assert_eq!(sick(&x, &v, &f), None);
         assert!(!flagged(&x, &v, &f));
@@ -652,6 +707,7 @@ mod tests {
         // (inverted): each time the lowest index is named with its own diagnosis
         x[650].y = 1.06;
         assert_eq!(sick(&x, &v, &f), Some((first + 650, Sick::LeftGrid)));
+        assert!(flagged(&x, &v, &f));
         f[400].x_axis.x = 0.005;
         assert_eq!(sick(&x, &v, &f), Some((first + 400, Sick::Compressed)));
         v[520].x = f64::NAN;
@@ -659,6 +715,7 @@ mod tests {
         assert_eq!(sick(&x, &v, &f), Some((first + 400, Sick::Compressed)));
         f[400] = DMat3::IDENTITY;
         assert_eq!(sick(&x, &v, &f), Some((first + 520, Sick::NonFinite)));
+        assert!(flagged(&x, &v, &f));
         v[520].x = 0.0;
         assert_eq!(sick(&x, &v, &f), Some((first + 610, Sick::Inverted)));
         assert!(flagged(&x, &v, &f));
@@ -667,7 +724,17 @@ mod tests {
         x[650].y = 0.5;
         x[3].x = -0.05;
         assert_eq!(sick(&x, &v, &f), None);
+        assert!(!flagged(&x, &v, &f));
         x[3].x = 1.05;
         assert_eq!(sick(&x, &v, &f), Some((first + 3, Sick::LeftGrid)));
+        assert!(flagged(&x, &v, &f));
+        // an infinite velocity, and a J of +∞, are non-finite: the chunk sum turns NaN
+        x[3].x = 0.5;
+        v[7].y = f64::INFINITY;
+        assert_eq!(sick(&x, &v, &f), Some((first + 7, Sick::NonFinite)));
+        assert!(flagged(&x, &v, &f));
+        v[7].y = 0.0;
+        f[9].x_axis.x = f64::INFINITY;
+        assert!(flagged(&x, &v, &f));
     }
 }

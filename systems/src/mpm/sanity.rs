@@ -75,6 +75,9 @@ pub const ENERGY_TOLERANCE: f64 = 0.05;
 /// judge. 1e-9 of steel's c is 5e-6 m/s.
 pub const ROUND_OFF_SPEED_FRACTION: f64 = 1e-9;
 
+/// "No particle" in a chunk's record of its first unsupported particle.
+pub const NO_PARTICLE: usize = usize::MAX;
+
 /// Why a particle failed the health check of step 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Sick {
@@ -101,11 +104,11 @@ pub struct ChunkHealth {
     pub gravity_work: f64,
     /// Smallest J.
     pub min_j: f64,
-    /// Largest own-mass fraction of the support, as (own mass, stencil mass), and its
-    /// particle (compared without dividing: a/b > c/d ⇔ a d > c b for positive b, d).
-    pub max_own: (f64, f64, usize),
-    /// First particle above [`SUPPORT_OWN_FRACTION`].
-    pub unsupported: Option<usize>,
+    /// Largest own-mass fraction of the support, m_p / Σ_{i ∈ stencil} m_i.
+    pub max_own: f64,
+    /// First particle above [`SUPPORT_OWN_FRACTION`] ([`NO_PARTICLE`]: none) and its
+    /// own-mass fraction (kept without a branch per particle, see [`Self::support`]).
+    pub unsupported: (usize, f64),
     /// First particle failing the other checks.
     pub sick: Option<(usize, Sick)>,
 }
@@ -117,8 +120,8 @@ impl Default for ChunkHealth {
             strain: 0.0,
             gravity_work: 0.0,
             min_j: f64::INFINITY,
-            max_own: (0.0, 1.0, 0),
-            unsupported: None,
+            max_own: 0.0,
+            unsupported: (NO_PARTICLE, 0.0),
             sick: None,
         }
     }
@@ -141,20 +144,23 @@ impl ChunkHealth {
         self.gravity_work += m * work;
     }
 
-    /// Record particle `i` of mass `own` whose stencil nodes carry `stencil` (kg).
+    /// Record particle `i` of mass `own` whose stencil nodes carry `stencil` (kg). Selects,
+    /// not branches: the chunk's first unsupported particle is kept by a conditional move.
     #[inline(always)]
     pub fn support(&mut self, i: usize, own: f64, stencil: f64) {
-        if own * self.max_own.1 > self.max_own.0 * stencil {
-            self.max_own = (own, stencil, i);
-        }
-        if own > SUPPORT_OWN_FRACTION * stencil && self.unsupported.is_none() {
-            self.unsupported = Some(i);
-        }
+        let fraction = own / stencil;
+        self.max_own = self.max_own.max(fraction);
+        let first = (own > SUPPORT_OWN_FRACTION * stencil) & (self.unsupported.0 == NO_PARTICLE);
+        self.unsupported = if first {
+            (i, fraction)
+        } else {
+            self.unsupported
+        };
     }
 
-    /// The largest own-mass fraction.
-    pub fn max_own_fraction(&self) -> f64 {
-        self.max_own.0 / self.max_own.1
+    /// The first unsupported particle and its own-mass fraction.
+    pub fn first_unsupported(&self) -> Option<(usize, f64)> {
+        (self.unsupported.0 != NO_PARTICLE).then_some(self.unsupported)
     }
 
     /// Record a particle's J.
@@ -186,45 +192,26 @@ impl SolidHealth {
             t.strain += c.strain;
             t.gravity_work += c.gravity_work;
             t.min_j = t.min_j.min(c.min_j);
-            if c.max_own.0 * t.max_own.1 > t.max_own.0 * c.max_own.1 {
-                t.max_own = c.max_own;
+            t.max_own = t.max_own.max(c.max_own);
+            if t.unsupported.0 == NO_PARTICLE {
+                t.unsupported = c.unsupported;
             }
-            t.unsupported = t.unsupported.or(c.unsupported);
             t.sick = t.sick.or(c.sick);
         }
         let armed = *self
             .support_armed
-            .get_or_insert(t.max_own_fraction() <= SUPPORT_OWN_FRACTION);
+            .get_or_insert(t.max_own <= SUPPORT_OWN_FRACTION);
         let unsupported = t
-            .unsupported
+            .first_unsupported()
             .filter(|_| armed)
-            .map(|i| (i, Sick::Unsupported(t.max_own_fraction())));
+            .map(|(i, fraction)| (i, Sick::Unsupported(fraction)));
         // the lowest index of the two kinds (deterministic)
         let first = match (t.sick, unsupported) {
             (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
             (a, b) => a.or(b),
         };
-        // report the fraction of the particle named, not of the worst one
-        let first = first.map(|(i, why)| match why {
-            Sick::Unsupported(_) => (i, Sick::Unsupported(self.own_fraction_of(i, &t))),
-            w => (i, w),
-        });
         self.total = t;
         first
-    }
-
-    fn own_fraction_of(&self, i: usize, t: &ChunkHealth) -> f64 {
-        if t.max_own.2 == i {
-            t.max_own_fraction()
-        } else {
-            // the first unsupported particle is above the threshold, the worst may be later
-            let c = &self.chunks[i / super::g2p::CHUNK];
-            if c.max_own.2 == i {
-                c.max_own_fraction()
-            } else {
-                SUPPORT_OWN_FRACTION
-            }
-        }
     }
 }
 
@@ -429,7 +416,7 @@ pub fn check_solid_sanity(world: &mut World) {
     for (e, p, scratch) in q.iter(world) {
         let t = &scratch.health.total;
         min_j = min_j.min(t.min_j);
-        max_own = max_own.max(t.max_own_fraction());
+        max_own = max_own.max(t.max_own);
         if !checked {
             continue;
         }
