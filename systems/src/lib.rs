@@ -15,7 +15,8 @@
 //! * [`coupling`]: the MPM–ICE coupling (node ↔ cell ↔ particle transfers of steps 1, 7, 8
 //!   and 10; the equilibration's EOS table of fluids and solids).
 //! * [`core`]: time step and clock.
-//! * [`setup`]: building a simulation from a scene.
+//! * [`setup`]: building a simulation from a scene; [`seeding`]: what a solid's regions fill
+//!   of a particle-lattice sub-cell (centre rule or clipped).
 #![warn(missing_docs)]
 
 pub mod core;
@@ -26,4 +27,5 @@ pub mod law_params;
 pub mod models;
 pub mod mpm;
 pub mod pointwise_stress;
+pub mod seeding;
 pub mod setup;

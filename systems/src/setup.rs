@@ -196,7 +196,9 @@ fn spawn_solid(
 /// region of the material contains them (the first such region sets their initial state). A
 /// region's `volume_fraction` θ_r is the share of the lattice volume its particles fill,
 /// V_p = θ_r V/ppc^D (1: a dense solid; below 1 a dilute solid mixed with fluids in every
-/// cell, as in the uniform exchange boxes).
+/// cell, as in the uniform exchange boxes). With `fill = "clipped"` a sub-cell that a region
+/// boundary cuts gets the volume of its overlap with the regions, at the overlap's centroid
+/// ([`crate::seeding`]).
 pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles, SceneError> {
     let spec = &scene.materials[i];
     let dim = grid.dim;
@@ -258,6 +260,10 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
     let vol = grid.cell_volume() / per_cell as f64;
     let mut p = Particles::default();
     let cells = grid.cells;
+    let mut half = DVec3::ZERO;
+    for d in 0..dim {
+        half[d] = 0.5 * grid.dx[d] / n as f64;
+    }
     for k in 0..cells[2] {
         for jj in 0..cells[1] {
             for ii in 0..cells[0] {
@@ -275,13 +281,18 @@ pub fn seed_particles(scene: &Scene, i: usize, grid: &Grid) -> Result<Particles,
                             x[d] = grid.lower[d] + 0.5 * grid.dx[d];
                         }
                     }
-                    if let Some(r) = spec.regions.iter().find(|r| r.shape.contains(x, dim)) {
+                    if let Some(f) =
+                        crate::seeding::sub_cell_fill(&spec.regions, x, half, dim, spec.fill)
+                    {
+                        let r = &spec.regions[f.region];
+                        let x = f.position;
                         let mut v = DVec3::from_array(r.velocity);
                         if let Some(prof) = &r.velocity_profile {
                             v += prof.at(x);
                         }
-                        // a dilute solid (θ_r < 1) fills θ_r of its lattice volume
-                        let vp = r.volume_fraction * vol;
+                        // a dilute solid (θ_r < 1) fills θ_r of its lattice volume; a cut
+                        // sub-cell (clipped rule) its sampled share
+                        let vp = f.share * vol;
                         p.push(x, v, spec.density * vp, vp, r.temperature);
                     }
                 }

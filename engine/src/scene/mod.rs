@@ -283,8 +283,36 @@ pub struct MaterialSpec {
     /// Particles per cell along each active axis (solids).
     #[serde(default = "two_usize")]
     pub particles_per_cell: usize,
+    /// How a solid's particles fill a lattice sub-cell that a region boundary cuts
+    /// (`fill = "centre"` or `"clipped"`; solids only).
+    #[serde(default, skip_serializing_if = "Fill::is_centre")]
+    pub fill: Fill,
     /// Regions the material initially occupies, with their initial state.
     pub regions: Vec<Region>,
+}
+
+/// How a solid's particle lattice represents a region boundary that cuts a sub-cell (the
+/// box of side Δx/`particles_per_cell` around a lattice point, one particle each).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Fill {
+    /// The reference implementation's rule: a particle where the sub-cell's centre is inside a
+    /// region, with the whole sub-cell's volume. The body is a staircase of sub-cells; its
+    /// volume is exact only for boundaries on the lattice.
+    #[default]
+    Centre,
+    /// A particle wherever a region overlaps the sub-cell, with the volume (and mass) of the
+    /// overlap, at the overlap's centroid: the body's volume, mass and first moment are the
+    /// region's, to the sampling error of the overlap. Sub-cells no boundary cuts are
+    /// seeded exactly as by `centre`.
+    Clipped,
+}
+
+impl Fill {
+    /// The default (`centre`).
+    pub fn is_centre(&self) -> bool {
+        *self == Fill::Centre
+    }
 }
 
 /// A material law, selected by name: a solid's constitutive model (`model`) or a fluid's

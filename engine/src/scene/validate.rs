@@ -241,6 +241,13 @@ impl Scene {
                     );
                 }
             }
+            if m.model.is_none() && !m.fill.is_centre() {
+                bad(
+                    f("fill"),
+                    "only a solid's particles have a fill rule; a fluid's θ follows the solids"
+                        .into(),
+                );
+            }
             if m.eos.is_some() && !has(Effect::FluidFlow) {
                 bad(
                     "effects".into(),
@@ -614,6 +621,7 @@ mod tests {
             eos: Some(crate::scene::LawSpec::new("ideal_gas", toml::Table::new())),
             viscosity: 0.0,
             particles_per_cell: 2,
+            fill: Default::default(),
             regions: Vec::new(),
         });
         let need = 8.0 * 102.0 * 102.0 * (FLUID_F64_PER_CELL + SHARED_F64_PER_CELL);

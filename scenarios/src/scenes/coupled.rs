@@ -5,7 +5,7 @@
 use super::ice::{P_ATM, ideal_gas, region};
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, ExchangeSpec, FaceBc, HeatSourceSpec, MaterialSpec, Scene, Shape,
+    BoundarySpec, Domain, ExchangeSpec, FaceBc, Fill, HeatSourceSpec, MaterialSpec, Scene, Shape,
     ShapeFunction,
 };
 use mpmice_systems::models::neo_hookean::NeoHookeanParams;
@@ -47,6 +47,7 @@ pub fn steel(regions: Vec<mpmice_engine::scene::Region>) -> MaterialSpec {
         eos: None,
         viscosity: 0.0,
         particles_per_cell: 2,
+        fill: Default::default(),
         regions,
     }
 }
@@ -116,11 +117,15 @@ pub fn cylinder() -> Scene {
     s.reference_pressure = P_ATM;
     let centre = [0.0; 3];
     let (gamma, cv, _) = AIR;
-    let steel = steel(vec![region(Shape::Annulus {
+    let mut steel = steel(vec![region(Shape::Annulus {
         center: centre,
         inner_radius: r_i,
         outer_radius: r_o,
     })]);
+    // the particles carry the annulus' exact area, the bore's cut sub-cells as clipped
+    // particles (the reference's centre rule gives a staircase bore that the gas loads
+    // through its steps)
+    steel.fill = Fill::Clipped;
     let mut outside = region(Shape::Sphere {
         center: centre,
         radius: r_o,

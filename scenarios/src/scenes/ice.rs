@@ -34,6 +34,7 @@ pub fn ideal_gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> Mater
         eos: Some(IdealGasParams { gamma }.spec()),
         viscosity: 0.0,
         particles_per_cell: 2,
+        fill: Default::default(),
         regions,
     }
 }

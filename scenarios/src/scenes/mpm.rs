@@ -6,8 +6,8 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, FaceBc, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene, Shape,
-    ShapeFunction, VelocityProfile,
+    BoundarySpec, Domain, FaceBc, Fill, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene,
+    Shape, ShapeFunction, VelocityProfile,
 };
 use mpmice_systems::models::linear_elastic::LinearElasticParams;
 use mpmice_systems::models::neo_hookean::NeoHookeanParams;
@@ -41,6 +41,7 @@ fn solid(name: &str, density: f64, model: LawSpec, regions: Vec<Region>) -> Mate
         eos: None,
         viscosity: 0.0,
         particles_per_cell: 2,
+        fill: Default::default(),
         regions,
     }
 }
@@ -353,6 +354,8 @@ pub fn cylinder_mpm() -> Scene {
         .spec(),
         vec![annulus],
     ));
+    // the particle layout of the coupled `cylinder`: the annulus' exact area (clipped fill)
+    s.materials[0].fill = Fill::Clipped;
     s.loads.push(LoadSpec::Pressure {
         material: 0,
         center: [0.0; 3],

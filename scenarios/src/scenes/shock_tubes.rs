@@ -58,6 +58,7 @@ fn gas(name: &str, gamma: f64, cv: f64, regions: Vec<Region>) -> MaterialSpec {
         eos: Some(IdealGasParams { gamma }.spec()),
         viscosity: 0.0,
         particles_per_cell: 2,
+        fill: Default::default(),
         regions,
     }
 }

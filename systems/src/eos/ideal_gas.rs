@@ -62,6 +62,7 @@ mod tests {
             eos: Some(eos),
             viscosity: 0.0,
             particles_per_cell: 2,
+            fill: Default::default(),
             regions: Vec::new(),
         }
     }

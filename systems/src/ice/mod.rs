@@ -545,12 +545,16 @@ fn hydrostatic_balance(
 /// (`particles_per_cell`^D points, the finest of the solids) and the solids' regions. A
 /// fluid's initial volume fraction in a cell is the mean over those points of its painted θ
 /// times what the solids leave of the point (1 − Σ θ_r of the solid regions seeding it: 0
-/// under a dense solid), so that with the solids' θ = Σ_p V_p/V the cell is exactly full
-/// (Σθ = 1) at the start.
+/// under a dense solid); in a sub-cell whose particle a solid clips (`fill = "clipped"`, see
+/// [`crate::seeding`]) the mean runs over that sub-cell's samples instead of its centre. So
+/// with the solids' θ = Σ_p V_p/V the cell is exactly full (Σθ = 1) at the start.
 struct SolidShare<'a> {
     per_axis: usize,
-    /// Every solid's regions (the first one containing a point seeds it).
-    solids: Vec<&'a [mpmice_engine::scene::Region]>,
+    /// Every solid's regions (the first one containing a point seeds it) and fill rule.
+    solids: Vec<(
+        &'a [mpmice_engine::scene::Region],
+        mpmice_engine::scene::Fill,
+    )>,
 }
 
 impl<'a> SolidShare<'a> {
@@ -570,7 +574,7 @@ impl<'a> SolidShare<'a> {
                 .max()
                 .unwrap_or(1)
                 .max(1),
-            solids: solids.iter().map(|m| &m.regions[..]).collect(),
+            solids: solids.iter().map(|m| (&m.regions[..], m.fill)).collect(),
         })
     }
 
@@ -597,12 +601,50 @@ impl<'a> SolidShare<'a> {
                 x[d] = grid.lower[d]
                     + ((ijk[d] - 1) as f64 + (a as f64 + 0.5) / n as f64) * grid.dx[d];
             }
+            let half = grid.dx * (0.5 / n as f64);
+            // the solids whose particle in this sub-cell is clipped
+            let mut clipped = [false; MAX_MATERIALS];
+            for (k, (regions, rule)) in self.solids.iter().enumerate() {
+                clipped[k] = crate::seeding::clips(regions, *rule, x, half, grid.dim);
+            }
+            if clipped.iter().any(|c| *c) {
+                // the fluid fills what the solids' samples leave (the samples of
+                // `seeding::sub_cell_fill`)
+                let mut part = 0.0;
+                let mut m = 0usize;
+                for y in crate::seeding::samples(x, half, grid.dim) {
+                    m += 1;
+                    let solid: f64 = self
+                        .solids
+                        .iter()
+                        .zip(&clipped)
+                        .map(|((regions, _), c)| {
+                            crate::seeding::solid_share_at(
+                                regions,
+                                if *c { y } else { x },
+                                grid.dim,
+                            )
+                        })
+                        .sum();
+                    if solid >= 1.0 {
+                        continue;
+                    }
+                    if let Some(th) = theta_at(y) {
+                        let th = if solid > 0.0 { th * (1.0 - solid) } else { th };
+                        part += th;
+                        if th > 0.0 && state_at.is_none() {
+                            state_at = Some(y);
+                        }
+                    }
+                }
+                sum += part / m as f64;
+                continue;
+            }
             // the solids' share of the point: θ_r of the region seeding it (1: dense)
             let solid: f64 = self
                 .solids
                 .iter()
-                .filter_map(|regions| regions.iter().find(|r| r.shape.contains(x, grid.dim)))
-                .map(|r| r.volume_fraction)
+                .map(|(regions, _)| crate::seeding::solid_share_at(regions, x, grid.dim))
                 .sum();
             if solid >= 1.0 {
                 continue;
