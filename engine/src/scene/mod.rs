@@ -304,7 +304,8 @@ pub enum Fill {
     /// A particle wherever a region overlaps the sub-cell, with the volume (and mass) of the
     /// overlap, at the overlap's centroid: the body's volume, mass and first moment are the
     /// region's, to the sampling error of the overlap. Sub-cells no boundary cuts are
-    /// seeded exactly as by `centre`.
+    /// seeded exactly as by `centre`. Meant for uGIMP: with linear shape functions the
+    /// thinnest particles of a pressure-loaded boundary drift (measured on `cylinder`).
     Clipped,
 }
 

@@ -6,8 +6,8 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, FaceBc, Fill, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene,
-    Shape, ShapeFunction, VelocityProfile,
+    BoundarySpec, Domain, FaceBc, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene, Shape,
+    ShapeFunction, VelocityProfile,
 };
 use mpmice_systems::models::linear_elastic::LinearElasticParams;
 use mpmice_systems::models::neo_hookean::NeoHookeanParams;
@@ -354,8 +354,6 @@ pub fn cylinder_mpm() -> Scene {
         .spec(),
         vec![annulus],
     ));
-    // the particle layout of the coupled `cylinder`: the annulus' exact area (clipped fill)
-    s.materials[0].fill = Fill::Clipped;
     s.loads.push(LoadSpec::Pressure {
         material: 0,
         center: [0.0; 3],
