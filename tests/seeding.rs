@@ -166,3 +166,35 @@ fn only_a_solid_takes_a_fill_rule() {
     assert!(Scene::from_toml(&toml).is_ok());
     assert!(Scene::from_toml(&toml.replace("fill = \"clipped\"", "fill = \"exact\"")).is_err());
 }
+
+#[test]
+fn a_sphere_seeded_clipped_in_3d_has_its_exact_volume_and_fills_its_cells() {
+    // steel-disk-in-air as a sphere in a 12³ box (8³ samples per cut sub-cell)
+    let mut s = scene(
+        "steel-disk-in-air",
+        &[
+            "dimension=3",
+            "resolution=12",
+            "domain.upper=[1.0, 1.0, 1.0]",
+            "end_time=2e-4",
+        ],
+    );
+    let radius = match &s.materials[0].regions[0].shape {
+        mpmice_engine::scene::Shape::Sphere { radius, .. } => *radius,
+        other => panic!("a sphere, got {other:?}"),
+    };
+    // centred on the z = 0 symmetry face: the domain holds half of it
+    let volume = 2.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let v0: f64 = seeded(s.clone(), Fill::Centre).vol.iter().sum();
+    let v1: f64 = seeded(s.clone(), Fill::Clipped).vol.iter().sum();
+    eprintln!(
+        "sphere: volume error centre {:.2e}, clipped {:.2e}",
+        v0 / volume - 1.0,
+        v1 / volume - 1.0
+    );
+    // measured: centre rule +3.6e-2
+    assert!((v0 / volume - 1.0).abs() > 1e-3);
+    assert!((v1 / volume - 1.0).abs() < 1e-3);
+    s.materials[0].fill = Fill::Clipped;
+    assert!(build(&s, 1).is_ok());
+}
