@@ -41,6 +41,7 @@ fn solid(name: &str, density: f64, model: LawSpec, regions: Vec<Region>) -> Mate
         eos: None,
         viscosity: 0.0,
         particles_per_cell: 2,
+        fill: Default::default(),
         regions,
     }
 }
