@@ -55,13 +55,14 @@ fn cylinder_matches_lame_at_24_cells_and_stays_within_2x_of_its_mpm_twin() {
 }
 
 /// Issue #8: E_Σ below the reference implementation's at 24 and 48 cells (0.0476, 0.0240).
-/// The clipped bore does it (measured 0.0322 and 0.0161); the reference's own centre rule
-/// gives 0.04727 and 0.02406, at the reference's value.
+/// The clipped bore (`fill = "clipped"`) does it (measured 0.0322 and 0.0161); the scene's
+/// default, validation.md §1.4's centre rule (the reference's), gives 0.04727 and 0.02406,
+/// at the reference's value.
 #[test]
 fn the_clipped_cylinder_is_below_the_reference_stress_error_at_24_and_48_cells() {
     for (n, reference) in [(24, 0.0476), (48, 0.0240)] {
         let res = format!("resolution={n}");
-        let clipped = run("cylinder", &[&res]);
+        let clipped = run("cylinder", &[&res, "materials.0.fill=clipped"]);
         assert_eq!(
             clipped.metrics["quasi_static"],
             serde_json::Value::Bool(true)
@@ -69,7 +70,7 @@ fn the_clipped_cylinder_is_below_the_reference_stress_error_at_24_and_48_cells()
         let e = clipped.metric("stress_error");
         assert!(e < reference, "E_Σ({n}) = {e}, reference {reference}");
         if n == 24 {
-            let centre = run("cylinder", &[&res, "materials.0.fill=centre"]);
+            let centre = run("cylinder", &[&res]);
             let e0 = centre.metric("stress_error");
             assert!(e < 0.8 * e0, "clipped {e} against the centre rule's {e0}");
         }

@@ -70,17 +70,9 @@ fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
 
     // Linear shapes: E_Σ was 0.86 ("ok") when light nodes got no internal force; with the
     // force on the raised mass it is 0.0447 (uGIMP 0.0473), within its budget.
-    // The centre-rule lattice (`fill = "centre"`): with the scene's clipped bore, linear
-    // shapes let the thinnest bore particles drift (a 6 %-of-a-sub-cell particle's error
-    // grows from 0.36 to 1.6 over the last 4 ms; E_Σ changes by 1.4 % over the closing
-    // 0.5 ms at 24 cells, 2.0 % at 48), which the quasi-static check below reports.
     let linear = run(
         &scene("cylinder"),
-        &[
-            "resolution=24",
-            "shape_function=linear",
-            "materials.0.fill=centre",
-        ],
+        &["resolution=24", "shape_function=linear"],
     );
     assert!(linear.ok(), "{}", linear.status);
     assert!(budget(&linear)["max_excess"].as_f64().unwrap() < 0.2 * ENERGY_TOLERANCE);

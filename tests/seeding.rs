@@ -161,7 +161,7 @@ fn only_a_solid_takes_a_fill_rule() {
     let err = format!("{}", build(&s, 1).err().expect("refused"));
     assert!(err.contains("materials[1].fill"), "{err}");
     // and in a scene file
-    let toml = scene("cylinder", &[]).to_toml();
+    let toml = scene("cylinder", &["materials.0.fill=clipped"]).to_toml();
     assert!(toml.contains("fill = \"clipped\""), "{toml}");
     assert!(Scene::from_toml(&toml).is_ok());
     assert!(Scene::from_toml(&toml.replace("fill = \"clipped\"", "fill = \"exact\"")).is_err());

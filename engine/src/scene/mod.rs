@@ -305,7 +305,8 @@ pub enum Fill {
     /// overlap, at the overlap's centroid: the body's volume, mass and first moment are the
     /// region's, to the sampling error of the overlap. Sub-cells no boundary cuts are
     /// seeded exactly as by `centre`. Meant for uGIMP: with linear shape functions the
-    /// thinnest particles of a pressure-loaded boundary drift (measured on `cylinder`).
+    /// thinnest particles of a pressure-loaded boundary drift (measured on `cylinder`,
+    /// where uGIMP with this fill has 0.68× the stress error of `centre`: docs/README.md).
     Clipped,
 }
 

@@ -122,10 +122,10 @@ pub fn cylinder() -> Scene {
         inner_radius: r_i,
         outer_radius: r_o,
     })]);
-    // the particles carry the annulus' exact area, the bore's cut sub-cells as clipped
-    // particles (the reference's centre rule gives a staircase bore that the gas loads
-    // through its steps)
-    steel.fill = Fill::Clipped;
+    // validation.md §1.4's lattice (the reference's centre rule, the twin's layout);
+    // `--set materials.0.fill=clipped` gives the bore's cut sub-cells clipped particles of
+    // the annulus' exact area (E_Σ 0.68× at 24, 48 and 96 cells; docs/README.md)
+    steel.fill = Fill::Centre;
     let mut outside = region(Shape::Sphere {
         center: centre,
         radius: r_o,
