@@ -3,11 +3,23 @@
 //!
 //! Flux form on face-normal slabs: a face with Courant number f = u_f Δt/Δx moves the slab
 //! of depth |f|Δx out of its donor cell (the upwind one). Per interior cell
-//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face use the same flux value
-//! (computed once: x fluxes roll along the row, y/z fluxes are kept in a buffer for the next
-//! row/plane, and recomputed with the same arithmetic where a parallel piece starts), so the
-//! update telescopes exactly (mass, momentum and thermal energy M c_v T are moved, never
-//! created, by this step).
+//! Q^{n+1} = Q_L + Σ_d (F_{d−½} − F_{d+½}); both cells of a face use the same flux value,
+//! so the update telescopes exactly (mass, momentum and thermal energy M c_v T are moved,
+//! never created, by this step).
+//!
+//! Sweeps over memory: one pass packs the primitive quantities of every storage cell (one
+//! `[f64; Q]` stream); one pass, cut into pieces of whole x-rows, then sweeps each piece row
+//! by row. Ahead of a row's fluxes it forms the limited gradients (every axis) of the rows
+//! one lead ahead (the next row in 2D, the next plane's row in 3D) into a ring of two leads
+//! of rows, so each row's gradients are formed once, from the packed values still in cache,
+//! and no full-size gradient array exists. The x fluxes roll along the row (a cell's upper
+//! face is the next cell's lower face); the y (z) fluxes of a row's upper faces stay in one
+//! row (one plane) buffer, where the next row (plane) reads them as its lower faces. Where a
+//! piece starts (and at the first interior row of a plane, whose lower y faces are on the
+//! boundary) the lower-face fluxes are formed again, from the same values by the same
+//! arithmetic (gradients too: a ghost row's are those of the interior row across a periodic
+//! face, zero otherwise), so the two cells of every face see bitwise the same flux whatever
+//! the cut, and results do not depend on the thread count.
 //!
 //! * First order: donor-cell values, F_M = f M_D, F_q = f M_D q_D.
 //! * Second order (VanderHeyden–Kashiwa type, "compatible fluxes"): mass first, with the
@@ -34,11 +46,12 @@
 //! with p∞ ≠ 0 fills its cell, so its state after advection is ρ = M/V, T = T(ρ, e) with
 //! e = e(1/v, T) of the advected v, T (the equilibration of the next step takes ρ = M/V).
 
-use super::bc::{StateMut, fill_gradient_ghosts, fill_state_ghosts};
+use super::bc::{StateMut, fill_state_ghosts};
 use super::fields::{
-    AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout, NQ,
+    AdvectionPiece, AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout,
+    NQ,
 };
-use super::split::{PerRow, par_rows};
+use super::split::{PerRow, par_pieces, par_rows};
 use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -204,90 +217,227 @@ impl HalfStep<'_> {
     }
 }
 
-/// Limited gradients of all quantities on interior cells, all axes in one pass (second
-/// order only).
-fn gradients<const Q: usize>(l: &Layout, prim: &[[f64; Q]], grad: [&mut [[f64; Q]]; 3]) {
-    match l.dim {
-        1 => gradients_dim::<Q, 1>(l, prim, grad),
-        2 => gradients_dim::<Q, 2>(l, prim, grad),
-        _ => gradients_dim::<Q, 3>(l, prim, grad),
+/// Rows from a cell to its upper neighbour along the last active axis (the distance the
+/// gradients are formed ahead of the flux sweep): a z-plane in 3D, one row below.
+fn lead_rows(l: &Layout) -> usize {
+    if l.dim == 3 { l.dims[1] } else { 1 }
+}
+
+/// Rows in a piece's ring of gradients: the rows of two leads (the row of a cell and the one
+/// of its upper neighbour along every axis), one row in 1D.
+fn ring_rows(l: &Layout) -> usize {
+    if l.dim == 1 { 1 } else { 2 * lead_rows(l) }
+}
+
+/// Parallel pieces of the flux pass: at least [`MIN_LEN`] cells and 8 leads each (the
+/// first lead of a piece forms its gradients and lower-face fluxes again), at most
+/// [`ADVECTION_PIECES`].
+fn piece_count(l: &Layout) -> usize {
+    let rows = l.len() / l.row();
+    let per_piece = MIN_LEN.max(8 * lead_rows(l) * l.row());
+    (l.len() / per_piece).clamp(1, ADVECTION_PIECES).min(rows)
+}
+
+/// The work rows of every piece of the flux pass (`second`: with gradients).
+pub fn piece_work(l: &Layout, second: bool) -> Vec<AdvectionPiece> {
+    let row = NQ * l.row();
+    let ring = ring_rows(l);
+    let piece = AdvectionPiece {
+        grad: [0, 1, 2].map(|d| {
+            if second && d < l.dim {
+                vec![0.0; ring * row]
+            } else {
+                Vec::new()
+            }
+        }),
+        grad_row: vec![usize::MAX; ring],
+        flux_y: if l.dim >= 2 {
+            vec![0.0; row]
+        } else {
+            Vec::new()
+        },
+        flux_z: if l.dim == 3 {
+            vec![0.0; l.dims[1] * row]
+        } else {
+            Vec::new()
+        },
+    };
+    vec![piece; piece_count(l)]
+}
+
+/// Limited gradient of the packed quantities of a cell from its neighbours `qm`, `qp` along
+/// one axis (`inv_mc` = 1/M_c): the mass slope first, then the others with the weights
+/// M_face/M_c it gives the upper and lower faces.
+#[inline(always)]
+fn cell_gradient<const Q: usize>(
+    qm: &[f64; Q],
+    qc: &[f64; Q],
+    qp: &[f64; Q],
+    inv_mc: f64,
+) -> [f64; Q] {
+    let gm = limited_unit(qm[0], qc[0], qp[0]);
+    let a = 1.0 + 0.5 * gm * inv_mc;
+    let b = 1.0 - 0.5 * gm * inv_mc;
+    limited_all::<Q>(qm, qc, qp, 2.0 * a, -(2.0 * b), gm)
+}
+
+/// Limited gradients along `axes` of the interior cells of the interior row starting at
+/// `start` into `out[d]` (indexed by i): in tiles, 1/M_c of the tile's cells first (the
+/// divisions overlap), then the slopes along each axis with the cells, their neighbours and
+/// the slopes as zipped slices (no bounds checks).
+fn row_gradients<const Q: usize>(
+    l: &Layout,
+    prim: &[[f64; Q]],
+    start: usize,
+    axes: std::ops::Range<usize>,
+    out: &mut [&mut [[f64; Q]]; 3],
+) {
+    let range = l.interior_i();
+    let mut inv_m = [0.0; TILE];
+    let mut t0 = range.start;
+    while t0 < range.end {
+        let nt = TILE.min(range.end - t0);
+        let c0 = start + t0;
+        let qc_tile = &prim[c0..c0 + nt];
+        for (inv, qc) in inv_m.iter_mut().zip(qc_tile) {
+            *inv = 1.0 / qc[0];
+        }
+        for d in axes.clone() {
+            let s = l.stride[d];
+            let cells = qc_tile.iter().zip(&inv_m[..nt]);
+            let nbrs = prim[c0 - s..c0 - s + nt]
+                .iter()
+                .zip(&prim[c0 + s..c0 + s + nt]);
+            let g = &mut out[d][t0..t0 + nt];
+            for (g, ((qc, &inv_mc), (qm, qp))) in g.iter_mut().zip(cells.zip(nbrs)) {
+                *g = cell_gradient::<Q>(qm, qc, qp, inv_mc);
+            }
+        }
+        t0 += nt;
     }
 }
 
-/// [`gradients`] on a `DIM`-dimensional grid: per row, the cells and their neighbours along
-/// each axis as slices of the row's length (no bounds checks in the loop).
-fn gradients_dim<const Q: usize, const DIM: usize>(
-    l: &Layout,
-    prim: &[[f64; Q]],
-    grad: [&mut [[f64; Q]]; 3],
-) {
-    let [g0, g1, g2] = grad;
-    par_rows(
-        (g0, g1, g2),
-        l.len(),
-        l.row(),
-        MIN_LEN,
-        &|off, (o0, o1, o2)| {
-            let mut out: [&mut [[f64; Q]]; 3] = [o0, o1, o2];
-            let len = out[0].len();
-            l.rows(off, len, |start, j, k| {
-                if !l.interior_row(j, k) {
-                    return;
-                }
-                let range = l.interior_i();
-                let (a, n) = (start + range.start, range.len());
-                // tiles of the row: 1/M_c of the tile's cells (the divisions overlap), then
-                // the slopes along each axis, with the cells, their neighbours and the
-                // slopes as zipped slices (no bounds checks)
-                let mut inv_m = [0.0; TILE];
-                let mut t0 = 0;
-                while t0 < n {
-                    let nt = TILE.min(n - t0);
-                    let c0 = a + t0;
-                    let qc_tile = &prim[c0..c0 + nt];
-                    for (inv, qc) in inv_m.iter_mut().zip(qc_tile) {
-                        *inv = 1.0 / qc[0];
-                    }
-                    for (d, o) in out.iter_mut().enumerate().take(DIM) {
-                        let s = l.stride[d];
-                        let cells = qc_tile.iter().zip(&inv_m[..nt]);
-                        let nbrs = prim[c0 - s..c0 - s + nt]
-                            .iter()
-                            .zip(&prim[c0 + s..c0 + s + nt]);
-                        let g = &mut o[c0 - off..c0 - off + nt];
-                        for (g, ((qc, &inv_mc), (qm, qp))) in g.iter_mut().zip(cells.zip(nbrs)) {
-                            let gm = limited_unit(qm[0], qc[0], qp[0]);
-                            // M_face/M_c on the upper and lower faces
-                            let a = 1.0 + 0.5 * gm * inv_mc;
-                            let b = 1.0 - 0.5 * gm * inv_mc;
-                            *g = limited_all::<Q>(qm, qc, qp, 2.0 * a, -(2.0 * b), gm);
-                        }
-                    }
-                    t0 += nt;
-                }
-            });
-        },
-    );
+/// A piece's ring of gradient rows: the row starting at flat index r sits in slot
+/// (r / row) mod (ring rows).
+struct GradRing<'a, const Q: usize> {
+    grad: [&'a mut [[f64; Q]]; 3],
+    /// The row each slot holds (`usize::MAX`: none).
+    held: &'a mut [usize],
+    row: usize,
 }
 
-/// Fluxes (mass, then mass-weighted q for q = 1..Q) through the face from `lo` to `hi`.
-/// `SECOND`: second order, with the limited gradients `grad` of the axis (first order
-/// reads none).
+impl<'a, const Q: usize> GradRing<'a, Q> {
+    /// The ring of a piece's gradient rows `grad` and their `held` rows, holding no row.
+    fn of(grad: &'a mut [Vec<f64>; 3], held: &'a mut [usize], l: &Layout) -> Self {
+        let row = l.row();
+        held.fill(usize::MAX);
+        let cells = held.len() * row;
+        let [a, b, c] = grad;
+        let view = |v: &'a mut Vec<f64>| {
+            let v = v.as_chunks_mut::<Q>().0;
+            let n = cells.min(v.len());
+            &mut v[..n]
+        };
+        Self {
+            grad: [view(a), view(b), view(c)],
+            held,
+            row,
+        }
+    }
+
+    /// First cell of the slot of row `r`.
+    #[inline]
+    fn slot(&self, r: usize) -> usize {
+        (r / self.row) % self.held.len() * self.row
+    }
+
+    /// The gradients along axis `d` of the row starting at `r` (held).
+    #[inline]
+    fn at(&self, d: usize, r: usize) -> &[[f64; Q]] {
+        let s = self.slot(r);
+        &self.grad[d][s..s + self.row]
+    }
+
+    /// Make the ring hold the gradients of the row starting at `r`, every active axis for an
+    /// interior row; for a row of ghosts along y (z) of interior cells along the other axes,
+    /// the gradients along y (z) the ghost cells have: those of the opposite interior row
+    /// across a periodic face, zero otherwise (first-order inflow from a ghost donor).
+    fn hold<const DIM: usize>(
+        &mut self,
+        l: &Layout,
+        bcs: &[FaceBc; 6],
+        prim: &[[f64; Q]],
+        r: usize,
+    ) {
+        let s = self.slot(r);
+        let slot = s / self.row;
+        if self.held[slot] == r {
+            return;
+        }
+        self.held[slot] = r;
+        let row = self.row;
+        let [a, b, c] = &mut self.grad;
+        let mut out = [a, b, c].map(|g| {
+            let n = g.len().min(s + row);
+            &mut g[s.min(n)..n]
+        });
+        let (j, k) = l.row_jk(r);
+        if l.interior_row(j, k) {
+            row_gradients::<Q>(l, prim, r, 0..DIM, &mut out);
+            // the x ghosts of the row
+            let n = l.n[0];
+            let periodic = |upper: usize| bcs[upper] == FaceBc::Periodic;
+            let gx = &mut *out[0];
+            gx[0] = if periodic(0) { gx[n] } else { [0.0; Q] };
+            gx[n + 1] = if periodic(1) { gx[1] } else { [0.0; Q] };
+            return;
+        }
+        let (d, x) = if l.inside(1, j) { (2, k) } else { (1, j) };
+        let upper = usize::from(x > 0);
+        if bcs[2 * d + upper] == FaceBc::Periodic {
+            let partner = if upper == 1 { 1 } else { l.n[d] };
+            let across = r + partner * l.stride[d] - x * l.stride[d];
+            row_gradients::<Q>(l, prim, across, d..d + 1, &mut out);
+        } else {
+            out[d][l.interior_i()].fill([0.0; Q]);
+        }
+    }
+}
+
+/// The gradient of cell `i` of a row of gradients; `zero` at first order (which keeps none).
+#[inline(always)]
+fn grad_at<'a, const Q: usize, const SECOND: bool>(
+    g: &'a [[f64; Q]],
+    i: usize,
+    zero: &'a [f64; Q],
+) -> &'a [f64; Q] {
+    if SECOND { &g[i] } else { zero }
+}
+
+/// The `n` cells of a row from `from` on (a row with none stays empty).
+#[inline(always)]
+fn tile_of<const Q: usize>(a: &[[f64; Q]], from: usize, n: usize) -> &[[f64; Q]] {
+    if a.is_empty() { a } else { &a[from..from + n] }
+}
+
+/// Fluxes (mass, then mass-weighted q for q = 1..Q) through a face with Courant number `f`
+/// between the cells with packed quantities `q_lo` (lower side) and `q_hi`, with limited
+/// gradients `g_lo`, `g_hi` along the face normal. `SECOND`: second order (first order
+/// reads no gradient).
 #[inline(always)]
 fn face_flux<const Q: usize, const SECOND: bool>(
-    prim: &[[f64; Q]],
-    grad: &[[f64; Q]],
     f: f64,
-    lo: usize,
-    hi: usize,
+    q_lo: &[f64; Q],
+    q_hi: &[f64; Q],
+    g_lo: &[f64; Q],
+    g_hi: &[f64; Q],
 ) -> [f64; Q] {
-    let (donor, s) = if f >= 0.0 {
-        (lo, 0.5 * (1.0 - f))
+    let (q, g, s) = if f >= 0.0 {
+        (q_lo, g_lo, 0.5 * (1.0 - f))
     } else {
-        (hi, -0.5 * (1.0 + f))
+        (q_hi, g_hi, -0.5 * (1.0 + f))
     };
-    let q = prim[donor];
-    let g = if SECOND { grad[donor] } else { [0.0; Q] };
+    let g = if SECOND { g } else { &[0.0; Q] };
     let md = q[0];
     let ms = md + g[0] * s;
     let mut out = [0.0; Q];
@@ -342,8 +492,12 @@ pub fn advect_fluids(
                 },
             );
         }
-        let second = cfg.order == 2 && !scratch.grad[0].is_empty();
+        let second = cfg.order == 2;
         let scratch = &mut *scratch;
+        if scratch.pieces.is_empty() || (second && scratch.pieces[0].grad[0].is_empty()) {
+            // work rows of a scratch not made by the scene set-up (allocated once)
+            scratch.pieces = piece_work(&l, second);
+        }
         let ctx = MaterialPass {
             l: &l,
             bcs: &bcs.0,
@@ -371,13 +525,19 @@ pub fn advect_fluids(
                 NQ
             }
         };
-        match (carried, second) {
-            (5, true) => advect_material::<5, true>(&ctx, scratch, &lag.mass, &mut cf),
-            (6, true) => advect_material::<6, true>(&ctx, scratch, &lag.mass, &mut cf),
-            (_, true) => advect_material::<NQ, true>(&ctx, scratch, &lag.mass, &mut cf),
-            (5, false) => advect_material::<5, false>(&ctx, scratch, &lag.mass, &mut cf),
-            (6, false) => advect_material::<6, false>(&ctx, scratch, &lag.mass, &mut cf),
-            (_, false) => advect_material::<NQ, false>(&ctx, scratch, &lag.mass, &mut cf),
+        let cells = &mut *cf;
+        let own = &lag.mass[..];
+        match (carried, l.dim, second) {
+            (5, _, true) => advect_material::<5, 1, true>(&ctx, scratch, own, cells),
+            (6, _, true) => advect_material::<6, 2, true>(&ctx, scratch, own, cells),
+            (_, 1, true) => advect_material::<NQ, 1, true>(&ctx, scratch, own, cells),
+            (_, 2, true) => advect_material::<NQ, 2, true>(&ctx, scratch, own, cells),
+            (_, _, true) => advect_material::<NQ, 3, true>(&ctx, scratch, own, cells),
+            (5, _, false) => advect_material::<5, 1, false>(&ctx, scratch, own, cells),
+            (6, _, false) => advect_material::<6, 2, false>(&ctx, scratch, own, cells),
+            (_, 1, false) => advect_material::<NQ, 1, false>(&ctx, scratch, own, cells),
+            (_, 2, false) => advect_material::<NQ, 2, false>(&ctx, scratch, own, cells),
+            (_, _, false) => advect_material::<NQ, 3, false>(&ctx, scratch, own, cells),
         }
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
         // the tick the writes above gave the cell fields (this system's run)
@@ -403,8 +563,8 @@ struct MaterialPass<'a> {
 
 /// Step 12 for one material with the first `Q` quantities packed in `scratch.prim` (the
 /// others are velocity components along unresolved axes, zero in every cell: no flux moves
-/// them, and they are set to zero).
-fn advect_material<const Q: usize, const SECOND: bool>(
+/// them, and they are set to zero), on a `DIM`-dimensional grid.
+fn advect_material<const Q: usize, const DIM: usize, const SECOND: bool>(
     ctx: &MaterialPass,
     scratch: &mut AdvectionScratch,
     own_mass: &[f64],
@@ -412,6 +572,71 @@ fn advect_material<const Q: usize, const SECOND: bool>(
 ) where
     [f64; Q]: Default,
 {
+    let l = ctx.l;
+    let AdvectionScratch {
+        pieces,
+        prim,
+        row_speed,
+        ..
+    } = scratch;
+    let prim = &prim.as_chunks::<Q>().0[..l.len()];
+    let CellFields {
+        mass,
+        vel,
+        temp,
+        sp_vol,
+        sound_speed,
+        ..
+    } = cf;
+    let sound_speed = &sound_speed[..];
+    par_pieces(
+        (
+            &mut mass[..],
+            &mut vel[..],
+            &mut temp[..],
+            &mut sp_vol[..],
+            PerRow {
+                rows: &mut row_speed[..],
+                row: l.row(),
+            },
+        ),
+        l.len(),
+        l.row(),
+        pieces,
+        &|off, (mo, uo, to, vo, speeds), piece: &mut AdvectionPiece| {
+            let out = PieceOut {
+                mass: mo,
+                vel: uo,
+                temp: to,
+                sp_vol: vo,
+                speeds: speeds.rows,
+            };
+            advect_piece::<Q, DIM, SECOND>(ctx, prim, own_mass, sound_speed, off, out, piece);
+        },
+    );
+}
+
+/// The new primitive state of the cells of one piece, and its rows' largest c + |u_d|.
+struct PieceOut<'a> {
+    mass: &'a mut [f64],
+    vel: &'a mut [DVec3],
+    temp: &'a mut [f64],
+    sp_vol: &'a mut [f64],
+    speeds: &'a mut [[f64; 3]],
+}
+
+/// The flux sweep over the rows of one piece (first cell `off`), row by row: the gradients
+/// of the rows one lead ahead, the lower-face fluxes where the piece starts, then per tile of
+/// the row the cells' sums and their conversion to primitives.
+fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
+    ctx: &MaterialPass,
+    prim: &[[f64; Q]],
+    own_mass: &[f64],
+    sound_speed: &[f64],
+    off: usize,
+    out: PieceOut,
+    piece: &mut AdvectionPiece,
+) {
     let MaterialPass {
         l,
         bcs,
@@ -421,188 +646,253 @@ fn advect_material<const Q: usize, const SECOND: bool>(
         flag,
         fvel,
     } = *ctx;
-    let n_cells = l.len();
-    let AdvectionScratch {
+    let PieceOut {
+        mass: mo,
+        vel: uo,
+        temp: to,
+        sp_vol: vo,
+        speeds,
+    } = out;
+    let row = l.row();
+    let stride = l.stride;
+    let zero = [0.0; Q];
+    let AdvectionPiece {
         grad,
-        flux_up,
-        prim,
-        row_speed,
-        ..
-    } = scratch;
-    let prim = &prim.as_chunks::<Q>().0[..n_cells];
-    // the packed arrays of an axis (empty if the axis has none)
-    fn view<const Q: usize>(a: &mut [f64], n: usize) -> &mut [[f64; Q]] {
-        let v = a.as_chunks_mut::<Q>().0;
-        let n = n.min(v.len());
-        &mut v[..n]
-    }
-    let [g0, g1, g2] = grad;
-    let mut grad = [view::<Q>(g0, n_cells), view(g1, n_cells), view(g2, n_cells)];
-    if SECOND {
-        let [a, b, c] = &mut grad;
-        gradients::<Q>(l, prim, [&mut **a, &mut **b, &mut **c]);
-        for g in grad.iter_mut().take(l.dim) {
-            fill_gradient_ghosts(l, bcs, g);
+        grad_row,
+        flux_y,
+        flux_z,
+    } = piece;
+    let flux_y = &mut flux_y.as_chunks_mut::<Q>().0[..if DIM >= 2 { row } else { 0 }];
+    let flux_z = &mut flux_z.as_chunks_mut::<Q>().0[..if DIM == 3 { l.dims[1] * row } else { 0 }];
+    let mut ring = GradRing::<Q>::of(grad, grad_row, l);
+    // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
+    let mut sums = [[0.0; Q]; TILE];
+    let mut outflow = [0.0; TILE];
+    let range = l.interior_i();
+    l.rows(off, mo.len(), |start, j, k| {
+        if !l.interior_row(j, k) {
+            return;
         }
-    }
-    let grad: [&[[f64; Q]]; 3] = grad.map(|g| -> &[[f64; Q]] { g });
-    let [_, flux_1, flux_2] = flux_up;
-    let (flux_1, flux_2) = (view::<Q>(flux_1, n_cells), view::<Q>(flux_2, n_cells));
-    // pieces of many rows, so that most y (z) face fluxes are reused from the previous
-    // row (plane) of the same piece rather than computed again where a piece starts
-    let band = (l.len() / ADVECTION_PIECES).max(MIN_LEN);
-    {
-        let CellFields {
-            mass,
-            vel,
-            temp,
-            sp_vol,
-            sound_speed,
-            ..
-        } = cf;
-        let sound_speed = &sound_speed[..];
-        par_rows(
-            (
-                &mut mass[..],
-                &mut vel[..],
-                &mut temp[..],
-                &mut sp_vol[..],
-                flux_1,
-                flux_2,
-                PerRow {
-                    rows: &mut row_speed[..],
-                    row: l.row(),
+        // the lower-face fluxes along y (z) of this row were stored by the previous row
+        // (plane) if that one is interior and in this piece
+        let jk = [j, k];
+        let reuse =
+            [1, 2].map(|d| d < DIM && start >= off + stride[d] && l.inside(d, jk[d - 1] - 1));
+        if SECOND {
+            ring.hold::<DIM>(l, bcs, prim, start);
+        }
+        let fz_row = if DIM == 3 {
+            j * row..(j + 1) * row
+        } else {
+            0..0
+        };
+        for d in 1..DIM {
+            if reuse[d - 1] {
+                continue;
+            }
+            let s = stride[d];
+            if SECOND {
+                ring.hold::<DIM>(l, bcs, prim, start - s);
+            }
+            let buf = if d == 1 {
+                &mut flux_y[..]
+            } else {
+                &mut flux_z[fz_row.clone()]
+            };
+            let (pm, pc) = (&prim[start - s..start - s + row], &prim[start..start + row]);
+            let (gm, gc) = if SECOND {
+                (ring.at(d, start - s), ring.at(d, start))
+            } else {
+                (&[][..], &[][..])
+            };
+            for i in range.clone() {
+                let f = fvel[d][start + i] * courant[d];
+                buf[i] = face_flux::<Q, SECOND>(
+                    f,
+                    &pm[i],
+                    &pc[i],
+                    grad_at::<Q, SECOND>(gm, i, &zero),
+                    grad_at::<Q, SECOND>(gc, i, &zero),
+                );
+            }
+        }
+        if SECOND {
+            for d in 1..DIM {
+                ring.hold::<DIM>(l, bcs, prim, start + stride[d]);
+            }
+        }
+        let pc = &prim[start..start + row];
+        let up = [0, 1, 2].map(|d| {
+            if d > 0 && d < DIM {
+                &prim[start + stride[d]..start + stride[d] + row]
+            } else {
+                pc
+            }
+        });
+        let none: &[[f64; Q]] = &[];
+        let gc = [0, 1, 2].map(|d| {
+            if SECOND && d < DIM {
+                ring.at(d, start)
+            } else {
+                none
+            }
+        });
+        let gp = [0, 1, 2].map(|d| {
+            if SECOND && d > 0 && d < DIM {
+                ring.at(d, start + stride[d])
+            } else {
+                none
+            }
+        });
+        let [buf_y, buf_z] = [&mut flux_y[..], &mut flux_z[fz_row]];
+        // the row's largest c + |u_d| per axis (NaN skipped, as by the time step)
+        let mut w = [0.0f64; 3];
+        // x fluxes: the upper face of one cell is the lower face of the next
+        let first = range.start;
+        // Courant number of the lower x face
+        let mut cx_lo = fvel[0][start + first] * courant[0];
+        let mut f_x_lo = {
+            let (gl, gh) = (
+                grad_at::<Q, SECOND>(gc[0], first - 1, &zero),
+                grad_at::<Q, SECOND>(gc[0], first, &zero),
+            );
+            face_flux::<Q, SECOND>(cx_lo, &pc[first - 1], &pc[first], gl, gh)
+        };
+        // tiles of the row: the fluxes and sums of a tile first, then the conversions to
+        // primitives, whose divisions then overlap
+        let mut t0 = range.start;
+        while t0 < range.end {
+            let n = TILE.min(range.end - t0);
+            let base = start + t0;
+            // the tile's cells, neighbours, gradients, face velocities and stored fluxes as
+            // slices of the tile's length (no bounds checks in the loop)
+            let cut = |a, from| tile_of::<Q>(a, from, n);
+            let (q_t, q_right) = (&pc[t0..t0 + n], &pc[t0 + 1..t0 + 1 + n]);
+            let (gx_t, gx_right) = (cut(gc[0], t0), cut(gc[0], t0 + 1));
+            let own_t = &own_mass[base..base + n];
+            let fx_hi = &fvel[0][base + 1..base + 1 + n];
+            let up_t = [1, 2].map(|d| if d < DIM { cut(up[d], t0) } else { none });
+            let g_t = [1, 2].map(|d| cut(gc[d], t0));
+            let gp_t = [1, 2].map(|d| cut(gp[d], t0));
+            let f_lo_t = [1, 2].map(|d| {
+                if d < DIM {
+                    &fvel[d][base..base + n]
+                } else {
+                    &[][..]
+                }
+            });
+            let f_hi_t = [1, 2].map(|d| {
+                if d < DIM {
+                    &fvel[d][base + stride[d]..base + stride[d] + n]
+                } else {
+                    &[][..]
+                }
+            });
+            let bufs = [
+                if DIM >= 2 {
+                    &mut buf_y[t0..t0 + n]
+                } else {
+                    &mut [][..]
                 },
-            ),
-            l.len(),
-            l.row(),
-            band,
-            &|off, (mo, uo, to, vo, f1, f2, speeds)| {
-                let mut flux_up: [&mut [[f64; Q]]; 2] = [f1, f2];
-                // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
-                let mut sums = [[0.0; Q]; TILE];
-                let mut outflow = [0.0; TILE];
-                l.rows(off, mo.len(), |start, j, k| {
-                    if !l.interior_row(j, k) {
-                        return;
+                if DIM == 3 {
+                    &mut buf_z[t0..t0 + n]
+                } else {
+                    &mut [][..]
+                },
+            ];
+            for ti in 0..n {
+                let qc = &q_t[ti];
+                // the cell's own M (the packed one may be its half-step value)
+                let m_c = own_t[ti];
+                let mut acc = [0.0; Q];
+                acc[0] = m_c;
+                for q in 1..Q {
+                    acc[q] = m_c * qc[q];
+                }
+                let cx_hi = fx_hi[ti] * courant[0];
+                let f_x_hi = {
+                    let (gl, gh) = (
+                        grad_at::<Q, SECOND>(gx_t, ti, &zero),
+                        grad_at::<Q, SECOND>(gx_right, ti, &zero),
+                    );
+                    face_flux::<Q, SECOND>(cx_hi, qc, &q_right[ti], gl, gh)
+                };
+                // outflow Courant number of the cell (the health check's CFL test)
+                let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
+                cx_lo = cx_hi;
+                for q in 0..Q {
+                    acc[q] += f_x_lo[q] - f_x_hi[q];
+                }
+                f_x_lo = f_x_hi;
+                for d in 1..DIM {
+                    let e = d - 1;
+                    let (c_lo, c_hi) = (f_lo_t[e][ti] * courant[d], f_hi_t[e][ti] * courant[d]);
+                    out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
+                    let f_lo = bufs[e][ti];
+                    let f_hi = {
+                        let (gl, gh) = (
+                            grad_at::<Q, SECOND>(g_t[e], ti, &zero),
+                            grad_at::<Q, SECOND>(gp_t[e], ti, &zero),
+                        );
+                        face_flux::<Q, SECOND>(c_hi, qc, &up_t[e][ti], gl, gh)
+                    };
+                    bufs[e][ti] = f_hi;
+                    for q in 0..Q {
+                        acc[q] += f_lo[q] - f_hi[q];
                     }
-                    // the lower-face fluxes along y (z) of this row were stored by the
-                    // previous row (plane) if that one is interior and in this piece
-                    let jk = [j, k];
-                    let reuse = [1, 2].map(|d| {
-                        d < l.dim
-                            && !flux_up[d - 1].is_empty()
-                            && start >= off + l.stride[d]
-                            && l.inside(d, jk[d - 1] - 1)
-                    });
-                    let range = l.interior_i();
-                    // the row's largest c + |u_d| per axis (NaN skipped, as by the time step)
-                    let mut w = [0.0f64; 3];
-                    // x fluxes: the upper face of one cell is the lower face of the next
-                    let first = start + range.start;
-                    // Courant number of the lower x face
-                    let mut cx_lo = fvel[0][first] * courant[0];
-                    let mut f_x_lo = face_flux::<Q, SECOND>(prim, grad[0], cx_lo, first - 1, first);
-                    // tiles of the row: the fluxes and sums of a tile first, then the
-                    // conversions to primitives, whose divisions then overlap
-                    let mut t0 = range.start;
-                    while t0 < range.end {
-                        let n = TILE.min(range.end - t0);
-                        let base = start + t0;
-                        for i in 0..n {
-                            let c = base + i;
-                            let r = c - off;
-                            let qc = prim[c];
-                            // the cell's own M (the packed one may be its half-step value)
-                            let m_c = own_mass[c];
-                            let mut acc = [0.0; Q];
-                            acc[0] = m_c;
-                            for q in 1..Q {
-                                acc[q] = m_c * qc[q];
-                            }
-                            let cx_hi = fvel[0][c + 1] * courant[0];
-                            let f_x_hi = face_flux::<Q, SECOND>(prim, grad[0], cx_hi, c, c + 1);
-                            // outflow Courant number of the cell (the health check's CFL test)
-                            let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
-                            cx_lo = cx_hi;
-                            for q in 0..Q {
-                                acc[q] += f_x_lo[q] - f_x_hi[q];
-                            }
-                            f_x_lo = f_x_hi;
-                            for d in 1..l.dim {
-                                let s = l.stride[d];
-                                let buf = &mut *flux_up[d - 1];
-                                let (c_lo, c_hi) =
-                                    (fvel[d][c] * courant[d], fvel[d][c + s] * courant[d]);
-                                out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
-                                let f_lo = if reuse[d - 1] {
-                                    buf[r - s]
-                                } else {
-                                    face_flux::<Q, SECOND>(prim, grad[d], c_lo, c - s, c)
-                                };
-                                let f_hi = face_flux::<Q, SECOND>(prim, grad[d], c_hi, c, c + s);
-                                if !buf.is_empty() {
-                                    buf[r] = f_hi;
-                                }
-                                for q in 0..Q {
-                                    acc[q] += f_lo[q] - f_hi[q];
-                                }
-                            }
-                            (sums[i], outflow[i]) = (acc, out_c);
-                        }
-                        let mut ok_all = true;
-                        let r0 = base - off;
-                        let tile = sums[..n].iter().zip(&outflow[..n]);
-                        let outs = mo[r0..r0 + n]
-                            .iter_mut()
-                            .zip(&mut uo[r0..r0 + n])
-                            .zip(&mut to[r0..r0 + n])
-                            .zip(&mut vo[r0..r0 + n])
-                            .zip(&sound_speed[base..base + n]);
-                        for ((acc, &out_c), ((((mo, uo), to), vo), &cs)) in tile.zip(outs) {
-                            let m = acc[0];
-                            let inv = 1.0 / m;
-                            // components not carried are set to exactly zero
-                            let mut mom = [0.0; 3];
-                            mom[..Q - VEL].copy_from_slice(&acc[VEL..Q]);
-                            let u = DVec3::from_array(mom) * inv;
-                            let u2 = u.length_squared();
-                            // Kinetic energy the momentum remap dissipates, returned as heat:
-                            // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                            let dissipated = acc[3] - 0.5 * m * u2;
-                            let mut t = (acc[1] + dissipated * inv_cv) * inv;
-                            let mut v = acc[2] * inv;
-                            if let Some((eos, vol)) = density_energy {
-                                // e = e(1/v, T) is what M T and M v carried; the cell's
-                                // one fluid fills it: ρ = M/V, T = T(ρ, e)
-                                let e = eos.internal_energy(1.0 / v, t);
-                                v = vol * inv;
-                                t = eos.temperature(m / vol, e);
-                            }
-                            (*mo, *uo, *to, *vo) = (m, u, t, v);
-                            for d in 0..3 {
-                                let x = cs + u[d].abs();
-                                if x > w[d] {
-                                    w[d] = x;
-                                }
-                            }
-                            // the health check scans only if something looks wrong (|u|² is
-                            // not finite if u is not, or if it overflows: then it scans too)
-                            let ok = (m > 0.0)
-                                & (t > 0.0)
-                                & (t < f64::INFINITY)
-                                & (u2 < f64::INFINITY)
-                                & (out_c <= 1.0);
-                            ok_all &= ok;
-                        }
-                        if !ok_all {
-                            flag.raise();
-                        }
-                        t0 += n;
+                }
+                (sums[ti], outflow[ti]) = (acc, out_c);
+            }
+            let mut ok_all = true;
+            let r0 = base - off;
+            let tile = sums[..n].iter().zip(&outflow[..n]);
+            let outs = mo[r0..r0 + n]
+                .iter_mut()
+                .zip(&mut uo[r0..r0 + n])
+                .zip(&mut to[r0..r0 + n])
+                .zip(&mut vo[r0..r0 + n])
+                .zip(&sound_speed[base..base + n]);
+            for ((acc, &out_c), ((((mo, uo), to), vo), &cs)) in tile.zip(outs) {
+                let m = acc[0];
+                let inv = 1.0 / m;
+                // components not carried are set to exactly zero
+                let mut mom = [0.0; 3];
+                mom[..Q - VEL].copy_from_slice(&acc[VEL..Q]);
+                let u = DVec3::from_array(mom) * inv;
+                let u2 = u.length_squared();
+                // Kinetic energy the momentum remap dissipates, returned as heat:
+                // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
+                let dissipated = acc[3] - 0.5 * m * u2;
+                let mut t = (acc[1] + dissipated * inv_cv) * inv;
+                let mut v = acc[2] * inv;
+                if let Some((eos, vol)) = density_energy {
+                    // e = e(1/v, T) is what M T and M v carried; the cell's one fluid fills
+                    // it: ρ = M/V, T = T(ρ, e)
+                    let e = eos.internal_energy(1.0 / v, t);
+                    v = vol * inv;
+                    t = eos.temperature(m / vol, e);
+                }
+                (*mo, *uo, *to, *vo) = (m, u, t, v);
+                for d in 0..3 {
+                    let x = cs + u[d].abs();
+                    if x > w[d] {
+                        w[d] = x;
                     }
-                    speeds.rows[(start - off) / l.row()] = w;
-                });
-            },
-        );
-    }
+                }
+                // the health check scans only if something looks wrong (|u|² is not finite
+                // if u is not, or if it overflows: then it scans too)
+                let ok = (m > 0.0)
+                    & (t > 0.0)
+                    & (t < f64::INFINITY)
+                    & (u2 < f64::INFINITY)
+                    & (out_c <= 1.0);
+                ok_all &= ok;
+            }
+            if !ok_all {
+                flag.raise();
+            }
+            t0 += n;
+        }
+        speeds[(start - off) / row] = w;
+    });
 }

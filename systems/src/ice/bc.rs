@@ -155,22 +155,6 @@ pub fn fill_state_ghosts(
     }
 }
 
-/// Ghost values of a limited-gradient array: periodic faces copy the opposite interior
-/// cell, every other face gets zero (first-order inflow from a ghost donor).
-pub fn fill_gradient_ghosts<T: Copy + Default>(l: &Layout, bcs: &[FaceBc; 6], a: &mut [T]) {
-    if a.is_empty() {
-        return;
-    }
-    for d in 0..l.dim {
-        for upper in [false, true] {
-            let periodic = bcs[2 * d + usize::from(upper)] == FaceBc::Periodic;
-            for_face(l, d, upper, |gc, _, _, pc| {
-                a[gc] = if periodic { a[pc] } else { T::default() }
-            });
-        }
-    }
-}
-
 /// Boundary face velocities of one material after the face exchange: the normal velocity
 /// is zero on symmetry and wall faces and the given value on Dirichlet-velocity faces;
 /// zero-gradient, periodic and other Dirichlet faces keep the computed value.

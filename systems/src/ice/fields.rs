@@ -68,19 +68,14 @@ impl LagrangianCells {
 /// components is not zero somewhere; then all 7.
 pub const NQ: usize = 7;
 
-/// Work arrays of the advection (step 12) of one fluid material. Each holds room for
+/// Work arrays of the advection (step 12) of one fluid material. `prim` holds room for
 /// [`NQ`] quantities per storage cell and is used as `[f64; Q]` per cell for the Q
 /// quantities of the step (cell `c` at `Q c..Q (c + 1)`).
 #[derive(Component, Clone, Debug, Default)]
 pub struct AdvectionScratch {
-    /// Limited gradients per active axis and quantity, as increments per cell width:
-    /// `grad[d]` holds `[g_0, …, g_{Q−1}]` of cell `c` (one array of packed quantities per
-    /// axis: one memory stream). Empty with `advection_order = 1`.
-    pub grad: [Vec<f64>; 3],
-    /// `flux_up[d]`: the Q fluxes through the upper face of interior cell `c` along axis
-    /// `d ≥ 1`, kept so the next row (plane) along `d` reuses them as its lower-face fluxes
-    /// (each face flux is computed once). Empty for `d = 0` and inactive axes.
-    pub flux_up: [Vec<f64>; 3],
+    /// The rows of limited gradients and face fluxes of each parallel piece of the flux pass
+    /// (see `advect`).
+    pub pieces: Vec<AdvectionPiece>,
     /// The advected primitive quantities of every storage cell, packed once per step
     /// (the first Q of [M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
     pub prim: Vec<f64>,
@@ -92,6 +87,25 @@ pub struct AdvectionScratch {
     /// The change tick of the material's `CellFields` when `row_speed` was formed; the time
     /// step uses `row_speed` only if the cell fields have not been changed since.
     pub speed_tick: Option<bevy_ecs::change_detection::Tick>,
+}
+
+/// What one parallel piece of the advection keeps of the rows it has passed: room for
+/// [`NQ`] quantities per cell, used as `[f64; Q]`.
+#[derive(Clone, Debug, Default)]
+pub struct AdvectionPiece {
+    /// Per active axis, a ring of rows of limited gradients (increments per cell width),
+    /// `grad[d]` holding axis d's of every cell of the rows in the ring (empty with
+    /// `advection_order = 1`).
+    pub grad: [Vec<f64>; 3],
+    /// The storage row (flat index of its first cell) each ring slot holds; `usize::MAX`
+    /// for none.
+    pub grad_row: Vec<usize>,
+    /// The fluxes through the upper y faces of the last row passed (the lower faces of
+    /// the next one); empty in 1D.
+    pub flux_y: Vec<f64>,
+    /// Per row of a z-plane, the fluxes through the upper z faces of that row in the last
+    /// plane passed; empty below 3D.
+    pub flux_z: Vec<f64>,
 }
 
 /// Viscous momentum source per cell (N), step 8; only with the `viscosity` effect.

@@ -413,18 +413,8 @@ pub fn spawn_fluid(
     let lag = LagrangianCells::new(n);
     let mut e = b.world.entity_mut(entity);
     e.insert((cf, eos, face, lag));
-    let per_axis = |on: &dyn Fn(usize) -> bool| {
-        [0, 1, 2].map(|d| {
-            if grid.active(d) && on(d) {
-                vec![0.0; fields::NQ * n]
-            } else {
-                Vec::new()
-            }
-        })
-    };
     e.insert(AdvectionScratch {
-        grad: per_axis(&|_| scene.advection_order == 2),
-        flux_up: per_axis(&|d| d > 0),
+        pieces: advect::piece_work(&Layout::new(grid), scene.advection_order == 2),
         prim: vec![0.0; fields::NQ * n],
         row_speed: vec![[0.0; 3]; n / Layout::new(grid).row()],
         speed_tick: None,

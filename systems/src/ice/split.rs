@@ -152,6 +152,60 @@ where
     );
 }
 
+/// Run `body(first_index, piece, work)` over `work.len()` pieces of whole rows, in parallel,
+/// each with its own work item: of the R = `len`/`row` rows, piece p holds rows
+/// [p R/P, (p + 1) R/P) (P = `work.len()` ≤ R, so no piece is empty).
+pub fn par_pieces<S, W, F>(bundle: S, len: usize, row: usize, work: &mut [W], body: &F)
+where
+    S: Split,
+    W: Send,
+    F: Fn(usize, S, &mut W) + Sync,
+{
+    let row = row.max(1);
+    let cut = Pieces {
+        rows: len / row,
+        count: work.len(),
+        row,
+    };
+    rec_pieces(bundle, 0, work, &cut, body);
+}
+
+/// Where the pieces of [`par_pieces`] start.
+struct Pieces {
+    rows: usize,
+    count: usize,
+    row: usize,
+}
+
+impl Pieces {
+    /// First flat index of piece `p`.
+    fn start(&self, p: usize) -> usize {
+        p * self.rows / self.count * self.row
+    }
+}
+
+fn rec_pieces<S, W, F>(bundle: S, first: usize, work: &mut [W], cut: &Pieces, body: &F)
+where
+    S: Split,
+    W: Send,
+    F: Fn(usize, S, &mut W) + Sync,
+{
+    match work.len() {
+        0 => {}
+        1 => body(cut.start(first), bundle, &mut work[0]),
+        n => {
+            let half = n / 2;
+            let mid = cut.start(first + half) - cut.start(first);
+            let (a, b) = bundle.split_at(mid);
+            let (wa, wb) = work.split_at_mut(half);
+            rayon::join(
+                || rec_pieces(a, first, wa, cut, body),
+                || rec_pieces(b, first + half, wb, cut, body),
+            );
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -172,5 +226,27 @@ mod tests {
         });
         assert!(a.iter().enumerate().all(|(i, x)| *x == i));
         assert!(b.iter().enumerate().all(|(i, x)| *x == i + 1));
+    }
+
+    #[test]
+    fn pieces_cover_every_row_once_in_order() {
+        let (row, rows) = (3, 11);
+        let mut a = vec![usize::MAX; row * rows];
+        let mut work = vec![Vec::new(); 4];
+        par_pieces(
+            &mut a[..],
+            row * rows,
+            row,
+            &mut work,
+            &|off, p: &mut [usize], w| {
+                w.push(off);
+                for (k, x) in p.iter_mut().enumerate() {
+                    *x = off + k;
+                }
+            },
+        );
+        assert!(a.iter().enumerate().all(|(i, x)| *x == i));
+        // piece p starts at row p·11/4: rows 0, 2, 5, 8
+        assert_eq!(work, [[0], [6], [15], [24]]);
     }
 }
