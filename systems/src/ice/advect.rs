@@ -7,19 +7,21 @@
 //! so the update telescopes exactly (mass, momentum and thermal energy M c_v T are moved,
 //! never created, by this step).
 //!
-//! Sweeps over memory: one pass packs the primitive quantities of every storage cell (one
-//! `[f64; Q]` stream); one pass, cut into pieces of whole x-rows, then sweeps each piece row
-//! by row. Ahead of a row's fluxes it forms the limited gradients (every axis) of the rows
-//! one lead ahead (the next row in 2D, the next plane's row in 3D) into a ring of two leads
-//! of rows, so each row's gradients are formed once, from the packed values still in cache,
-//! and no full-size gradient array exists. The x fluxes roll along the row (a cell's upper
-//! face is the next cell's lower face); the y (z) fluxes of a row's upper faces stay in one
-//! row (one plane) buffer, where the next row (plane) reads them as its lower faces. Where a
-//! piece starts (and at the first interior row of a plane, whose lower y faces are on the
-//! boundary) the lower-face fluxes are formed again, from the same values by the same
-//! arithmetic (gradients too: a ghost row's are those of the interior row across a periodic
-//! face, zero otherwise), so the two cells of every face see bitwise the same flux whatever
-//! the cut, and results do not depend on the thread count.
+//! One sweep over memory per material: the cells are cut into pieces of whole x-rows
+//! (parallel), and each piece is swept row by row. A row's primitive quantities are packed
+//! (one `[f64; Q]` per storage cell, ghosts included) into a ring of rows of the piece when
+//! first needed, two leads ahead of the sweep (a lead is one row in 2D, one z-plane in 3D).
+//! Ahead of a row's fluxes, the limited gradients (every axis) of the rows one lead ahead are
+//! formed from those packed rows into a ring of two leads of rows, so each row is packed
+//! and its gradients formed once, from values still in cache; no full-size packed, gradient
+//! or flux array exists. The x fluxes roll along the row (a cell's upper face is the next
+//! cell's lower face); the y (z) fluxes of a row's upper faces stay in one row (one plane)
+//! buffer, where the next row (plane) reads them as its lower faces. Where a piece starts
+//! (and at the first interior row of a plane, whose lower y faces are on the boundary) the
+//! lower-face fluxes are formed again, from the same packed values and gradients by the same
+//! arithmetic (a ghost row's gradients are those of the interior row across a periodic face,
+//! zero otherwise), so the two cells of every face see bitwise the same flux whatever the
+//! cut, and results do not depend on the thread count.
 //!
 //! * First order: donor-cell values, F_M = f M_D, F_q = f M_D q_D.
 //! * Second order (VanderHeyden–Kashiwa type, "compatible fluxes"): mass first, with the
@@ -51,7 +53,7 @@ use super::fields::{
     AdvectionPiece, AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout,
     NQ,
 };
-use super::split::{PerRow, par_pieces, par_rows};
+use super::split::{PerRow, par_pieces};
 use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -67,22 +69,30 @@ const ADVECTION_PIECES: usize = 32;
 /// Cells of a row whose sums the flux pass forms before converting them to primitives.
 const TILE: usize = 32;
 
-/// The first `Q` quantities of cell `c`: [M, T, v, k = ½|u|², u_x, u_y, u_z] (the
-/// velocity last, so that the carried quantities are a prefix when velocity components along
-/// unresolved axes are not carried). k is always the full ½|u|².
-#[inline(always)]
-fn load<const Q: usize>(lag: &LagrangianCells, c: usize) -> [f64; Q] {
-    let u = lag.vel[c];
-    let mut p = [0.0; Q];
-    p[..VEL].copy_from_slice(&[
-        lag.mass[c],
-        lag.temp[c],
-        lag.sp_vol[c],
-        0.5 * u.length_squared(),
-    ]);
-    let u = u.to_array();
-    p[VEL..].copy_from_slice(&u[..Q - VEL]);
-    p
+/// The first `Q` quantities of the cells of the row from `start` on into `out`: [M, T, v,
+/// k = ½|u|², u_x, u_y, u_z] (the velocity last, so that the carried quantities are a prefix
+/// when velocity components along unresolved axes are not carried; k is always the full
+/// ½|u|²). Returns whether a cell has a velocity component past the packed ones that is not
+/// zero.
+fn pack_row<const Q: usize>(lag: &LagrangianCells, start: usize, out: &mut [[f64; Q]]) -> bool {
+    let cells = start..start + out.len();
+    let state = lag.mass[cells.clone()]
+        .iter()
+        .zip(&lag.temp[cells.clone()])
+        .zip(&lag.sp_vol[cells.clone()])
+        .zip(&lag.vel[cells]);
+    let mut any = false;
+    for (p, (((&m, &t), &v), u)) in out.iter_mut().zip(state) {
+        let mut q = [0.0; Q];
+        q[..VEL].copy_from_slice(&[m, t, v, 0.5 * u.length_squared()]);
+        let u = u.to_array();
+        q[VEL..].copy_from_slice(&u[..Q - VEL]);
+        for x in &u[Q - VEL..] {
+            any |= *x != 0.0;
+        }
+        *p = q;
+    }
+    any
 }
 
 /// Index of u_x in the packed quantities.
@@ -155,41 +165,62 @@ fn min(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 
-/// Pack the first `Q` primitive quantities of every storage cell (ghosts included) into
-/// `prim` (viewed as `[f64; Q]` per cell); returns whether any cell has a velocity
-/// component past the packed ones (along an axis the grid does not resolve) that is not
-/// zero.
-fn pack_primitives<const Q: usize>(
-    l: &Layout,
-    lag: &LagrangianCells,
-    half_step: Option<HalfStep>,
-    prim: &mut [f64],
-) -> bool {
-    let transverse = HealthFlag::default();
-    let prim = &mut prim.as_chunks_mut::<Q>().0[..l.len()];
-    par_rows(
-        prim,
-        l.len(),
-        l.row(),
-        MIN_LEN,
-        &|off, out: &mut [[f64; Q]]| {
-            let mut any = false;
-            for (r, p) in out.iter_mut().enumerate() {
-                *p = load::<Q>(lag, off + r);
-                if let Some(h) = &half_step {
-                    p[0] *= h.density_factor(l, off + r);
-                }
-                let u = lag.vel[off + r].to_array();
-                for x in &u[Q - VEL..] {
-                    any |= *x != 0.0;
-                }
+/// A piece's ring of rows of packed quantities (the first `Q` of [M, T, v, ½|u|², u_x,
+/// u_y, u_z] of every storage cell of a row, ghosts included; M at its half-step density for
+/// a single material), packed from the Lagrangian state when a row is first needed: the row
+/// starting at flat index r sits in slot (r / row) mod (ring rows).
+struct PrimRing<'a, const Q: usize> {
+    prim: &'a mut [[f64; Q]],
+    /// The row each slot holds (`usize::MAX`: none).
+    held: &'a mut [usize],
+    row: usize,
+    /// Has a packed cell a velocity component past the packed ones (along an axis the grid
+    /// does not resolve) that is not zero?
+    transverse: bool,
+}
+
+impl<'a, const Q: usize> PrimRing<'a, Q> {
+    /// The ring of a piece's packed rows `prim` and their `held` rows, holding no row.
+    fn of(prim: &'a mut [f64], held: &'a mut [usize], l: &Layout) -> Self {
+        let row = l.row();
+        held.fill(usize::MAX);
+        let prim = &mut prim.as_chunks_mut::<Q>().0[..held.len() * row];
+        Self {
+            prim,
+            held,
+            row,
+            transverse: false,
+        }
+    }
+
+    /// First cell of the slot of row `r`.
+    #[inline]
+    fn slot(&self, r: usize) -> usize {
+        (r / self.row) % self.held.len() * self.row
+    }
+
+    /// The packed quantities of the row starting at `r` (held).
+    #[inline]
+    fn at(&self, r: usize) -> &[[f64; Q]] {
+        let s = self.slot(r);
+        &self.prim[s..s + self.row]
+    }
+
+    /// Make the ring hold the packed quantities of the row starting at `r`.
+    fn hold(&mut self, ctx: &MaterialPass, r: usize) {
+        let s = self.slot(r);
+        if self.held[s / self.row] == r {
+            return;
+        }
+        self.held[s / self.row] = r;
+        let out = &mut self.prim[s..s + self.row];
+        self.transverse |= pack_row::<Q>(ctx.lag, r, out);
+        if let Some(h) = &ctx.half_step {
+            for (i, p) in out.iter_mut().enumerate() {
+                p[0] *= h.density_factor(ctx.l, r + i);
             }
-            if any {
-                transverse.raise();
-            }
-        },
-    );
-    transverse.take()
+        }
+    }
 }
 
 /// The face velocities and Δt/Δx of a single material, for the donor mass at its density
@@ -229,6 +260,14 @@ fn ring_rows(l: &Layout) -> usize {
     if l.dim == 1 { 1 } else { 2 * lead_rows(l) }
 }
 
+/// Rows in a piece's ring of packed quantities: four leads (a row is packed two leads ahead
+/// of the flux sweep, for the gradients of the row one lead ahead, and read until the sweep
+/// has passed it; at a piece's start the lower-face fluxes reach two leads back), one row
+/// in 1D.
+fn prim_ring_rows(l: &Layout) -> usize {
+    if l.dim == 1 { 1 } else { 4 * lead_rows(l) }
+}
+
 /// Parallel pieces of the flux pass: at least [`MIN_LEN`] cells and 8 leads each (the
 /// first lead of a piece forms its gradients and lower-face fluxes again), at most
 /// [`ADVECTION_PIECES`].
@@ -251,6 +290,8 @@ pub fn piece_work(l: &Layout, second: bool) -> Vec<AdvectionPiece> {
             }
         }),
         grad_row: vec![usize::MAX; ring],
+        prim: vec![0.0; prim_ring_rows(l) * row],
+        prim_row: vec![usize::MAX; prim_ring_rows(l)],
         flux_y: if l.dim >= 2 {
             vec![0.0; row]
         } else {
@@ -281,14 +322,21 @@ fn cell_gradient<const Q: usize>(
     limited_all::<Q>(qm, qc, qp, 2.0 * a, -(2.0 * b), gm)
 }
 
-/// Limited gradients along `axes` of the interior cells of the interior row starting at
-/// `start` into `out[d]` (indexed by i): in tiles, 1/M_c of the tile's cells first (the
-/// divisions overlap), then the slopes along each axis with the cells, their neighbours and
-/// the slopes as zipped slices (no bounds checks).
+/// A row of packed quantities and its neighbour rows along y and z (`m[d]` below, `p[d]`
+/// above; empty for x and inactive axes).
+struct Around<'a, const Q: usize> {
+    c: &'a [[f64; Q]],
+    m: [&'a [[f64; Q]]; 3],
+    p: [&'a [[f64; Q]]; 3],
+}
+
+/// Limited gradients along `axes` of the interior cells of an interior row (`rows`: its
+/// packed quantities and neighbour rows) into `out[d]` (indexed by i): in tiles, 1/M_c of
+/// the tile's cells first (the divisions overlap), then the slopes along each axis with the
+/// cells, their neighbours and the slopes as zipped slices (no bounds checks).
 fn row_gradients<const Q: usize>(
     l: &Layout,
-    prim: &[[f64; Q]],
-    start: usize,
+    rows: &Around<Q>,
     axes: std::ops::Range<usize>,
     out: &mut [&mut [[f64; Q]]; 3],
 ) {
@@ -297,19 +345,19 @@ fn row_gradients<const Q: usize>(
     let mut t0 = range.start;
     while t0 < range.end {
         let nt = TILE.min(range.end - t0);
-        let c0 = start + t0;
-        let qc_tile = &prim[c0..c0 + nt];
+        let qc_tile = &rows.c[t0..t0 + nt];
         for (inv, qc) in inv_m.iter_mut().zip(qc_tile) {
             *inv = 1.0 / qc[0];
         }
         for d in axes.clone() {
-            let s = l.stride[d];
+            let (qm, qp) = if d == 0 {
+                (&rows.c[t0 - 1..t0 - 1 + nt], &rows.c[t0 + 1..t0 + 1 + nt])
+            } else {
+                (&rows.m[d][t0..t0 + nt], &rows.p[d][t0..t0 + nt])
+            };
             let cells = qc_tile.iter().zip(&inv_m[..nt]);
-            let nbrs = prim[c0 - s..c0 - s + nt]
-                .iter()
-                .zip(&prim[c0 + s..c0 + s + nt]);
             let g = &mut out[d][t0..t0 + nt];
-            for (g, ((qc, &inv_mc), (qm, qp))) in g.iter_mut().zip(cells.zip(nbrs)) {
+            for (g, ((qc, &inv_mc), (qm, qp))) in g.iter_mut().zip(cells.zip(qm.iter().zip(qp))) {
                 *g = cell_gradient::<Q>(qm, qc, qp, inv_mc);
             }
         }
@@ -362,13 +410,8 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
     /// interior row; for a row of ghosts along y (z) of interior cells along the other axes,
     /// the gradients along y (z) the ghost cells have: those of the opposite interior row
     /// across a periodic face, zero otherwise (first-order inflow from a ghost donor).
-    fn hold<const DIM: usize>(
-        &mut self,
-        l: &Layout,
-        bcs: &[FaceBc; 6],
-        prim: &[[f64; Q]],
-        r: usize,
-    ) {
+    fn hold<const DIM: usize>(&mut self, ctx: &MaterialPass, prims: &mut PrimRing<Q>, r: usize) {
+        let (l, bcs) = (ctx.l, ctx.bcs);
         let s = self.slot(r);
         let slot = s / self.row;
         if self.held[slot] == r {
@@ -383,7 +426,8 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
         });
         let (j, k) = l.row_jk(r);
         if l.interior_row(j, k) {
-            row_gradients::<Q>(l, prim, r, 0..DIM, &mut out);
+            let rows = around::<Q>(ctx, prims, r, 1..DIM);
+            row_gradients::<Q>(l, &rows, 0..DIM, &mut out);
             // the x ghosts of the row
             let n = l.n[0];
             let periodic = |upper: usize| bcs[upper] == FaceBc::Periodic;
@@ -397,10 +441,41 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
         if bcs[2 * d + upper] == FaceBc::Periodic {
             let partner = if upper == 1 { 1 } else { l.n[d] };
             let across = r + partner * l.stride[d] - x * l.stride[d];
-            row_gradients::<Q>(l, prim, across, d..d + 1, &mut out);
+            let rows = around::<Q>(ctx, prims, across, d..d + 1);
+            row_gradients::<Q>(l, &rows, d..d + 1, &mut out);
         } else {
             out[d][l.interior_i()].fill([0.0; Q]);
         }
+    }
+}
+
+/// The packed row starting at `r` and its neighbour rows along `axes` (y, z), held.
+fn around<'p, const Q: usize>(
+    ctx: &MaterialPass,
+    prims: &'p mut PrimRing<Q>,
+    r: usize,
+    axes: std::ops::Range<usize>,
+) -> Around<'p, Q> {
+    let s = ctx.l.stride;
+    prims.hold(ctx, r);
+    for d in axes.clone() {
+        prims.hold(ctx, r - s[d]);
+        prims.hold(ctx, r + s[d]);
+    }
+    let prims = &*prims;
+    let nb = |up: bool| {
+        [0, 1, 2].map(|d| {
+            if axes.contains(&d) {
+                prims.at(if up { r + s[d] } else { r - s[d] })
+            } else {
+                &[][..]
+            }
+        })
+    };
+    Around {
+        c: prims.at(r),
+        m: nb(false),
+        p: nb(true),
     }
 }
 
@@ -498,46 +573,34 @@ pub fn advect_fluids(
             // work rows of a scratch not made by the scene set-up (allocated once)
             scratch.pieces = piece_work(&l, second);
         }
-        let ctx = MaterialPass {
+        // 4 + D quantities: velocity components along unresolved axes that are zero in every
+        // cell (the usual 1D/2D case) are neither packed nor advected and stay exactly zero;
+        // if one is not zero anywhere (detected while packing), the pass is made again with
+        // all 7 carried (its health check on its own flag, raised only if it stands)
+        let (first_flag, transverse) = (HealthFlag::default(), HealthFlag::default());
+        let planned = if l.dim < 3 { VEL + l.dim } else { NQ };
+        let mut ctx = MaterialPass {
             l: &l,
             bcs: &bcs.0,
             courant,
             inv_cv,
             density_energy: (cfg.n_mat == 1 && eos.p_inf() != 0.0).then_some((eos, l.vol)),
-            flag,
+            flag: if planned < NQ { &first_flag } else { flag },
+            transverse: &transverse,
             fvel: &fv.vel,
-        };
-        // 4 + D quantities: velocity components along unresolved axes that are zero in every
-        // cell (the usual 1D/2D case) are neither packed nor advected and stay exactly zero;
-        // if one is not zero anywhere (detected while packing), all 7 are carried
-        let half = || {
-            (cfg.n_mat == 1).then_some(HalfStep {
+            lag: &lag,
+            half_step: (cfg.n_mat == 1).then_some(HalfStep {
                 fvel: &fv.vel,
                 courant,
-            })
-        };
-        let prim = &mut scratch.prim;
-        let carried = match l.dim {
-            1 if !pack_primitives::<{ VEL + 1 }>(&l, &lag, half(), prim) => VEL + 1,
-            2 if !pack_primitives::<{ VEL + 2 }>(&l, &lag, half(), prim) => VEL + 2,
-            _ => {
-                pack_primitives::<NQ>(&l, &lag, half(), prim);
-                NQ
-            }
+            }),
         };
         let cells = &mut *cf;
-        let own = &lag.mass[..];
-        match (carried, l.dim, second) {
-            (5, _, true) => advect_material::<5, 1, true>(&ctx, scratch, own, cells),
-            (6, _, true) => advect_material::<6, 2, true>(&ctx, scratch, own, cells),
-            (_, 1, true) => advect_material::<NQ, 1, true>(&ctx, scratch, own, cells),
-            (_, 2, true) => advect_material::<NQ, 2, true>(&ctx, scratch, own, cells),
-            (_, _, true) => advect_material::<NQ, 3, true>(&ctx, scratch, own, cells),
-            (5, _, false) => advect_material::<5, 1, false>(&ctx, scratch, own, cells),
-            (6, _, false) => advect_material::<6, 2, false>(&ctx, scratch, own, cells),
-            (_, 1, false) => advect_material::<NQ, 1, false>(&ctx, scratch, own, cells),
-            (_, 2, false) => advect_material::<NQ, 2, false>(&ctx, scratch, own, cells),
-            (_, _, false) => advect_material::<NQ, 3, false>(&ctx, scratch, own, cells),
+        advect_carried(&ctx, planned, second, scratch, cells);
+        if planned < NQ && transverse.take() {
+            ctx.flag = flag;
+            advect_carried(&ctx, NQ, second, scratch, cells);
+        } else if first_flag.take() {
+            flag.raise();
         }
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
         // the tick the writes above gave the cell fields (this system's run)
@@ -545,7 +608,30 @@ pub fn advect_fluids(
     }
 }
 
-/// What the advection of one material reads besides its packed quantities.
+/// Step 12 for one material carrying the first `carried` quantities (`second`: second
+/// order).
+fn advect_carried(
+    ctx: &MaterialPass,
+    carried: usize,
+    second: bool,
+    scratch: &mut AdvectionScratch,
+    cells: &mut CellFields,
+) {
+    match (carried, ctx.l.dim, second) {
+        (5, _, true) => advect_material::<5, 1, true>(ctx, scratch, cells),
+        (6, _, true) => advect_material::<6, 2, true>(ctx, scratch, cells),
+        (_, 1, true) => advect_material::<NQ, 1, true>(ctx, scratch, cells),
+        (_, 2, true) => advect_material::<NQ, 2, true>(ctx, scratch, cells),
+        (_, _, true) => advect_material::<NQ, 3, true>(ctx, scratch, cells),
+        (5, _, false) => advect_material::<5, 1, false>(ctx, scratch, cells),
+        (6, _, false) => advect_material::<6, 2, false>(ctx, scratch, cells),
+        (_, 1, false) => advect_material::<NQ, 1, false>(ctx, scratch, cells),
+        (_, 2, false) => advect_material::<NQ, 2, false>(ctx, scratch, cells),
+        (_, _, false) => advect_material::<NQ, 3, false>(ctx, scratch, cells),
+    }
+}
+
+/// What the advection of one material reads.
 struct MaterialPass<'a> {
     l: &'a Layout,
     bcs: &'a [FaceBc; 6],
@@ -557,29 +643,28 @@ struct MaterialPass<'a> {
     /// [`advect_fluids`]); `None` keeps T as advected.
     density_energy: Option<(&'a FluidEos, f64)>,
     flag: &'a HealthFlag,
+    /// Raised if a packed cell has a velocity component not carried that is not zero.
+    transverse: &'a HealthFlag,
     /// Face velocities per axis.
     fvel: &'a [Vec<f64>; 3],
+    /// The Lagrangian state the quantities are packed from.
+    lag: &'a LagrangianCells,
+    /// A single material's half-step donor density (see the module doc).
+    half_step: Option<HalfStep<'a>>,
 }
 
-/// Step 12 for one material with the first `Q` quantities packed in `scratch.prim` (the
-/// others are velocity components along unresolved axes, zero in every cell: no flux moves
-/// them, and they are set to zero), on a `DIM`-dimensional grid.
+/// Step 12 for one material carrying the first `Q` packed quantities (the others are
+/// velocity components along unresolved axes, zero in every cell: no flux moves them, and
+/// they are set to zero), on a `DIM`-dimensional grid.
 fn advect_material<const Q: usize, const DIM: usize, const SECOND: bool>(
     ctx: &MaterialPass,
     scratch: &mut AdvectionScratch,
-    own_mass: &[f64],
     cf: &mut CellFields,
-) where
-    [f64; Q]: Default,
-{
+) {
     let l = ctx.l;
     let AdvectionScratch {
-        pieces,
-        prim,
-        row_speed,
-        ..
+        pieces, row_speed, ..
     } = scratch;
-    let prim = &prim.as_chunks::<Q>().0[..l.len()];
     let CellFields {
         mass,
         vel,
@@ -611,7 +696,7 @@ fn advect_material<const Q: usize, const DIM: usize, const SECOND: bool>(
                 sp_vol: vo,
                 speeds: speeds.rows,
             };
-            advect_piece::<Q, DIM, SECOND>(ctx, prim, own_mass, sound_speed, off, out, piece);
+            advect_piece::<Q, DIM, SECOND>(ctx, sound_speed, off, out, piece);
         },
     );
 }
@@ -630,8 +715,6 @@ struct PieceOut<'a> {
 /// the row the cells' sums and their conversion to primitives.
 fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     ctx: &MaterialPass,
-    prim: &[[f64; Q]],
-    own_mass: &[f64],
     sound_speed: &[f64],
     off: usize,
     out: PieceOut,
@@ -639,13 +722,16 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
 ) {
     let MaterialPass {
         l,
-        bcs,
         courant,
         inv_cv,
         density_energy,
         flag,
         fvel,
+        lag,
+        ..
     } = *ctx;
+    // the cell's own M (the packed one may be its half-step value)
+    let own_mass = &lag.mass[..];
     let PieceOut {
         mass: mo,
         vel: uo,
@@ -659,9 +745,12 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     let AdvectionPiece {
         grad,
         grad_row,
+        prim,
+        prim_row,
         flux_y,
         flux_z,
     } = piece;
+    let mut prims = PrimRing::<Q>::of(prim, prim_row, l);
     let flux_y = &mut flux_y.as_chunks_mut::<Q>().0[..if DIM >= 2 { row } else { 0 }];
     let flux_z = &mut flux_z.as_chunks_mut::<Q>().0[..if DIM == 3 { l.dims[1] * row } else { 0 }];
     let mut ring = GradRing::<Q>::of(grad, grad_row, l);
@@ -679,7 +768,7 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
         let reuse =
             [1, 2].map(|d| d < DIM && start >= off + stride[d] && l.inside(d, jk[d - 1] - 1));
         if SECOND {
-            ring.hold::<DIM>(l, bcs, prim, start);
+            ring.hold::<DIM>(ctx, &mut prims, start);
         }
         let fz_row = if DIM == 3 {
             j * row..(j + 1) * row
@@ -692,14 +781,16 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
             }
             let s = stride[d];
             if SECOND {
-                ring.hold::<DIM>(l, bcs, prim, start - s);
+                ring.hold::<DIM>(ctx, &mut prims, start - s);
             }
             let buf = if d == 1 {
                 &mut flux_y[..]
             } else {
                 &mut flux_z[fz_row.clone()]
             };
-            let (pm, pc) = (&prim[start - s..start - s + row], &prim[start..start + row]);
+            prims.hold(ctx, start - s);
+            prims.hold(ctx, start);
+            let (pm, pc) = (prims.at(start - s), prims.at(start));
             let (gm, gc) = if SECOND {
                 (ring.at(d, start - s), ring.at(d, start))
             } else {
@@ -718,13 +809,17 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
         }
         if SECOND {
             for d in 1..DIM {
-                ring.hold::<DIM>(l, bcs, prim, start + stride[d]);
+                ring.hold::<DIM>(ctx, &mut prims, start + stride[d]);
             }
         }
-        let pc = &prim[start..start + row];
+        prims.hold(ctx, start);
+        for d in 1..DIM {
+            prims.hold(ctx, start + stride[d]);
+        }
+        let pc = prims.at(start);
         let up = [0, 1, 2].map(|d| {
             if d > 0 && d < DIM {
-                &prim[start + stride[d]..start + stride[d] + row]
+                prims.at(start + stride[d])
             } else {
                 pc
             }
@@ -895,4 +990,7 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
         }
         speeds[(start - off) / row] = w;
     });
+    if prims.transverse {
+        ctx.transverse.raise();
+    }
 }

@@ -68,17 +68,12 @@ impl LagrangianCells {
 /// components is not zero somewhere; then all 7.
 pub const NQ: usize = 7;
 
-/// Work arrays of the advection (step 12) of one fluid material. `prim` holds room for
-/// [`NQ`] quantities per storage cell and is used as `[f64; Q]` per cell for the Q
-/// quantities of the step (cell `c` at `Q c..Q (c + 1)`).
+/// Work arrays of the advection (step 12) of one fluid material.
 #[derive(Component, Clone, Debug, Default)]
 pub struct AdvectionScratch {
     /// The rows of limited gradients and face fluxes of each parallel piece of the flux pass
     /// (see `advect`).
     pub pieces: Vec<AdvectionPiece>,
-    /// The advected primitive quantities of every storage cell, packed once per step
-    /// (the first Q of [M, T, v, ½|u|², u_x, u_y, u_z]) so the stencils read one stream.
-    pub prim: Vec<f64>,
     /// Per x-row of storage cells, the largest c + |u_d| (m/s) per axis d over the row's
     /// interior cells, formed by the advection from the velocity it writes and the sound
     /// speed of step 2 (0 on rows that are not interior): the next stable time step then
@@ -100,6 +95,12 @@ pub struct AdvectionPiece {
     /// The storage row (flat index of its first cell) each ring slot holds; `usize::MAX`
     /// for none.
     pub grad_row: Vec<usize>,
+    /// A ring of rows of the advected primitive quantities of every storage cell of a row
+    /// (the first Q of [M, T, v, ½|u|², u_x, u_y, u_z]), packed when first needed so the
+    /// stencils read one stream.
+    pub prim: Vec<f64>,
+    /// The storage row each slot of `prim` holds; `usize::MAX` for none.
+    pub prim_row: Vec<usize>,
     /// The fluxes through the upper y faces of the last row passed (the lower faces of
     /// the next one); empty in 1D.
     pub flux_y: Vec<f64>,

@@ -415,7 +415,6 @@ pub fn spawn_fluid(
     e.insert((cf, eos, face, lag));
     e.insert(AdvectionScratch {
         pieces: advect::piece_work(&Layout::new(grid), scene.advection_order == 2),
-        prim: vec![0.0; fields::NQ * n],
         row_speed: vec![[0.0; 3]; n / Layout::new(grid).row()],
         speed_tick: None,
     });
