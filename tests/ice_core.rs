@@ -190,6 +190,64 @@ fn results_do_not_depend_on_the_thread_count() {
     }
 }
 
+/// The bits of every material's cell mass, temperature and velocity after `steps` steps
+/// at 1 thread, with the advection cut into `pieces` pieces (`None`: the default cut).
+fn cell_bits(scene: &mpmice_engine::scene::Scene, pieces: Option<usize>, steps: usize) -> Vec<u64> {
+    use mpmice_systems::ice::{advect, fields::AdvectionScratch, fields::Layout};
+    let mut sim = mpmice_systems::setup::build(scene, 1).unwrap();
+    if let Some(k) = pieces {
+        let l = Layout::new(&sim.world.resource::<GridRes>().0);
+        let mut q = sim.world.query::<&mut AdvectionScratch>();
+        for mut s in q.iter_mut(&mut sim.world) {
+            s.pieces = advect::piece_work(&l, scene.advection_order == 2, k);
+        }
+    }
+    for _ in 0..steps {
+        sim.step().unwrap();
+    }
+    let w = &mut sim.world;
+    let mut q = w.query::<(&mpmice_engine::components::Material, &CellFields)>();
+    let mut v: Vec<(usize, Vec<u64>)> = q
+        .iter(w)
+        .map(|(m, c)| {
+            let vel = c.vel.iter().flat_map(|u| u.to_array());
+            let bits = c.mass.iter().chain(&c.temp).copied().chain(vel);
+            (m.index, bits.map(f64::to_bits).collect())
+        })
+        .collect();
+    v.sort_by_key(|x| x.0);
+    v.into_iter().flat_map(|x| x.1).collect()
+}
+
+#[test]
+fn advection_does_not_depend_on_where_its_pieces_are_cut() {
+    // a piece forms the packed rows, gradients and lower-face fluxes of its first rows again:
+    // any cut (here cutting z-planes too, next to periodic, wall, symmetry and zero-gradient
+    // faces) must give the fluxes of one sweep bit for bit, at both orders
+    let gas_2d = mpmice_scenarios::scenes::ice::bench_gas()
+        .with_overrides(&["resolution=20".into()])
+        .unwrap();
+    let mut walls_3d = mpmice_scenarios::scenes::ice::bench_gas_3d()
+        .with_overrides(&["resolution=7".into()])
+        .unwrap();
+    let faces = &mut walls_3d.domain.boundaries;
+    (faces.x_lower, faces.x_upper) = (FaceBc::Wall, FaceBc::ZeroGradient);
+    (faces.z_lower, faces.z_upper) = (FaceBc::Symmetry, FaceBc::Wall);
+    for mut scene in [gas_2d, walls_3d] {
+        for order in [2, 1] {
+            scene.advection_order = order;
+            let one = cell_bits(&scene, Some(1), 6);
+            for pieces in [2, 5, 13] {
+                assert!(
+                    cell_bits(&scene, Some(pieces), 6) == one,
+                    "{} order {order}: {pieces} pieces differ from one",
+                    scene.name
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn non_finite_state_fails_the_run_naming_material_and_cell() {
     let scene = sod(20, 1);

@@ -271,14 +271,15 @@ fn prim_ring_rows(l: &Layout) -> usize {
 /// Parallel pieces of the flux pass: at least [`MIN_LEN`] cells and 8 leads each (the
 /// first lead of a piece forms its gradients and lower-face fluxes again), at most
 /// [`ADVECTION_PIECES`].
-fn piece_count(l: &Layout) -> usize {
+pub fn piece_count(l: &Layout) -> usize {
     let rows = l.len() / l.row();
     let per_piece = MIN_LEN.max(8 * lead_rows(l) * l.row());
     (l.len() / per_piece).clamp(1, ADVECTION_PIECES).min(rows)
 }
 
-/// The work rows of every piece of the flux pass (`second`: with gradients).
-pub fn piece_work(l: &Layout, second: bool) -> Vec<AdvectionPiece> {
+/// The work rows of the `pieces` pieces of the flux pass (`second`: with gradients); the
+/// pass is cut into as many pieces (at most one per row; results do not depend on the cut).
+pub fn piece_work(l: &Layout, second: bool, pieces: usize) -> Vec<AdvectionPiece> {
     let row = NQ * l.row();
     let ring = ring_rows(l);
     let piece = AdvectionPiece {
@@ -303,7 +304,7 @@ pub fn piece_work(l: &Layout, second: bool) -> Vec<AdvectionPiece> {
             Vec::new()
         },
     };
-    vec![piece; piece_count(l)]
+    vec![piece; pieces.clamp(1, l.len() / l.row())]
 }
 
 /// Limited gradient of the packed quantities of a cell from its neighbours `qm`, `qp` along
@@ -571,7 +572,7 @@ pub fn advect_fluids(
         let scratch = &mut *scratch;
         if scratch.pieces.is_empty() || (second && scratch.pieces[0].grad[0].is_empty()) {
             // work rows of a scratch not made by the scene set-up (allocated once)
-            scratch.pieces = piece_work(&l, second);
+            scratch.pieces = piece_work(&l, second, piece_count(&l));
         }
         // 4 + D quantities: velocity components along unresolved axes that are zero in every
         // cell (the usual 1D/2D case) are neither packed nor advected and stay exactly zero;

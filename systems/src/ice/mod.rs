@@ -414,7 +414,10 @@ pub fn spawn_fluid(
     let mut e = b.world.entity_mut(entity);
     e.insert((cf, eos, face, lag));
     e.insert(AdvectionScratch {
-        pieces: advect::piece_work(&Layout::new(grid), scene.advection_order == 2),
+        pieces: {
+            let l = Layout::new(grid);
+            advect::piece_work(&l, scene.advection_order == 2, advect::piece_count(&l))
+        },
         row_speed: vec![[0.0; 3]; n / Layout::new(grid).row()],
         speed_tick: None,
     });
