@@ -34,11 +34,12 @@
 //! steps 5 and 8–11, the dimension, so their loops over materials and axes unroll (steps
 //! 8–11 with D velocity lanes where the other components are zero); the
 //! health check only scans the state when a fused pass raised the [`fields::HealthFlag`].
-//! Advection packs the primitives once per step, 4 + D quantities per cell on a D-dimensional
-//! grid (velocity components along unresolved axes are neither packed nor advected when they
-//! are zero everywhere, and stay zero), limits the slopes of all axes in one pass
-//! with a branch-free limiter and evaluates every face flux once (pieces of many rows, so
-//! the y/z fluxes are reused from the previous row); the two-material exchange solve is
+//! Advection is one sweep over memory per material: pieces of many rows, each packing the
+//! primitives (4 + D quantities per cell on a D-dimensional grid; velocity components along
+//! unresolved axes are neither packed nor advected when they are zero everywhere, and stay
+//! zero) and limiting the slopes of all axes (branch-free limiter) row by row just ahead of
+//! its flux sweep, in rings of rows that stay in cache, and evaluating every face flux once
+//! (the y/z fluxes are reused from the previous row); the two-material exchange solve is
 //! inlined into the cell and face loops.
 
 // Loops over materials and axes index several parallel arrays at once; range checks are
