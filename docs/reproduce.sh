@@ -21,6 +21,8 @@ cp out/cylinder-mpm-48/sigma_profile.csv out/cylinder-mpm-48/sigma_profile.svg "
 # MPM–ICE: the paper's pressurized cylinder (coupled), E_Σ against Lamé, and its σ profile at 48 cells.
 $bin study cylinder --metric stress_error --resolutions 24,48,96 --threads 2 --out "$out/cylinder"
 # (the fourth grid, 12 min: $bin run cylinder --set resolution=192 --set output.vtk=false --threads 2 --quiet --out out/cylinder-192)
+# ... and the same with the bore's cut sub-cells seeded as clipped particles (fill = "clipped").
+$bin study cylinder --metric stress_error --resolutions 24,48,96 --vary materials.0.fill=centre,clipped --threads 2 --out "$out/cylinder-fill"
 $bin run cylinder --set output.vtk=false --threads 2 --quiet --out out/cylinder-48
 cp out/cylinder-48/sigma_profile.csv out/cylinder-48/sigma_profile.svg "$out/cylinder/"
 # MPM–ICE: the Rayleigh problem with an MPM plate (F6), against the plate's surface and the effective wall.
