@@ -7,8 +7,13 @@ use rayon::prelude::*;
 /// Block length of deterministic reductions.
 pub const REDUCE_BLOCK: usize = 4096;
 
-/// Minimum chunk length for light per-element loops.
-pub const MIN_LEN: usize = 2048;
+/// Minimum chunk length for light per-element loops (and the smallest parallel piece of the
+/// ICE passes). 512, not 2048: the cylinder's 48² grid (2500 storage cells) then splits into
+/// a few pieces per pass instead of one, and its step on 2 threads went from 1.37–1.58 to
+/// 1.20–1.32 ms (six alternating pairs; one thread 2.2–2.3 ms), with every scene bitwise
+/// unchanged (each use is a per-element map or an order-free max) and `bench-gas`,
+/// `bench-block` at n = 1024 unchanged within noise.
+pub const MIN_LEN: usize = 512;
 
 /// Σ f(i) over `0..n`, deterministic (fixed blocks, serial combination).
 pub fn sum_by<F>(n: usize, f: F) -> f64
