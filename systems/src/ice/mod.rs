@@ -600,55 +600,40 @@ impl<'a> SolidShare<'a> {
             for (k, (regions, rule)) in self.solids.iter().enumerate() {
                 clipped[k] = crate::seeding::clips(regions, *rule, x, half, grid.dim);
             }
-            if clipped.iter().any(|c| *c) {
-                // the fluid fills what the solids' samples leave (the samples of
-                // `seeding::sub_cell_fill`)
-                let mut part = 0.0;
-                let mut m = 0usize;
-                for y in crate::seeding::samples(x, half, grid.dim) {
-                    m += 1;
-                    let solid: f64 = self
-                        .solids
-                        .iter()
-                        .zip(&clipped)
-                        .map(|((regions, _), c)| {
-                            crate::seeding::solid_share_at(
-                                regions,
-                                if *c { y } else { x },
-                                grid.dim,
-                            )
-                        })
-                        .sum();
-                    if solid >= 1.0 {
-                        continue;
-                    }
-                    if let Some(th) = theta_at(y) {
-                        let th = if solid > 0.0 { th * (1.0 - solid) } else { th };
-                        part += th;
-                        if th > 0.0 && state_at.is_none() {
-                            state_at = Some(y);
-                        }
+            // the fluid fills what the solids leave of each point: the sub-cell's centre, or
+            // where a solid clips it, the samples of `seeding::sub_cell_fill` (the other
+            // solids still judged at the centre)
+            let sampled = clipped.iter().any(|c| *c);
+            let points: Box<dyn Iterator<Item = DVec3>> = if sampled {
+                Box::new(crate::seeding::samples(x, half, grid.dim))
+            } else {
+                Box::new(std::iter::once(x))
+            };
+            let (mut part, mut m) = (0.0, 0usize);
+            for y in points {
+                m += 1;
+                // the solids' share of the point: θ_r of the region seeding it (1: dense)
+                let solid: f64 = self
+                    .solids
+                    .iter()
+                    .zip(&clipped)
+                    .map(|((regions, _), c)| {
+                        crate::seeding::solid_share_at(regions, if *c { y } else { x }, grid.dim)
+                    })
+                    .sum();
+                if solid >= 1.0 {
+                    continue;
+                }
+                if let Some(th) = theta_at(y) {
+                    let th = if solid > 0.0 { th * (1.0 - solid) } else { th };
+                    part += th;
+                    if th > 0.0 && state_at.is_none() {
+                        state_at = Some(y);
                     }
                 }
-                sum += part / m as f64;
-                continue;
             }
-            // the solids' share of the point: θ_r of the region seeding it (1: dense)
-            let solid: f64 = self
-                .solids
-                .iter()
-                .map(|(regions, _)| crate::seeding::solid_share_at(regions, x, grid.dim))
-                .sum();
-            if solid >= 1.0 {
-                continue;
-            }
-            if let Some(th) = theta_at(x) {
-                let th = if solid > 0.0 { th * (1.0 - solid) } else { th };
-                sum += th;
-                if th > 0.0 && state_at.is_none() {
-                    state_at = Some(x);
-                }
-            }
+            // (one point: part / 1 is part, the centre rule's sum bit for bit)
+            sum += part / m as f64;
         }
         (state_at.unwrap_or(centre), Some(sum / count as f64))
     }
