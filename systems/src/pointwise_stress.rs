@@ -44,4 +44,12 @@ pub trait PointwiseStress: Component<Mutability = Mutable> + Send + Sync + 'stat
     fn energy_density(&self, _def_grad: &DMat3) -> f64 {
         0.0
     }
+
+    /// σ_p^{n+1} and ψ(F_p^{n+1}) together, as the particle update asks for them: a law may
+    /// share the kinematics both start from (e.g. the strain), but ψ must stay its own energy
+    /// function. Bitwise the pair ([`Self::stress_at`], [`Self::energy_density`]).
+    #[inline(always)]
+    fn stress_and_energy_at(&self, s: PointState) -> (DMat3, f64) {
+        (self.stress_at(s), self.energy_density(s.def_grad))
+    }
 }

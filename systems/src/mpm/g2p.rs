@@ -36,7 +36,7 @@ use crate::pointwise_stress::{PointState, PointwiseStress};
 use bevy_ecs::prelude::*;
 use glam::{DMat3, DVec3};
 use mpmice_engine::components::{Material, NodeFields, Particles};
-use mpmice_engine::resources::{Physics, RunStatus, SimClock};
+use mpmice_engine::resources::{RunStatus, SimClock};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
 use rayon::prelude::*;
 
@@ -47,7 +47,6 @@ pub const CHUNK: usize = 1024;
 /// updates the stress in a system of its own after this one.
 pub fn advect_particles<const D: usize, const N: usize>(
     clock: Res<SimClock>,
-    physics: Res<Physics>,
     mut status: ResMut<RunStatus>,
     mut q: Query<
         (&Material, &mut Particles, &NodeFields, &mut MpmScratch),
@@ -55,12 +54,8 @@ pub fn advect_particles<const D: usize, const N: usize>(
     >,
 ) {
     for (mat, mut p, nodes, mut scratch) in &mut q {
-        let env = Env {
-            clock: &clock,
-            gravity: physics.gravity,
-        };
         advect::<D, N, _>(
-            &env,
+            &clock,
             &mut status,
             mat,
             &mut p,
@@ -75,7 +70,6 @@ pub fn advect_particles<const D: usize, const N: usize>(
 /// M(F^{n+1}, L, σ^n, Δt) in the same pass over the particles (see `PointwiseStress`).
 pub fn advect_particles_with_stress<const D: usize, const N: usize, M: PointwiseStress>(
     clock: Res<SimClock>,
-    physics: Res<Physics>,
     mut status: ResMut<RunStatus>,
     mut q: Query<
         (&Material, &mut Particles, &NodeFields, &mut MpmScratch, &M),
@@ -84,11 +78,7 @@ pub fn advect_particles_with_stress<const D: usize, const N: usize, M: Pointwise
 ) {
     for (mat, mut p, nodes, mut scratch, model) in &mut q {
         let hook = Pointwise(model);
-        let env = Env {
-            clock: &clock,
-            gravity: physics.gravity,
-        };
-        advect::<D, N, _>(&env, &mut status, mat, &mut p, nodes, &mut scratch, &hook);
+        advect::<D, N, _>(&clock, &mut status, mat, &mut p, nodes, &mut scratch, &hook);
     }
 }
 
@@ -135,10 +125,15 @@ trait StressHook: Sync {
     const ON: bool;
     /// Is there a strain-energy density to sum?
     const ENERGY: bool;
-    /// σ^{n+1} at one particle.
-    fn stress(&self, def_grad: &DMat3, vel_grad: &DMat3, stress: &DMat3, dt: f64) -> DMat3;
-    /// ψ(F^{n+1}) per unit reference volume (J/m³).
-    fn energy(&self, def_grad: &DMat3) -> f64;
+    /// σ^{n+1} at one particle and ψ(F^{n+1}) per unit reference volume (J/m³; 0 unless
+    /// [`Self::ENERGY`]).
+    fn stress_and_energy(
+        &self,
+        def_grad: &DMat3,
+        vel_grad: &DMat3,
+        stress: &DMat3,
+        dt: f64,
+    ) -> (DMat3, f64);
 }
 
 /// No stress in the particle update (the model has its own system).
@@ -148,12 +143,8 @@ impl StressHook for NoStress {
     const ON: bool = false;
     const ENERGY: bool = false;
     #[inline(always)]
-    fn stress(&self, _: &DMat3, _: &DMat3, s: &DMat3, _: f64) -> DMat3 {
-        *s
-    }
-    #[inline(always)]
-    fn energy(&self, _: &DMat3) -> f64 {
-        0.0
+    fn stress_and_energy(&self, _: &DMat3, _: &DMat3, s: &DMat3, _: f64) -> (DMat3, f64) {
+        (*s, 0.0)
     }
 }
 
@@ -164,29 +155,30 @@ impl<M: PointwiseStress> StressHook for Pointwise<'_, M> {
     const ON: bool = true;
     const ENERGY: bool = M::HAS_STRAIN_ENERGY;
     #[inline(always)]
-    fn stress(&self, def_grad: &DMat3, vel_grad: &DMat3, stress: &DMat3, dt: f64) -> DMat3 {
-        self.0.stress_at(PointState {
+    fn stress_and_energy(
+        &self,
+        def_grad: &DMat3,
+        vel_grad: &DMat3,
+        stress: &DMat3,
+        dt: f64,
+    ) -> (DMat3, f64) {
+        let s = PointState {
             def_grad,
             vel_grad,
             stress,
             dt,
-        })
+        };
+        if M::HAS_STRAIN_ENERGY {
+            self.0.stress_and_energy_at(s)
+        } else {
+            (self.0.stress_at(s), 0.0)
+        }
     }
-    #[inline(always)]
-    fn energy(&self, def_grad: &DMat3) -> f64 {
-        self.0.energy_density(def_grad)
-    }
-}
-
-/// The step's clock and gravity (for the work of gravity, m g·Δx).
-struct Env<'a> {
-    clock: &'a SimClock,
-    gravity: DVec3,
 }
 
 /// Update one material's particles and report the first unhealthy one.
 fn advect<const D: usize, const N: usize, H: StressHook>(
-    env: &Env,
+    clock: &SimClock,
     status: &mut RunStatus,
     mat: &Material,
     p: &mut Particles,
@@ -213,8 +205,7 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
         geom: &geom,
         nodes,
         bounds,
-        dt: env.clock.dt,
-        gravity: env.gravity,
+        dt: clock.dt,
     };
     update::<D, N, H>(p, slabs, &mut health.chunks, &ctx, hook);
     if !periodic.is_empty() {
@@ -224,7 +215,7 @@ fn advect<const D: usize, const N: usize, H: StressHook>(
     health.strain_summed = H::ENERGY;
     if let Some((i, why)) = health.combine() {
         status.fail(
-            env.clock,
+            clock,
             "13 advect solids",
             sanity::particle_report(mat, p, i, &why),
         );
@@ -284,7 +275,6 @@ struct Ctx<'a> {
     nodes: &'a NodeFields,
     bounds: [DVec3; 2],
     dt: f64,
-    gravity: DVec3,
 }
 
 fn update<const D: usize, const N: usize, H: StressHook>(
@@ -526,9 +516,11 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         }
         let lv = DMat3::from_cols_array_2d(&cols);
         let dt = ctx.dt;
+        let mut dx = [0.0; 3];
         for r in 0..D {
+            dx[r] = dt * v_p[r];
             vp[r] += dt * a_p[r];
-            xp[r] += dt * v_p[r];
+            xp[r] += dx[r];
         }
         // F ← (I + Δt L) F, using that only the D×D block of L is non-zero: column j of L F
         // is Σ_{d<D} L_col_d · F_dj. The columns j ≥ D of F are e_j and stay so (F⁰ = I, and
@@ -555,10 +547,12 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         if let Some(l) = l.as_deref_mut() {
             l[k] = lv;
         }
+        // ψ per unit reference volume, from the same evaluation as σ^{n+1}
+        let mut psi = 0.0;
         if H::ON
             && let Some(s) = stress.as_deref_mut()
         {
-            s[k] = hook.stress(&active_block::<D>(fp), &lv, &s[k], dt);
+            (s[k], psi) = hook.stress_and_energy(&active_block::<D>(fp), &lv, &s[k], dt);
         }
         let xk = *xp;
         *keyp = keyer.key_of::<D, N>(xk, ctx.geom);
@@ -566,13 +560,8 @@ fn gather_chunk<const D: usize, const N: usize, H: StressHook>(
         // The support: the particle's share of its stencil nodes' mass, m_p / Σ_i m_i (it gave
         // them Σ_i S_ip m_p = m_p).
         out.support(index, *mp, seen);
-        let psi = if H::ENERGY {
-            *vol0p * hook.energy(&active_block::<D>(fp))
-        } else {
-            0.0
-        };
-        let displacement = DVec3::from_array(v_p) * dt;
-        out.energy::<D>(*mp, vp, psi, ctx.gravity, displacement);
+        let strain = if H::ENERGY { *vol0p * psi } else { 0.0 };
+        out.energy::<D>(*mp, vp, strain, &dx);
         out.volume_ratio(j);
         extent.add(&xk, vp, j);
     }

@@ -12,7 +12,8 @@
 //!   W are summed step by step where each force is applied (not as a difference of
 //!   potentials, which would lose a small step's work to round-off), all on the velocity
 //!   v*_i the particles move with (Δx_p = Δt Σ_i S_ip v*_i):
-//!   - W_g = Σ_p m_p g·Δx_p, gravity (summed in the particle update of step 13);
+//!   - W_g = Σ_p m_p g·Δx_p = g·Σ_p m_p Δx_p, gravity (Σ_p m_p Δx_p summed in the particle
+//!     update of step 13);
 //!   - W_f = Σ_p f_p·Δx_p, the surface-pressure loads ([`super::surface_pressure`]);
 //!   - coupled scenes only ([`crate::coupling::work`], after step 10): W_P = −Δt Σ_p V_p p_p
 //!     Σ_i ∇S_ip·v*_i, the fluid pressure p_p at the particles in the internal force of step
@@ -56,7 +57,7 @@ use crate::models::StrainEnergyProbe;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{Material, NodeFields, Particles};
-use mpmice_engine::resources::{GridRes, RunStatus, SimClock};
+use mpmice_engine::resources::{GridRes, Physics, RunStatus, SimClock};
 
 /// The smallest volume ratio J = det F a solid particle may reach.
 pub const J_FLOOR: f64 = 1e-2;
@@ -96,12 +97,14 @@ pub enum Sick {
 /// What one chunk of the particle update reports (one slot per chunk, overwritten each step).
 #[derive(Clone, Copy, Debug)]
 pub struct ChunkHealth {
-    /// Σ ½ m |v|² (J).
-    pub kinetic: f64,
+    /// Σ m |v|², twice the kinetic energy (J; halved once per material, see
+    /// [`Self::kinetic`]).
+    pub mass_speed_sq: f64,
     /// Σ V⁰ ψ(F) (J; 0 unless the model's ψ is evaluated in the update).
     pub strain: f64,
-    /// Σ m g·Δx, the work of gravity in the step (J).
-    pub gravity_work: f64,
+    /// Σ m Δx over the step (kg·m): the work of gravity is g·Σ m Δx ([`Self::gravity_work`]),
+    /// so the particle loop sums D lanes and leaves the dot product with g to the total.
+    pub mass_displacement: [f64; 3],
     /// Smallest J.
     pub min_j: f64,
     /// Largest own-mass fraction of the support, m_p / Σ_{i ∈ stencil} m_i.
@@ -116,9 +119,9 @@ pub struct ChunkHealth {
 impl Default for ChunkHealth {
     fn default() -> Self {
         Self {
-            kinetic: 0.0,
+            mass_speed_sq: 0.0,
             strain: 0.0,
-            gravity_work: 0.0,
+            mass_displacement: [0.0; 3],
             min_j: f64::INFINITY,
             max_own: 0.0,
             unsupported: (NO_PARTICLE, 0.0),
@@ -128,20 +131,32 @@ impl Default for ChunkHealth {
 }
 
 impl ChunkHealth {
-    /// Add a particle's energies (mass `m`, velocity `v`, stored energy `psi`) and the work
-    /// of gravity `g` on its displacement `dx`, summed over the `D` active lanes. (The others
-    /// are zero in v, g and dx: their terms would only add ±0 to a non-negative |v|² and to
-    /// m g·Δx, which cannot change the sums, so these equal the 3-lane sums bitwise.)
+    /// Add a particle's energies (mass `m`, velocity `v`, stored energy `psi`) and its
+    /// displacement `dx` weighted by its mass, over the `D` active lanes. (The others are
+    /// zero in v: their terms would only add ±0 to a non-negative |v|², which cannot change
+    /// the sum, so it equals the 3-lane sum bitwise.) The factor ½ of the kinetic energy is
+    /// taken once per material: halving is exact, so Σ m|v|²/2 = Σ ½ m|v|² bitwise.
     #[inline(always)]
-    pub fn energy<const D: usize>(&mut self, m: f64, v: &DVec3, psi: f64, g: DVec3, dx: DVec3) {
-        let (mut v2, mut work) = (v.x * v.x, g.x * dx.x);
+    pub fn energy<const D: usize>(&mut self, m: f64, v: &DVec3, psi: f64, dx: &[f64; 3]) {
+        let mut v2 = v.x * v.x;
         for d in 1..D {
             v2 += v[d] * v[d];
-            work += g[d] * dx[d];
         }
-        self.kinetic += 0.5 * m * v2;
+        self.mass_speed_sq += m * v2;
         self.strain += psi;
-        self.gravity_work += m * work;
+        for (sum, dx) in self.mass_displacement.iter_mut().zip(dx).take(D) {
+            *sum += m * dx;
+        }
+    }
+
+    /// Σ ½ m |v|² (J).
+    pub fn kinetic(&self) -> f64 {
+        0.5 * self.mass_speed_sq
+    }
+
+    /// The work of gravity `g` in the step, W_g = Σ_p m_p g·Δx_p = g·Σ_p m_p Δx_p (J).
+    pub fn gravity_work(&self, g: DVec3) -> f64 {
+        g.dot(DVec3::from_array(self.mass_displacement))
     }
 
     /// Record particle `i` of mass `own` whose stencil nodes carry `stencil` (kg). Selects,
@@ -188,9 +203,11 @@ impl SolidHealth {
     pub fn combine(&mut self) -> Option<(usize, Sick)> {
         let mut t = ChunkHealth::default();
         for c in &self.chunks {
-            t.kinetic += c.kinetic;
+            t.mass_speed_sq += c.mass_speed_sq;
             t.strain += c.strain;
-            t.gravity_work += c.gravity_work;
+            for (sum, part) in t.mass_displacement.iter_mut().zip(c.mass_displacement) {
+                *sum += part;
+            }
             t.min_j = t.min_j.min(c.min_j);
             t.max_own = t.max_own.max(c.max_own);
             if t.unsupported.0 == NO_PARTICLE {
@@ -407,6 +424,9 @@ pub fn check_solid_sanity(world: &mut World) {
             "a boundary with a prescribed non-zero velocity carried solid mass at step {step} (its work is not accounted)"
         ));
     }
+    let gravity = world
+        .get_resource::<Physics>()
+        .map_or(DVec3::ZERO, |p| p.gravity);
     let mut q = world.query::<(Entity, &Particles, &MpmScratch)>();
     let (mut mech, mut gravity_work) = (0.0, 0.0);
     let (mut min_j, mut max_own) = (f64::INFINITY, 0.0f64);
@@ -421,11 +441,11 @@ pub fn check_solid_sanity(world: &mut World) {
             continue;
         }
         mech += if scratch.health.strain_summed {
-            t.kinetic + t.strain
+            t.kinetic() + t.strain
         } else {
             mechanical_energy(world, e, p, None).unwrap_or(f64::NAN)
         };
-        gravity_work += t.gravity_work;
+        gravity_work += t.gravity_work(gravity);
     }
     let Some(mut s) = world.get_resource_mut::<SolidSanity>() else {
         return;
