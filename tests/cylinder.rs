@@ -5,7 +5,7 @@
 //! declares it.
 
 use mpmice_engine::effects::Effect;
-use mpmice_engine::scene::LoadSpec;
+use mpmice_engine::scene::{Fill, LoadSpec};
 use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{self, RunOptions};
 use mpmice_systems::models::ModelRegistry;
@@ -80,49 +80,80 @@ fn linear_twin_is_as_accurate_as_gimp_at_48_cells() {
 
 #[test]
 fn the_bore_load_covers_the_quarter_arc_exactly() {
-    let scene = cylinder()
-        .with_overrides(&["resolution=24".into()])
-        .unwrap();
-    let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
-    let loads: Vec<SurfacePressureLoads> = sim
-        .world
-        .query::<&SurfacePressureLoads>()
-        .iter(&sim.world)
-        .cloned()
-        .collect();
-    assert_eq!(loads.len(), 1);
-    let load = &loads[0].loads[0];
-    // The quarter bore: arc π/2 · 0.5 m on a 1 m thick slab.
-    let area: f64 = load.area.iter().sum();
-    assert!(
-        (area - std::f64::consts::FRAC_PI_2 * 0.5).abs() < 1e-12,
-        "Σ A_p = {area}"
-    );
-    assert!(load.area.iter().all(|a| *a > 0.0));
-    // Surface particles: their reference centres lie within one particle spacing (Δx/2 =
-    // 0.025 m at 24 cells over 1.2 m) outside the bore.
-    let p = {
-        let mut qp = sim.world.query::<&mpmice_engine::components::Particles>();
-        qp.iter(&sim.world).next().unwrap().clone()
-    };
-    for &i in &load.particles {
-        let r = (p.x0[i].x.powi(2) + p.x0[i].y.powi(2)).sqrt();
-        assert!((0.5..0.525).contains(&r), "r = {r}");
+    for fill in [Fill::Centre, Fill::Clipped] {
+        let mut scene = cylinder()
+            .with_overrides(&["resolution=24".into()])
+            .unwrap();
+        scene.materials[0].fill = fill;
+        let mut sim = mpmice_systems::setup::build(&scene, 1).unwrap();
+        let loads: Vec<SurfacePressureLoads> = sim
+            .world
+            .query::<&SurfacePressureLoads>()
+            .iter(&sim.world)
+            .cloned()
+            .collect();
+        assert_eq!(loads.len(), 1);
+        let load = &loads[0].loads[0];
+        // The quarter bore: arc π/2 · 0.5 m on a 1 m thick slab.
+        let area: f64 = load.area.iter().sum();
+        assert!(
+            (area - std::f64::consts::FRAC_PI_2 * 0.5).abs() < 1e-12,
+            "{fill:?}: Σ A_p = {area}"
+        );
+        assert!(load.area.iter().all(|a| *a > 0.0));
+        let p = {
+            let mut qp = sim.world.query::<&mpmice_engine::components::Particles>();
+            qp.iter(&sim.world).next().unwrap().clone()
+        };
+        // Surface particles: those of the sub-cells (h = Δx/2 = 0.025 m at 24 cells over
+        // 1.2 m) the bore cuts, or the nearest particle to a piece of the bore in an empty
+        // sub-cell: at most √2 h outside the bore.
+        let h = 0.025;
+        for &i in &load.particles {
+            let r = (p.x0[i].x.powi(2) + p.x0[i].y.powi(2)).sqrt();
+            assert!(
+                (0.5..0.5 + 2f64.sqrt() * h).contains(&r),
+                "{fill:?}: r = {r}"
+            );
+        }
+        if fill == Fill::Clipped {
+            // every particle of a sub-cell the bore cuts carries a piece of it, and the only
+            // others are the nearest particles to pieces in sub-cells too thinly cut to hold
+            // one, whose sub-cells touch the bore (the rule "within h_p of the bore" loaded a
+            // second, deeper layer of whole sub-cells behind the cut ones)
+            let box_radii = |x: glam::DVec3| {
+                let lo = [0, 1].map(|d| (x[d] / h).floor() * h);
+                let near = (lo[0].powi(2) + lo[1].powi(2)).sqrt();
+                let far = ((lo[0] + h).powi(2) + (lo[1] + h).powi(2)).sqrt();
+                (near, far)
+            };
+            for i in 0..p.len() {
+                let (near, far) = box_radii(p.x0[i]);
+                let loaded = load.particles.contains(&i);
+                if near < 0.5 && far > 0.5 {
+                    assert!(loaded, "particle {i} at {:?} of a cut sub-cell", p.x0[i]);
+                } else if loaded {
+                    assert!(near <= 0.5, "particle {i} at {:?} loaded", p.x0[i]);
+                }
+            }
+        }
+        // The cosine ramp: P(0) = 0 (what the first step applies), P(t_ramp/2) = P/2, then P.
+        sim.step().unwrap();
+        let applied = sim
+            .world
+            .query::<&SurfacePressureLoads>()
+            .iter(&sim.world)
+            .next()
+            .unwrap()
+            .loads[0]
+            .applied;
+        assert_eq!(applied, 0.0);
+        assert_eq!(load.pressure_at(0.0), 0.0);
+        assert!(
+            load.pressure_at(2.5e-3) > 0.49 * 19.4e6 && load.pressure_at(2.5e-3) < 0.51 * 19.4e6
+        );
+        assert_eq!(load.pressure_at(5.0e-3), 19.4e6);
     }
-    // The cosine ramp: P(0) = 0 (what the first step applies), P(t_ramp/2) = P/2, then P.
-    sim.step().unwrap();
-    let applied = sim
-        .world
-        .query::<&SurfacePressureLoads>()
-        .iter(&sim.world)
-        .next()
-        .unwrap()
-        .loads[0]
-        .applied;
-    assert_eq!(applied, 0.0);
-    assert_eq!(load.pressure_at(0.0), 0.0);
-    assert!(load.pressure_at(2.5e-3) > 0.49 * 19.4e6 && load.pressure_at(2.5e-3) < 0.51 * 19.4e6);
-    assert_eq!(load.pressure_at(5.0e-3), 19.4e6);
 }
 
 #[test]
@@ -231,11 +262,18 @@ fn only_a_region_symmetric_about_a_symmetry_face_may_cross_it() {
 
 #[test]
 fn the_nodal_bore_force_is_the_pressure_integrated_over_the_quarter_bore() {
+    for fill in [Fill::Centre, Fill::Clipped] {
+        nodal_bore_force_is_the_integrated_pressure(fill);
+    }
+}
+
+fn nodal_bore_force_is_the_integrated_pressure(fill: Fill) {
     // At full pressure from t = 0: Σ_i f_ext,i = Σ_p P A_p r̂_p (partition of unity), which
     // must approximate ∫₀^{π/2} P r̂ R dθ = P R (1, 1) per metre of thickness.
     let mut s = cylinder()
         .with_overrides(&["resolution=24".into()])
         .unwrap();
+    s.materials[0].fill = fill;
     let LoadSpec::Pressure { ramp_time, .. } = &mut s.loads[0];
     *ramp_time = 0.0;
     let mut sim = mpmice_systems::setup::build(&s, 1).unwrap();
@@ -254,8 +292,9 @@ fn the_nodal_bore_force_is_the_pressure_integrated_over_the_quarter_bore() {
         (total.y - expect) / expect,
         total.z,
     );
-    eprintln!("Σ f_ext = {total:?}, relative error {rel:?}");
-    // Quadrature error of the nearest-arc shares: measured 5.7e-5 at 24 cells.
+    eprintln!("{fill:?}: Σ f_ext = {total:?}, relative error {rel:?}");
+    // A_p ê_p against ∫ n dA over a particle's curved pieces: measured 1.3e-4 (centre rule)
+    // and 1.0e-4 (clipped) at 24 cells.
     assert!(
         rel.0.abs() < 2e-4 && rel.1.abs() < 2e-4 && rel.2 == 0.0,
         "{rel:?}"

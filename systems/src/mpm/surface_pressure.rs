@@ -6,26 +6,35 @@
 //!
 //! # Method: a traction force per surface particle
 //!
-//! * **Surface particles.** The particles of the loaded material whose reference centre lies
-//!   within one particle spacing h_p of the surface, R ≤ |X_p − c| < R + h_p (the
-//!   outermost lattice layer on the body's side; h_p = Δx/particles per cell).
-//! * **Force.** f_p = P(t) A_p r̂_p, r̂_p = (x_p − c)/|x_p − c|: the pressure pushes the body
-//!   away from the cavity (the body's outward normal at the bore is −r̂, so t = −P(−r̂) = P r̂).
-//!   The direction follows the particle; the area is the reference one (nominal traction,
-//!   consistent with the small-strain Lamé solution the cylinder is checked against; the
-//!   bore's area changes by u/R ≈ 3·10⁻⁴ there).
-//! * **Area A_p: the arc nearest to the particle.** The loaded surface is the part of the
-//!   circle inside the domain (a quarter for the symmetric cylinder). Each surface particle
-//!   gets the arc of the points of that surface closer to it in angle than to any other
-//!   surface particle: with the particles sorted by angle θ_k, the arc between the midpoints
-//!   (θ_{k−1}+θ_k)/2 and (θ_k+θ_{k+1})/2, the first and last arcs reaching the ends of the
-//!   surface; A_p = R·Δθ_k·(slab thickness). The shares add up to the whole surface, so
-//!   Σ_p |f_p| = P·R·Θ·thickness exactly, and every stretch of the surface is carried by the
-//!   particle nearest to it. Two cheaper choices were rejected after counting the lattice: the
+//! * **Surface pieces and their particles.** The loaded surface is the part of the circle
+//!   inside the domain (a quarter for the symmetric cylinder). The lines of the particle
+//!   lattice (the sub-cells of side h_p = Δx/particles per cell that seeding fills, one
+//!   particle each: `crate::seeding`) cut it into pieces, each inside one sub-cell. A piece
+//!   is carried by the particle of its sub-cell (the one whose reference position X_p lies
+//!   in it): the particle whose material the piece bounds. A piece in a sub-cell without a
+//!   particle (the centre rule leaves a sub-cell whose centre is in the disk empty although
+//!   the circle crosses it) goes to the particle nearest to the piece's midpoint. Both
+//!   layouts are one rule: for the centre rule's lattice the sub-cell of a point is the
+//!   Voronoi cell of its lattice point, so every piece goes to its nearest particle; for
+//!   the clipped fill the cut sub-cell's particle sits at its overlap's centroid and carries
+//!   the exact arc that bounds its overlap. The surface particles are those carrying a piece.
+//! * **Force.** f_p = P(t) A_p ê_p, ê_p = ∫ r̂ dθ/|∫ r̂ dθ| over the particle's pieces: the
+//!   pressure pushes the body away from the cavity (the body's outward normal at the bore is
+//!   −r̂, so t = −P(−r̂) = P r̂). Area and direction are the reference ones (nominal traction,
+//!   consistent with the small-strain Lamé solution the cylinder is checked against: the
+//!   bore's area changes by u/R ≈ 3·10⁻⁴ there, and its points move radially). The
+//!   direction is the pieces' own, not r̂ at the particle: a piece handed to a neighbouring
+//!   particle keeps its normal (with r̂ at the particle, Σ f missed P R (1, 1) by −2.9·10⁻³
+//!   on the centre rule's lattice at 24 cells).
+//! * **Area A_p: the arcs of its pieces**, A_p = R Σ Δθ_piece · (slab thickness). The pieces
+//!   tile the loaded arcs, so Σ_p |f_p| = P·R·Θ·thickness exactly. Rejected before: the
 //!   per-particle area V_p/h_p (the layer's particle count fluctuates with the lattice, so
-//!   the total load is off by +12 % at 24 cells and +6 % at 48 on the quarter bore, a bias
-//!   E_Σ would carry), and equal shares of the exact total (exact total, but the lattice
-//!   aliasing makes the load per unit arc non-uniform in angle).
+//!   the total load is off by +12 % at 24 cells and +6 % at 48 on the quarter bore), equal
+//!   shares of the exact total (lattice aliasing makes the load per unit arc non-uniform),
+//!   and the arc nearest in angle among the particles within h_p of the circle
+//!   (R ≤ |X_p − c| < R + h_p): built for the centre rule's lattice, it gave clipped
+//!   particles a second, deeper layer of loaded particles and the bore displacement of the
+//!   clipped twin was 1.46 % short at 24 cells (0.82 % with the pieces).
 //! * **Scatter.** f_p is spread to the nodes with the material's shape functions (uGIMP or
 //!   linear), as the internal force is, and accelerates the nodes by the same light-node
 //!   rule as f_int (`forces::node_acceleration`). The velocity BCs are then re-applied to v* (the
@@ -68,6 +77,9 @@ pub struct PressureLoad {
     pub particles: Vec<usize>,
     /// Surface area A_p each represents (m²: arc length × slab thickness), same order.
     pub area: Vec<f64>,
+    /// The direction ê_p of its force: the mean outward normal of the cavity over its
+    /// pieces, ∫ r̂ dθ / |∫ r̂ dθ| (reference configuration), same order.
+    pub direction: Vec<DVec3>,
     /// The gauge pressure applied in the last step (Pa).
     pub applied: f64,
 }
@@ -130,39 +142,51 @@ pub fn arcs_inside(c: DVec3, radius: f64, lower: DVec3, upper: DVec3) -> Option<
     Some(arcs)
 }
 
-/// Arc shares Δθ_k of points at sorted angles `theta` on the interval [start, end]: the
-/// boundaries are the midpoints between neighbours, the first and last shares reach the ends.
-/// With `periodic`, the interval is the whole circle and the shares wrap around.
-pub fn nearest_arc_shares(theta: &[f64], start: f64, end: f64, periodic: bool) -> Vec<f64> {
-    let n = theta.len();
-    let mid = |k: usize| 0.5 * (theta[k] + theta[k + 1]);
-    (0..n)
-        .map(|k| {
-            let lo = if k > 0 {
-                mid(k - 1)
-            } else if periodic {
-                0.5 * (theta[n - 1] - TAU + theta[0])
+/// The angles in (a, b) where the circle (c, R) crosses the lattice lines
+/// x = lower.x + k h.x and y = lower.y + k h.y, sorted, with a and b at the ends.
+pub fn lattice_crossings(
+    c: DVec3,
+    radius: f64,
+    lower: DVec3,
+    h: DVec3,
+    [a, b]: [f64; 2],
+) -> Vec<f64> {
+    let mut t = vec![a, b];
+    for axis in 0..2 {
+        let lo = ((c[axis] - radius - lower[axis]) / h[axis]).floor() as i64;
+        let hi = ((c[axis] + radius - lower[axis]) / h[axis]).ceil() as i64;
+        for k in lo..=hi {
+            let q = (lower[axis] + k as f64 * h[axis] - c[axis]) / radius;
+            if q.abs() >= 1.0 {
+                continue;
+            }
+            let (u, v) = if axis == 0 {
+                (q.acos(), -q.acos())
             } else {
-                start
+                (q.asin(), std::f64::consts::PI - q.asin())
             };
-            let hi = if k + 1 < n {
-                mid(k)
-            } else if periodic {
-                0.5 * (theta[n - 1] + theta[0] + TAU)
-            } else {
-                end
-            };
-            hi - lo
-        })
-        .collect()
+            for w in [u, v] {
+                // the crossing's angle in the turn starting at a
+                let w = a + (w - a).rem_euclid(TAU);
+                if w > a && w < b {
+                    t.push(w);
+                }
+            }
+        }
+    }
+    t.sort_by(f64::total_cmp);
+    t.dedup_by(|x, y| (*x - *y).abs() < 1e-14);
+    t
 }
 
-/// Resolve the surface particles and their areas of one load.
+/// Resolve the surface particles and their areas of one load: the loaded arcs cut into
+/// pieces by the sub-cell lattice (spacing `h`), each piece carried by the particle of its
+/// sub-cell, else by the particle nearest to the piece's midpoint.
 fn resolve(
     k: usize,
     spec: &LoadSpec,
     p: &Particles,
-    spacing: f64,
+    h: DVec3,
     grid: &Grid,
 ) -> Result<PressureLoad, SceneError> {
     let LoadSpec::Pressure {
@@ -175,71 +199,60 @@ fn resolve(
     } = spec;
     let c = DVec3::new(center[0], center[1], 0.0);
     let r = *radius;
-    let flat = |x: DVec3| DVec3::new(x.x, x.y, 0.0) - c;
-    let layer: Vec<(usize, f64)> = (0..p.len())
-        .filter_map(|i| {
-            let d = flat(p.x0[i]);
-            let rho = d.length();
-            (rho >= r && rho < r + spacing).then(|| (i, d.y.atan2(d.x).rem_euclid(TAU)))
+    let field = |key: &str| format!("loads[{k}].{key}");
+    let sub_cell = |x: DVec3| [0, 1].map(|d| ((x[d] - grid.lower[d]) / h[d]).floor() as i64);
+    // the particles outside the disk within two sub-cells of the circle can carry a piece
+    let reach = 2.0 * h.x.max(h.y);
+    let near: Vec<usize> = (0..p.len())
+        .filter(|&i| {
+            let rho = (DVec3::new(p.x0[i].x, p.x0[i].y, 0.0) - c).length();
+            rho >= r && rho < r + reach
         })
         .collect();
-    let field = |key: &str| format!("loads[{k}].{key}");
-    if layer.is_empty() {
+    if near.is_empty() {
         return Err(SceneError::new(
             field("radius"),
             format!(
-                "no particle of the material lies in the surface layer {r} m ≤ |x − center| < {} m (the material must lie outside the pressurised disk, touching it)",
-                r + spacing
+                "no particle of the material lies in {r} m ≤ |x − center| < {} m (the material must lie outside the pressurised disk, touching it)",
+                r + reach
             ),
         ));
     }
+    let arcs = arcs_inside(c, r, grid.lower, grid.upper()).unwrap_or_else(|| vec![[0.0, TAU]]);
+    let mut area_of = vec![0.0; near.len()];
+    let mut normal_of = vec![DVec3::ZERO; near.len()];
     let thickness = grid.dx.z;
-    let mut particles = Vec::with_capacity(layer.len());
-    let mut area = Vec::with_capacity(layer.len());
-    let arcs = arcs_inside(c, r, grid.lower, grid.upper());
-    match arcs {
-        None => {
-            let mut sorted = layer.clone();
-            sorted.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let theta: Vec<f64> = sorted.iter().map(|s| s.1).collect();
-            let shares = nearest_arc_shares(&theta, 0.0, TAU, true);
-            for ((i, _), d) in sorted.iter().zip(shares) {
-                particles.push(*i);
-                area.push(r * d * thickness);
+    for arc in arcs {
+        let t = lattice_crossings(c, r, grid.lower, h, arc);
+        for w in t.windows(2) {
+            let mid = 0.5 * (w[0] + w[1]);
+            let q = c + r * DVec3::new(mid.cos(), mid.sin(), 0.0);
+            let cell = sub_cell(q);
+            let distance = |j: &usize| (p.x0[near[*j]].truncate() - q.truncate()).length();
+            let own = (0..near.len())
+                .filter(|j| sub_cell(p.x0[near[*j]]) == cell)
+                .min_by(|a, b| distance(a).total_cmp(&distance(b)));
+            let carrier =
+                own.or_else(|| (0..near.len()).min_by(|a, b| distance(a).total_cmp(&distance(b))));
+            if let Some(j) = carrier {
+                area_of[j] += r * (w[1] - w[0]) * thickness;
+                // ∫ r̂ dθ over the piece
+                normal_of[j] += DVec3::new(w[1].sin() - w[0].sin(), w[0].cos() - w[1].cos(), 0.0);
             }
         }
-        Some(arcs) => {
-            let mut assigned = vec![false; layer.len()];
-            for [a, b] in arcs {
-                let mut on: Vec<(usize, f64)> = Vec::new();
-                for (j, (i, th)) in layer.iter().enumerate() {
-                    let t = a + (th - a).rem_euclid(TAU);
-                    if !assigned[j] && t <= b + 1e-12 {
-                        assigned[j] = true;
-                        on.push((*i, t));
-                    }
-                }
-                if on.is_empty() {
-                    continue;
-                }
-                on.sort_by(|x, y| x.1.total_cmp(&y.1));
-                let theta: Vec<f64> = on.iter().map(|s| s.1).collect();
-                let shares = nearest_arc_shares(&theta, a, b, false);
-                for ((i, _), d) in on.iter().zip(shares) {
-                    particles.push(*i);
-                    area.push(r * d * thickness);
-                }
-            }
-            if let Some(j) = assigned.iter().position(|a| !a) {
-                return Err(SceneError::new(
-                    field("center"),
-                    format!(
-                        "surface particle at {:?} faces a part of the circle outside the domain; the loaded circle must lie in the domain where the body touches it",
-                        p.x0[layer[j].0].to_array()
-                    ),
-                ));
-            }
-        }
+    }
+    let carriers: Vec<usize> = (0..near.len()).filter(|&j| area_of[j] > 0.0).collect();
+    let particles: Vec<usize> = carriers.iter().map(|&j| near[j]).collect();
+    let area: Vec<f64> = carriers.iter().map(|&j| area_of[j]).collect();
+    let direction: Vec<DVec3> = carriers
+        .iter()
+        .map(|&j| normal_of[j].normalize_or_zero())
+        .collect();
+    if particles.is_empty() {
+        return Err(SceneError::new(
+            field("center"),
+            "the loaded circle lies outside the domain".to_string(),
+        ));
     }
     Ok(PressureLoad {
         center: c,
@@ -249,6 +262,7 @@ fn resolve(
         ramp: *ramp,
         particles,
         area,
+        direction,
         applied: 0.0,
     })
 }
@@ -279,9 +293,8 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
             ));
             continue;
         };
-        // Particle spacing h_p = 2 × half-width (the larger one if x and y differ).
-        let spacing = 2.0 * layout.half_width.x.max(layout.half_width.y);
-        match resolve(k, spec, p, spacing, &grid) {
+        // the sub-cell lattice: spacing h_p = 2 × half-width per axis
+        match resolve(k, spec, p, 2.0 * layout.half_width, &grid) {
             Ok(load) => match per_entity.iter_mut().find(|(x, _)| *x == e) {
                 Some((_, v)) => v.push(load),
                 None => per_entity.push((e, vec![load])),
@@ -338,10 +351,9 @@ pub fn apply_surface_pressure<const D: usize, const N: usize>(
         for load in loads.iter_mut() {
             let pressure = load.pressure_at(clock.time);
             load.applied = pressure;
-            for (&i, &a) in load.particles.iter().zip(&load.area) {
+            for ((&i, &a), &e) in load.particles.iter().zip(&load.area).zip(&load.direction) {
                 let x = p.x[i];
-                let radial = DVec3::new(x.x - load.center.x, x.y - load.center.y, 0.0);
-                let f = (pressure * a) * radial.normalize_or_zero();
+                let f = (pressure * a) * e;
                 let st = Stencil::<N>::new::<D>(x, geom);
                 let origin =
                     st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
@@ -383,10 +395,9 @@ fn load_work<const D: usize, const N: usize>(
     let strides = geom.strides;
     let mut work = 0.0;
     for load in loads {
-        for (&i, &a) in load.particles.iter().zip(&load.area) {
+        for ((&i, &a), &e) in load.particles.iter().zip(&load.area).zip(&load.direction) {
             let x = p.x[i];
-            let radial = DVec3::new(x.x - load.center.x, x.y - load.center.y, 0.0);
-            let f = (load.applied * a) * radial.normalize_or_zero();
+            let f = (load.applied * a) * e;
             let st = Stencil::<N>::new::<D>(x, geom);
             let origin =
                 st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
@@ -415,19 +426,5 @@ mod tests {
             DVec3::new(1.2, 1.2, 1.0),
         );
         assert!(whole.is_none());
-    }
-
-    #[test]
-    fn nearest_arc_shares_cover_the_interval() {
-        let theta = [0.1, 0.15, 0.4, 1.0, 1.2];
-        let s = nearest_arc_shares(&theta, 0.0, 1.5, false);
-        // Boundaries 0, 0.125, 0.275, 0.7, 1.1, 1.5.
-        let expect = [0.125, 0.15, 0.425, 0.4, 0.4];
-        for (a, b) in s.iter().zip(expect) {
-            assert!((a - b).abs() < 1e-15, "{a} vs {b}");
-        }
-        let w = nearest_arc_shares(&theta, 0.0, TAU, true);
-        assert!((w.iter().sum::<f64>() - TAU).abs() < 1e-14);
-        assert!((w[0] - (0.125 - 0.5 * (1.2 - TAU + 0.1))).abs() < 1e-15);
     }
 }
