@@ -33,7 +33,7 @@ fn cylinder_matches_lame_at_24_cells_and_stays_within_2x_of_its_mpm_twin() {
         "{:?}",
         coupled.metrics
     );
-    // The reference implementation's E_Σ at dx = 0.05 m is 0.0476 (measured 0.0472).
+    // The reference implementation's E_Σ at dx = 0.05 m is 0.0476 (measured 0.0322).
     let (e, e_twin) = (coupled.metric("stress_error"), twin.metric("stress_error"));
     assert!(e < 0.0476, "E_Σ = {e}");
     assert!(e < 2.0 * e_twin, "E_Σ = {e}, twin {e_twin}");
@@ -55,14 +55,14 @@ fn cylinder_matches_lame_at_24_cells_and_stays_within_2x_of_its_mpm_twin() {
 }
 
 /// Issue #8: E_Σ below the reference implementation's at 24 and 48 cells (0.0476, 0.0240).
-/// The clipped bore (`fill = "clipped"`) does it (measured 0.0322 and 0.0161); the scene's
-/// default, validation.md §1.4's centre rule (the reference's), gives 0.04727 and 0.02406,
-/// at the reference's value.
+/// The scene's default, the clipped bore and outer surface (`fill = "clipped"`), does it
+/// (measured 0.0322 and 0.0161); validation.md §1.4's centre rule (the reference's,
+/// `materials.0.fill=centre`) gives 0.04727 and 0.02406, at the reference's value.
 #[test]
-fn the_clipped_cylinder_is_below_the_reference_stress_error_at_24_and_48_cells() {
+fn the_cylinder_is_below_the_reference_stress_error_at_24_and_48_cells() {
     for (n, reference) in [(24, 0.0476), (48, 0.0240)] {
         let res = format!("resolution={n}");
-        let clipped = run("cylinder", &[&res, "materials.0.fill=clipped"]);
+        let clipped = run("cylinder", &[&res]);
         assert_eq!(
             clipped.metrics["quasi_static"],
             serde_json::Value::Bool(true)
@@ -70,9 +70,20 @@ fn the_clipped_cylinder_is_below_the_reference_stress_error_at_24_and_48_cells()
         let e = clipped.metric("stress_error");
         assert!(e < reference, "E_Σ({n}) = {e}, reference {reference}");
         if n == 24 {
-            let centre = run("cylinder", &[&res]);
+            let centre = run("cylinder", &[&res, "materials.0.fill=centre"]);
             let e0 = centre.metric("stress_error");
             assert!(e < 0.8 * e0, "clipped {e} against the centre rule's {e0}");
+            // the centre rule still matches the reference and Lamé at the coarse grid
+            assert!(e0 < reference, "centre rule E_Σ(24) = {e0}");
+            assert_eq!(
+                centre.metrics["quasi_static"],
+                serde_json::Value::Bool(true)
+            );
+            assert!(
+                centre.metric("u_inner_error").abs() < 0.02,
+                "{:?}",
+                centre.metrics
+            );
         }
     }
 }

@@ -46,14 +46,17 @@ fn twin_converges_to_lame_at_24_and_48_cells() {
         assert!(s.metric("kinetic_to_strain_energy") < 1e-6);
         assert!(s.metric("stress_error_window_change") < 0.01);
         assert_eq!(s.metric("inner_pressure"), 19.4e6, "the ramp has reached P");
-        // Bore and outer displacements within 1 % of Lamé (measured: ≤ 0.5 %).
+        // Bore and outer displacements within 1 % of Lamé (measured: bore −0.82 % at 24
+        // cells, −0.37 % at 48; the bore load of the particles within h_p of the bore,
+        // built for the centre rule's lattice, gave the clipped layout −1.46 % at 24).
         assert!(s.metric("u_inner_error").abs() < 0.01, "{:?}", s.metrics);
         assert!(s.metric("u_outer_error").abs() < 0.01, "{:?}", s.metrics);
     }
-    // Measured E_Σ: 0.0472 (24), 0.0257 (48), 0.0134 (96), order 0.9 (docs/studies).
+    // Measured E_Σ (clipped, the default): 0.0400 (24), 0.0231 (48), 0.0116 (96), order 0.89
+    // (docs/studies/cylinder-mpm); the centre rule's lattice 0.0480, 0.0254.
     let (e24, e48) = (coarse.metric("stress_error"), fine.metric("stress_error"));
     assert!(e24 < 0.05, "E_Σ(24) = {e24}");
-    // First order or close to it: E(48)/E(24) < 2^(−0.7) (measured 0.544, order 0.88).
+    // First order or close to it: E(48)/E(24) < 2^(−0.7) (measured 0.579, order 0.79).
     assert!(
         e48 < e24 * 2f64.powf(-0.7),
         "E_Σ(24) = {e24}, E_Σ(48) = {e48}"
@@ -65,7 +68,8 @@ fn twin_converges_to_lame_at_24_and_48_cells() {
 /// Linear shape functions on the twin (its particles never cross a cell): with the bore load
 /// accelerating light nodes by the same rule as the internal force (as if they had the
 /// light-node mass), E_Σ at 48 cells is no worse than uGIMP's; while the load skipped the
-/// nodes below 10 % of a full node's mass it was 3 % worse (0.02654 against 0.02569).
+/// nodes below 10 % of a full node's mass it was 3 % worse (0.02654 against 0.02569, centre
+/// rule). Measured with the clipped layout: 0.02032 against 0.02312.
 #[test]
 fn linear_twin_is_as_accurate_as_gimp_at_48_cells() {
     let error = |shape: &str| {

@@ -198,3 +198,19 @@ fn a_sphere_seeded_clipped_in_3d_has_its_exact_volume_and_fills_its_cells() {
     s.materials[0].fill = Fill::Clipped;
     assert!(build(&s, 1).is_ok());
 }
+
+#[test]
+fn both_cylinders_seed_clipped_and_give_the_centre_rule_on_request() {
+    // issue #8: the cylinder and its MPM twin default to the clipped layout; the reference's
+    // centre rule is one override away and seeds as `Fill::Centre` does
+    for name in ["cylinder", "cylinder-mpm"] {
+        let s = scene(name, &["resolution=24"]);
+        assert_eq!(s.materials[0].fill, Fill::Clipped, "{name}");
+        let default = seed_particles(&s, 0, &s.grid()).expect("seeds");
+        assert_eq!(default.x, seeded(s.clone(), Fill::Clipped).x, "{name}");
+        let centre = scene(name, &["resolution=24", "materials.0.fill=centre"]);
+        assert_eq!(centre.materials[0].fill, Fill::Centre, "{name}");
+        let p = seed_particles(&centre, 0, &centre.grid()).expect("seeds");
+        assert_eq!(p.vol, seeded(s, Fill::Centre).vol, "{name}");
+    }
+}

@@ -70,8 +70,9 @@ pub const CYLINDER_RAMP: f64 = 5.0e-3;
 /// momentum exchange K = 1e15 among all pairs, no heat exchange. The inner air is heated at a
 /// constant specific power for 5 ms until its gauge pressure reaches 19.4 MPa; grid damping
 /// 5e3 1/s brings the steel to rest; the run ends 3 ms later. Compressible neo-Hookean steel
-/// (K = 117 GPa, G = 43.8 GPa, ρ = 8900 kg/m³), GIMP, 2×2 particles per cell;
-/// `resolution` = cells across 1.2 m (48: dx = 0.025 m).
+/// (K = 117 GPa, G = 43.8 GPa, ρ = 8900 kg/m³), GIMP, 2×2 particles per cell, clipped at
+/// the annulus' circles (`fill = "clipped"`); `resolution` = cells across 1.2 m (48:
+/// dx = 0.025 m).
 pub fn cylinder() -> Scene {
     let (r_i, r_o, gauge) = CYLINDER;
     // the far field pinned at 1 atm (validation.md §1.4's variant of the reference's
@@ -122,10 +123,11 @@ pub fn cylinder() -> Scene {
         inner_radius: r_i,
         outer_radius: r_o,
     })]);
-    // validation.md §1.4's lattice (the reference's centre rule, the twin's layout);
-    // `--set materials.0.fill=clipped` gives the bore's cut sub-cells clipped particles of
-    // the annulus' exact area (E_Σ 0.68× at 24, 48 and 96 cells; docs/README.md)
-    steel.fill = Fill::Centre;
+    // the cut sub-cells of the bore and the outer surface hold clipped particles of the
+    // annulus' exact area (issue #8: E_Σ below the reference's at every grid);
+    // `--set materials.0.fill=centre` gives validation.md §1.4's lattice (the reference's
+    // centre rule)
+    steel.fill = Fill::Clipped;
     let mut outside = region(Shape::Sphere {
         center: centre,
         radius: r_o,

@@ -6,8 +6,8 @@
 
 use mpmice_engine::effects::Effect;
 use mpmice_engine::scene::{
-    BoundarySpec, Domain, FaceBc, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene, Shape,
-    ShapeFunction, VelocityProfile,
+    BoundarySpec, Domain, FaceBc, Fill, LawSpec, LoadSpec, MaterialSpec, RampShape, Region, Scene,
+    Shape, ShapeFunction, VelocityProfile,
 };
 use mpmice_systems::models::linear_elastic::LinearElasticParams;
 use mpmice_systems::models::neo_hookean::NeoHookeanParams;
@@ -306,7 +306,8 @@ pub const CYLINDER: (f64, f64, f64, f64, f64, f64) = (0.5, 1.0, 117.0e9, 43.8e9,
 /// a quarter annulus r_i = 0.5 ≤ r ≤ r_o = 1 m of steel (compressible neo-Hookean, K = 117
 /// GPa, G = 43.8 GPa, i.e. E = 9KG/(3K+G), ν = (3K−2G)/(2(3K+G))), ρ = 8900 kg/m³, in plane
 /// strain on [0, 1.2]² (the coupled case's domain), rollers (symmetry) at x = 0 and y = 0,
-/// uGIMP with 2 × 2 particles per cell, grid damping c = 5·10³ 1/s (ζ ≈ 0.5 for the breathing
+/// uGIMP with 2 × 2 particles per cell clipped at the circles (`fill = "clipped"`, the coupled
+/// cylinder's layout), grid damping c = 5·10³ 1/s (ζ ≈ 0.5 for the breathing
 /// mode). The bore carries the gauge pressure P = 19.4 MPa, raised by a cosine ramp over
 /// 5 ms and held for 3 ms (end 8 ms). `resolution` counts cells over 1.2 m (48: Δx = 0.025 m).
 pub fn cylinder_mpm() -> Scene {
@@ -343,7 +344,7 @@ pub fn cylinder_mpm() -> Scene {
         },
         [0.0; 3],
     );
-    s.materials.push(solid(
+    let mut steel = solid(
         "steel",
         rho,
         NeoHookeanParams {
@@ -353,7 +354,10 @@ pub fn cylinder_mpm() -> Scene {
         }
         .spec(),
         vec![annulus],
-    ));
+    );
+    // the coupled cylinder's layout: clipped particles in the sub-cells the circles cut
+    steel.fill = Fill::Clipped;
+    s.materials.push(steel);
     s.loads.push(LoadSpec::Pressure {
         material: 0,
         center: [0.0; 3],
