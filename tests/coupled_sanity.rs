@@ -53,7 +53,7 @@ fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
     assert!(gimp.ok(), "{}", gimp.status);
     let b = budget(&gimp);
     // measured: the energy never exceeded its budget (largest excess −3e-27 of the scale, in
-    // the first step from rest; −0.057 from the second on)
+    // the first step from rest; −0.057 from the second on, centre rule)
     let excess = entry(b, "max_excess");
     assert!(excess < 0.2 * ENERGY_TOLERANCE, "{b:?}");
     // the two parts of the fluids' work are reported and add up to it
@@ -64,19 +64,28 @@ fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
     );
     assert_eq!(w, wp + wx, "{b:?}");
     // A quasi-static loading stores the work it receives, less what damping removes of the
-    // transient: the analysis' strain energy (measured 1235 J against W = 1312 J).
+    // transient: the analysis' strain energy (measured 1207 J against W = 1280 J; the centre
+    // rule's lattice 1235 J against 1312 J).
     let stored = gimp.metric("strain_energy");
     assert!(w > stored && w < 1.1 * stored, "W = {w}, Ψ = {stored}");
 
-    // Linear shapes: E_Σ was 0.86 ("ok") when light nodes got no internal force; with the
-    // force on the raised mass it is 0.0447 (uGIMP 0.0473), within its budget.
+    // Linear shapes on the centre rule's lattice: E_Σ was 0.86 ("ok") when light nodes got no
+    // internal force; with the force on the raised mass it is 0.0447 (uGIMP 0.0473), within
+    // its budget. (The clipped default under linear shapes is not quasi-static yet: a bore
+    // particle of 6 % of a sub-cell alone in its cell, on two nodes no other particle
+    // reaches, drifts; E_Σ changes by 1.4 % over the last 0.5 ms. Open.)
     let linear = run(
         &scene("cylinder"),
-        &["resolution=24", "shape_function=linear"],
+        &[
+            "resolution=24",
+            "shape_function=linear",
+            "materials.0.fill=centre",
+        ],
     );
     assert!(linear.ok(), "{}", linear.status);
     assert!(budget(&linear)["max_excess"].as_f64().unwrap() < 0.2 * ENERGY_TOLERANCE);
     let (e_lin, e_gimp) = (linear.metric("stress_error"), gimp.metric("stress_error"));
+    // (uGIMP here is the clipped default: 0.0322)
     assert!(e_lin < 2.0 * e_gimp, "E_Σ linear {e_lin}, uGIMP {e_gimp}");
     assert_eq!(
         linear.metrics["quasi_static"],
