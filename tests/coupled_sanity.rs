@@ -69,23 +69,18 @@ fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
     let stored = gimp.metric("strain_energy");
     assert!(w > stored && w < 1.1 * stored, "W = {w}, Ψ = {stored}");
 
-    // Linear shapes on the centre rule's lattice: E_Σ was 0.86 ("ok") when light nodes got no
-    // internal force; with the force on the raised mass it is 0.0447 (uGIMP 0.0473), within
-    // its budget. (The clipped default under linear shapes is not quasi-static yet: a bore
-    // particle of 6 % of a sub-cell alone in its cell, on two nodes no other particle
-    // reaches, drifts; E_Σ changes by 1.4 % over the last 0.5 ms. Open.)
+    // Linear shapes: E_Σ was 0.86 ("ok") when light nodes got no internal force; with the
+    // force on the raised mass it is 0.0447 on the centre rule's lattice (uGIMP 0.0473). On
+    // the clipped default it was not quasi-static (E_Σ changed by 1.4 % over the last 0.5 ms)
+    // while the light nodes took the whole cell velocity change of step 10; with the same
+    // light-node share as the force it is 0.0303 (uGIMP 0.0322), within its budget.
     let linear = run(
         &scene("cylinder"),
-        &[
-            "resolution=24",
-            "shape_function=linear",
-            "materials.0.fill=centre",
-        ],
+        &["resolution=24", "shape_function=linear"],
     );
     assert!(linear.ok(), "{}", linear.status);
     assert!(budget(&linear)["max_excess"].as_f64().unwrap() < 0.2 * ENERGY_TOLERANCE);
     let (e_lin, e_gimp) = (linear.metric("stress_error"), gimp.metric("stress_error"));
-    // (uGIMP here is the clipped default: 0.0322)
     assert!(e_lin < 2.0 * e_gimp, "E_Σ linear {e_lin}, uGIMP {e_gimp}");
     assert_eq!(
         linear.metrics["quasi_static"],

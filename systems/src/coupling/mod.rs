@@ -30,8 +30,10 @@
 //!   pressure source and exchanges momentum (and heat) among all materials of each cell.
 //! * **Step 10** ([`transfer::exchange_to_nodes`]): the solid's cell velocity change that the
 //!   MPM grid has not seen, du/dt = (u_L^ME − u_L^MPM)/Δt (pressure source plus exchange),
-//!   returns to the nodes with flat weights 1/2^D: v*_i += Δt ⟨du/dt⟩, a_i += ⟨du/dt⟩; the
-//!   particle update of step 13 then carries it to the particles.
+//!   returns to the nodes with flat weights 1/2^D: v*_i += Δt ψ_i ⟨du/dt⟩, a_i += ψ_i ⟨du/dt⟩
+//!   (ψ_i = 1, except m_i/m_light on the light nodes of linear shapes, as their internal force:
+//!   [`transfer::exchange_share`]); the particle update of step 13 then carries it to the
+//!   particles.
 //! * **Heat** (only in scenes with heat exchange; otherwise the solid's cell temperature just
 //!   keeps its exchanged value and the particles' temperature never changes: the solid EOS is
 //!   isothermal, as the reference's). Step 1 ([`transfer::temperature_to_cells`]): node
@@ -292,7 +294,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             b.add(
                 Step::Exchange,
                 Part::Coupling,
-                transfer::exchange_to_nodes::<$d>,
+                transfer::exchange_to_nodes::<$d, $n>,
             );
             b.add(
                 Step::Exchange,

@@ -208,12 +208,30 @@ pub fn solid_lagrangian_momentum<const D: usize>(
     }
 }
 
+/// The share ψ_i of the cell velocity change ⟨du/dt⟩ that node i of mass `m` takes in step
+/// 10 (stencil width `N`): with linear shapes a node lighter than the light-node mass m_light
+/// is moved by the force m_i⟨du/dt⟩ as if it had the mass m_light (ψ_i = m_i/m_light), the
+/// rule its internal force and the surface loads follow (`mpm::forces`); otherwise ψ_i = 1 on
+/// nodes with mass (with uGIMP m_light is a round-off guard on f/m, which ⟨du/dt⟩, already
+/// an acceleration, does not need).
+///
+/// Without it a clipped particle of a few per cent of a sub-cell alone in its cell (the
+/// cylinder's bore, linear shapes) sits on two nodes that only it reaches: they took almost
+/// none of its internal force (m_i/m_light ~ 10⁻³) but all of the bore gas cells' velocity
+/// change, so its strain followed the gas and E_Σ drifted by 1.4 % over the last 0.5 ms at
+/// 24 cells (0.04 % with ψ).
+#[inline(always)]
+pub fn exchange_share<const N: usize>(m: f64, light: f64) -> f64 {
+    if N == 2 && m < light { m / light } else { 1.0 }
+}
+
 /// Step 10, after the cell exchange: the solid's cell velocity rate du/dt = (u_L^ME −
 /// u_L^MPM)/Δt (the pressure source and the exchange, which the MPM grid has not seen; ghosts
 /// by the BCs), averaged onto each node with flat weights 1/2^D over its cells: v*_i += Δt
-/// ⟨du/dt⟩ and a_i += ⟨du/dt⟩ on nodes with mass, then the velocity BCs on v* again. The
-/// solid's cell velocity and temperature take their exchanged values.
-pub fn exchange_to_nodes<const D: usize>(
+/// ψ_i ⟨du/dt⟩ and a_i += ψ_i ⟨du/dt⟩ on nodes with mass ([`exchange_share`] ψ_i), then the
+/// velocity BCs on v* again. The solid's cell velocity and temperature take their exchanged
+/// values.
+pub fn exchange_to_nodes<const D: usize, const N: usize>(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
     bcs: Res<Boundaries>,
@@ -251,6 +269,7 @@ pub fn exchange_to_nodes<const D: usize>(
         }
         fill_vector_ghosts(&l, &bcs.0, rate);
         let rate = &rate[..];
+        let light = scratch.tiny_mass;
         let NodeFields {
             mass, vel_new, acc, ..
         } = &mut *nodes;
@@ -268,6 +287,8 @@ pub fn exchange_to_nodes<const D: usize>(
                     let mut sum = DVec3::ZERO;
                     for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += rate[c]);
                     let dv = scale * sum;
+                    // (× 1 exactly on every node but the light ones of linear shapes)
+                    let dv = exchange_share::<N>(m[i], light) * dv;
                     vn[i] += dt * dv;
                     a[i] += dv;
                 }

@@ -7,7 +7,8 @@
 //!   linear shapes, and χ_i = 1 above the light-node mass, else 0, with uGIMP (see
 //!   [`crate::mpm::forces`]);
 //! * **step 10**, the cell velocity change of the pressure source −θ_s∇P and the momentum
-//!   exchange returned to the nodes: Δv_i = Δt 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass.
+//!   exchange returned to the nodes: Δv_i = Δt ψ_i 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass
+//!   (ψ_i: [`super::transfer::exchange_share`]).
 //!
 //! Both are measured here, after step 10, on the velocity the particles then move with,
 //! v*_i after the exchange and the velocity BCs (Δx_p = Δt Σ_i S_ip v*_i, as the work of
@@ -81,7 +82,7 @@ pub fn coupling_work<const D: usize, const N: usize>(
     for (p, nodes, scratch, rate, mut slots) in &mut q {
         let slots = &mut *slots;
         pressure_work += particle_pressure_work::<D, N>(p, nodes, scratch, dt, slots);
-        exchange_work += node_exchange_work::<D>(&grid.0, nodes, &rate.0, dt, slots);
+        exchange_work += node_exchange_work::<D, N>(&grid.0, nodes, scratch, &rate.0, dt, slots);
     }
     sanity.pressure_work += pressure_work;
     sanity.exchange_work += exchange_work;
@@ -139,10 +140,12 @@ fn force_share<const N: usize>(m: f64, light: f64) -> f64 {
     }
 }
 
-/// W_X = Σ_i m_i v*_i · Δv_i with Δv_i = Δt 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass (J).
-fn node_exchange_work<const D: usize>(
+/// W_X = Σ_i m_i v*_i · Δv_i with Δv_i = Δt ψ_i 2^−D Σ_{c ∋ i} (du/dt)_c on nodes with mass
+/// (J).
+fn node_exchange_work<const D: usize, const N: usize>(
     grid: &mpmice_engine::grid::Grid,
     nodes: &NodeFields,
+    scratch: &MpmScratch,
     rate: &[DVec3],
     dt: f64,
     slots: &mut CouplingWorkSlots,
@@ -154,6 +157,7 @@ fn node_exchange_work<const D: usize>(
         slots.node_rows.resize(rows, 0.0);
     }
     let scale = 0.5f64.powi(D as i32);
+    let light = scratch.tiny_mass;
     let row = node_dims[0];
     nodes
         .mass
@@ -171,6 +175,7 @@ fn node_exchange_work<const D: usize>(
                 let mut du = DVec3::ZERO;
                 for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| du += rate[c]);
                 let dv = dt * (scale * du);
+                let dv = super::transfer::exchange_share::<N>(m[i], light) * dv;
                 sum += m[i] * vn[i].dot(dv);
             }
             *out = sum;
