@@ -73,7 +73,7 @@ fn cylinder_keeps_its_energy_budget_and_the_gas_work_is_the_stored_energy() {
     // force on the raised mass it is 0.0447 on the centre rule's lattice (uGIMP 0.0473). On
     // the clipped default it was not quasi-static (E_Σ changed by 1.4 % over the last 0.5 ms)
     // while the light nodes took the whole cell velocity change of step 10; with the same
-    // light-node share as the force it is 0.0303 (uGIMP 0.0322), within its budget.
+    // light-node share as the force it is 0.0303 (uGIMP 0.0325), within its budget.
     let linear = run(
         &scene("cylinder"),
         &["resolution=24", "shape_function=linear"],

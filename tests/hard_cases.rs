@@ -6,13 +6,11 @@
 use mpmice_scenarios::builtin;
 use mpmice_scenarios::runner::{RunOptions, run};
 
-/// The hard cases that stop today, and the invariant they stop at (see docs/stability.md):
-/// a solid in tension, and a solid leaving its cells, ask step 5 for a non-positive cell
-/// pressure, which the floor clamps.
-const STOPS_AT: [(&str, &str); 2] = [
-    ("disk-in-tension", "pressure floor"),
-    ("disk-leaving-cells", "pressure floor"),
-];
+/// The hard cases that stop today, and the invariant they stop at (see docs/stability.md).
+/// None: a solid in tension and a solid leaving its cells asked step 5 for a non-positive
+/// cell pressure, which the floor clamped, until step 5 solved its volume condition
+/// unlinearised where the linear increment fails (`ice::pressure`).
+const STOPS_AT: [(&str, &str); 0] = [];
 
 #[test]
 fn every_hard_case_watches_its_invariants_and_stays_inside_them_or_names_the_break() {

@@ -78,12 +78,14 @@ fn shock_tube_conserves_total_energy_to_round_off() {
     }
 }
 
-/// A clamp of the step-5 pressure at its floor is counted and reported, not silent: a
-/// near-vacuum double rarefaction (Sod's left state on both sides moving apart at ∓5,
-/// exact p* = 2.1e-6) drives P_eq + ΔP below the floor in the cells at the centre, and
-/// `summary.json` names how many cells, in how many steps, from which step on.
+/// Where step 5's linear increment asks for a pressure at or below the floor, the cell's
+/// volume condition is solved unlinearised instead (`ice::pressure`): a near-vacuum double
+/// rarefaction (Sod's left state on both sides moving apart at ∓5, exact p* = 2.1e-6) drives
+/// P_eq + ΔP below the floor in the cells at the centre (it was clamped there before), and now
+/// those cells take the gas's isentropic root; `summary.json` counts them, no cell is
+/// clamped, and the run stays positive. The Sod tube itself needs neither.
 #[test]
-fn pressure_clamps_are_counted_and_reported() {
+fn step5_takes_the_volume_root_where_the_linear_increment_fails_and_counts_it() {
     let u = 5.0;
     let sets = vec![
         format!("materials.0.regions.0.velocity=[{},0,0]", -u),
@@ -98,22 +100,20 @@ fn pressure_clamps_are_counted_and_reported() {
         "end_time=0.05".into(),
     ];
     let s = run_sod(sets);
-    let cells = s.invariant("pressure_clamped_cells");
-    let steps = s.invariant("pressure_clamped_steps");
-    let per_step = s.invariant("pressure_clamped_max_per_step");
-    let first = s.invariant("pressure_clamped_first_step");
+    let roots = s.invariant("pressure_expansion_roots");
     eprintln!(
-        "near-vacuum: {cells} clamped cell-steps in {steps} steps (≤ {per_step} per step) from step {first}; status {}",
+        "near-vacuum: {roots} root cell-steps, {} clamped; status {}",
+        s.invariant("pressure_clamped_cells"),
         s.status
     );
-    assert!(cells > 0.0 && steps > 0.0, "no clamp reported");
-    assert!(per_step >= 1.0 && per_step <= cells && steps <= cells);
-    assert!(first >= 0.0 && first < s.steps as f64);
-    // and the Sod tube itself needs none
+    assert!(roots > 0.0, "no cell took the root");
+    assert_eq!(s.invariant("pressure_clamped_cells"), 0.0);
+    assert!(s.invariants["pressure_clamped_first_step"].is_null());
+    assert!(s.ok(), "{}", s.status);
     let sod = run_sod(vec![]);
     assert!(sod.ok(), "{}", sod.status);
     assert_eq!(sod.invariant("pressure_clamped_cells"), 0.0);
-    assert!(sod.invariants["pressure_clamped_first_step"].is_null());
+    assert_eq!(sod.invariant("pressure_expansion_roots"), 0.0);
 }
 
 /// Run a built-in scene at a resolution with overrides on 2 threads (no VTK frames).

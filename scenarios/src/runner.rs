@@ -849,6 +849,8 @@ fn invariant_report(
             json!(c.max_per_step),
         );
         m.insert("pressure_clamped_first_step".into(), json!(c.first_step));
+        // cells where step 5 solved its volume condition unlinearised instead of clamping
+        m.insert("pressure_expansion_roots".into(), json!(c.expansion_roots));
     }
     m
 }

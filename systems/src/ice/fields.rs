@@ -3,6 +3,7 @@
 //! cell-wide work arrays (resources), and the row layout the loops iterate over.
 
 use crate::eos::MaterialEos;
+use crate::ice::MAX_MATERIALS;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::grid::Grid;
@@ -171,6 +172,9 @@ pub struct IceWork {
     /// upper-side cell, as the face velocities), step 5; added to step 6's face pressures.
     /// Empty without it.
     pub face_q: [Vec<f64>; 3],
+    /// Step 5: the cells that took the root of the unlinearised volume condition, with
+    /// their secant κ_m and Σθκ (`ice::pressure`); empty between steps, its capacity kept.
+    pub expansion_secants: Vec<(usize, ([f64; MAX_MATERIALS], f64))>,
 }
 
 /// Raised by a fused pass (advection, pressure increment, equilibration) when a cell value
@@ -207,6 +211,9 @@ pub struct PressureClamps {
     /// The lowest-index cell clamped in the latest step with a clamp, and the pressure
     /// P_eq + ΔP step 5 asked for there (Pa).
     pub latest_cell: Option<(usize, f64)>,
+    /// Cell-steps where the linear increment left no positive pressure and step 5 took the
+    /// root of its unlinearised volume condition instead (`ice::pressure`), over all steps.
+    pub expansion_roots: u64,
 }
 
 /// The floor of the step-5 pressure (Pa).

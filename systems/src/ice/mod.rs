@@ -175,6 +175,7 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
                 Vec::new()
             }
         }),
+        expansion_secants: Vec::new(),
     });
     b.world.insert_resource(cfg);
     b.world.insert_resource(fields::HealthFlag::default());

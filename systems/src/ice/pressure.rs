@@ -4,6 +4,17 @@
 //! With the scene's `artificial_viscosity` (C_q > 0), step 5 also forms the compressive
 //! artificial viscosity q_f of every face ([`artificial_viscosity`]), which step 6 adds to
 //! the face pressure: q_f = C_q ρ_f (Δu/2)² where the face's two cells approach each other.
+//!
+//! **Step 5 where the linear increment leaves no positive pressure.** ΔP = −Δt ∇·U/Σθκ is the
+//! linearisation of the cell's volume condition; in a cell of stretched steel (or one a solid
+//! is leaving) Σθκ ≈ κ_steel turns the outflow into a drop of K Δt ∇·U, far below zero, which
+//! the floor would clamp (the reference's silent max(P, floor)). There step 5 solves the
+//! condition unlinearised instead — each material moved to P along its own law fills what is
+//! left of the cell ([`ExpansionCell::root`]) — and a gas, even a trace, expands to fill it at
+//! a small positive P. The materials' κ of that cell become the secant compressibilities of the
+//! root for the rest of the step, so the fused pass of steps 8–11 gives each its own share of
+//! the volume change (with the tangent κ a trace gas beside stretched steel went below 0 K).
+//! Only a cell of solid alone, which no volume law can fill, is still clamped (and counted).
 
 use super::MAX_MATERIALS;
 use super::bc::pressure_ghosts;
@@ -13,6 +24,7 @@ use super::fields::{
     PressureClamps,
 };
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
+use crate::eos::MaterialEos;
 use bevy_ecs::prelude::*;
 use mpmice_engine::components::{CellFields, Material, SharedCells};
 use mpmice_engine::par::MIN_LEN;
@@ -299,6 +311,110 @@ pub fn upwind(f: f64, theta: &[f64], lo: usize, hi: usize) -> f64 {
     upwind_flux(f, theta[lo], theta[hi])
 }
 
+/// What step 5 needs of a cell's materials where the linear increment fails: θ_m and κ_m
+/// of step 2, and each material's EOS.
+struct ExpansionCell<'a> {
+    n: usize,
+    eos: &'a [MaterialEos],
+    p_ref: f64,
+    theta: [&'a [f64]; MAX_MATERIALS],
+    kappa: [&'a [f64]; MAX_MATERIALS],
+}
+
+/// Bisection steps in ln P of [`ExpansionCell::root`] (from a bracket of at most ~75 in
+/// ln P to below 1e-16 of it).
+const EXPANSION_ROOT_STEPS: u32 = 64;
+
+impl ExpansionCell<'_> {
+    /// Step 5 where the linear increment P = p_eq − outflow/Σθκ leaves no positive pressure
+    /// (a solid stretched or leaving its cell, which Σθκ ≈ κ_solid turns into a pressure
+    /// drop of K Δt ∇·U). Step 5's condition before it is linearised is that the cell's
+    /// materials, each moved to P along its own law, fill what is left of the cell:
+    /// Σ_m θ_m V_m(P)/V_m(p_eq) = 1 + outflow, whose linearisation −Σθκ ΔP = outflow is
+    /// the usual increment. The volume laws are the ones step 11 moves the materials with
+    /// (a built-in fluid's isentrope ((p_eq + p∞)/(P + p∞))^(1/γ), the linear 1 − κ ΔP of a
+    /// registered law) and a solid's own ρ(p) (the modified EOS in tension, reference §3).
+    /// The left side falls monotonically with P from 1 at p_eq; a gas, even a trace, makes
+    /// it grow without bound as P → 0, so the root lies in (0, p_eq): bisection in ln P
+    /// between [`PRESSURE_FLOOR`] and p_eq. `None` if even the floor leaves the materials
+    /// short of the volume (a cell of solid alone: the floor stays, counted as a clamp).
+    #[cold]
+    #[inline(never)]
+    fn root(&self, c: usize, press_eq: f64, outflow: f64) -> Option<f64> {
+        let target = 1.0 + outflow;
+        let filled = |p: f64| self.relative_volume(c, press_eq, p) >= target;
+        if !(press_eq > PRESSURE_FLOOR) || !filled(PRESSURE_FLOOR) {
+            return None;
+        }
+        // filled(lo) holds, filled(hi) does not (at p_eq the left side is Σθ = 1 < target)
+        let (mut lo, mut hi) = (PRESSURE_FLOOR.ln(), press_eq.ln());
+        for _ in 0..EXPANSION_ROOT_STEPS {
+            let mid = 0.5 * (lo + hi);
+            if filled(mid.exp()) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(lo.exp())
+    }
+
+    /// The secant compressibilities κ_m = (V_m(P)/V_m(p_eq) − 1)/(p_eq − P) of the root P
+    /// and Σ_m θ_m κ_m (= outflow/(p_eq − P) to the root's accuracy).
+    fn secant_kappa(&self, c: usize, press_eq: f64, p: f64) -> ([f64; MAX_MATERIALS], f64) {
+        let mut kappa = [0.0; MAX_MATERIALS];
+        let mut sum = 0.0;
+        for (m, k) in kappa.iter_mut().enumerate().take(self.n) {
+            *k = (self.volume_ratio(m, c, press_eq, p) - 1.0) / (press_eq - p);
+            sum += self.theta[m][c] * *k;
+        }
+        (kappa, sum)
+    }
+
+    /// Σ_m θ_m V_m(p)/V_m(p_eq) over the cell's materials.
+    fn relative_volume(&self, c: usize, press_eq: f64, p: f64) -> f64 {
+        (0..self.n)
+            .map(|m| self.theta[m][c] * self.volume_ratio(m, c, press_eq, p))
+            .sum()
+    }
+
+    /// V_m(p)/V_m(p_eq) of material `m` along its law (see [`Self::root`]).
+    fn volume_ratio(&self, m: usize, c: usize, press_eq: f64, p: f64) -> f64 {
+        match &self.eos[m] {
+            MaterialEos::Fluid(fl) => match fl.stiffened_constants() {
+                Some((gamma, p_inf)) => ((press_eq + p_inf) / (p + p_inf)).powf(1.0 / gamma),
+                None => 1.0 - self.kappa[m][c] * (p - press_eq),
+            },
+            MaterialEos::Solid(s) => s.density(press_eq, self.p_ref) / s.density(p, self.p_ref),
+        }
+    }
+}
+
+/// In the cells where step 5 took the root of its volume condition, the secant
+/// compressibilities replace step 2's κ for the rest of the step: the fused pass of steps
+/// 8–11 gives each material the share f_θ = θκ/Σθκ of the compression work and moves a
+/// solid's volume by θκVΔP, and with the tangent κ (a solid's 1/K) the shares were those of
+/// a linear response the root has left behind (a trace gas next to stretched steel took
+/// ~3× its own expansion's work per step and went below 0 K). With the secant, each
+/// material's share is its own volume change along its law. Step 2 of the next step
+/// recomputes κ from the state.
+#[cold]
+#[inline(never)]
+fn use_secant_kappa(
+    secants: &[(usize, ([f64; MAX_MATERIALS], f64))],
+    q: &mut Query<(&Material, &mut CellFields, &FaceVelocity)>,
+    sum_kappa: &mut [f64],
+) {
+    for (mat, mut cf, _) in q.iter_mut() {
+        for (c, (kappa, _)) in secants {
+            cf.kappa[*c] = kappa[mat.index];
+        }
+    }
+    for (c, (_, sum)) in secants {
+        sum_kappa[*c] = *sum;
+    }
+}
+
 /// [`upwind`] from the two cells' θ values: `theta_lo` if f ≥ 0, else `theta_hi`, times f.
 #[inline(always)]
 pub fn upwind_flux(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
@@ -317,21 +433,31 @@ pub fn pressure_increment(
     flag: Res<HealthFlag>,
     mut shared: ResMut<SharedCells>,
     mut clamps: ResMut<PressureClamps>,
-    q: Query<(&Material, &CellFields, &FaceVelocity)>,
+    mut q: Query<(&Material, &mut CellFields, &FaceVelocity)>,
 ) {
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let mut theta: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
     let mut face: [&[Vec<f64>; 3]; MAX_MATERIALS] = [&EMPTY3; MAX_MATERIALS];
+    let mut kappa: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
     for (mat, cf, fv) in q.iter() {
         theta[mat.index] = &cf.vol_frac;
         face[mat.index] = &fv.vel;
+        kappa[mat.index] = &cf.kappa;
     }
     let n = cfg.n_mat;
+    let expansion = ExpansionCell {
+        n,
+        eos: &cfg.eos,
+        p_ref: cfg.p_ref,
+        theta,
+        kappa,
+    };
     let IceWork {
         sum_kappa,
         sum_rho,
         face_q,
+        expansion_secants,
     } = &mut *work;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
     let SharedCells {
@@ -351,13 +477,17 @@ pub fn pressure_increment(
     };
     let clamped = std::sync::atomic::AtomicU64::new(0);
     let first_clamped = std::sync::atomic::AtomicUsize::new(usize::MAX);
+    let expansion_roots = std::sync::atomic::AtomicU64::new(0);
+    // (cell, secant κ_m, Σθκ) of the cells that took the root: rare, collected off the
+    // hot path (into a buffer kept between steps) and written after the pass
+    let secants = std::sync::Mutex::new(std::mem::take(expansion_secants));
     par_rows(
         (&mut press[..], &mut del_press[..]),
         l.len(),
         l.row(),
         MIN_LEN,
         &|off, (p, dp)| {
-            let mut n_clamped = 0u64;
+            let (mut n_clamped, mut n_roots) = (0u64, 0u64);
             let mut first = usize::MAX;
             l.rows(off, p.len(), |start, j, k| {
                 let r = start - off;
@@ -374,23 +504,43 @@ pub fn pressure_increment(
                         (1, 1) => outflow::<1, 1>(&faces, c),
                         _ => outflow::<0, 0>(&faces, c),
                     };
-                    let delta = -outflow / sum_kappa[c];
-                    dp[r + i] = delta;
-                    let pc = press_eq[c] + delta;
+                    let mut delta = -outflow / sum_kappa[c];
+                    let mut pc = press_eq[c] + delta;
+                    if !(pc > PRESSURE_FLOOR)
+                        && let Some(root) = expansion.root(c, press_eq[c], outflow)
+                    {
+                        n_roots += 1;
+                        (pc, delta) = (root, root - press_eq[c]);
+                        let secant = expansion.secant_kappa(c, press_eq[c], root);
+                        if let Ok(mut list) = secants.lock() {
+                            list.push((c, secant));
+                        }
+                    }
                     if !(pc > PRESSURE_FLOOR) {
                         flag.raise();
                         n_clamped += 1;
                         first = first.min(c);
                     }
+                    dp[r + i] = delta;
                     p[r + i] = pc.max(PRESSURE_FLOOR);
                 }
             });
+            if n_roots > 0 {
+                expansion_roots.fetch_add(n_roots, std::sync::atomic::Ordering::Relaxed);
+            }
             if n_clamped > 0 {
                 clamped.fetch_add(n_clamped, std::sync::atomic::Ordering::Relaxed);
                 first_clamped.fetch_min(first, std::sync::atomic::Ordering::Relaxed);
             }
         },
     );
+    clamps.expansion_roots += expansion_roots.into_inner();
+    let mut secants = secants.into_inner().unwrap_or_default();
+    if !secants.is_empty() {
+        use_secant_kappa(&secants, &mut q, sum_kappa);
+        secants.clear();
+    }
+    *expansion_secants = secants;
     let n_clamped = clamped.into_inner();
     if n_clamped > 0 {
         clamps.cells += n_clamped;
@@ -552,5 +702,112 @@ pub fn central_face_pressures(
     let sides = p_lo.iter().zip(p_hi).zip(rho_lo.iter().zip(rho_hi));
     for (o, ((&a, &b), (&ra, &rb))) in out.iter_mut().zip(sides) {
         *o = 0.5 * (a + b) + g_dx_quarter * (ra - rb);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eos::{FluidEos, SolidEos, SolidEosKind};
+
+    const P_REF: f64 = 101_325.0;
+
+    fn steel() -> MaterialEos {
+        MaterialEos::Solid(SolidEos {
+            kind: SolidEosKind::NeoHookean,
+            bulk_modulus: 117e9,
+            density0: 8900.0,
+            modified: true,
+        })
+    }
+
+    fn air() -> MaterialEos {
+        MaterialEos::Fluid(FluidEos::IdealGas {
+            gamma: 1.4,
+            cv: 716.0,
+        })
+    }
+
+    /// Steel with a trace of air (θ = 1e-9) at p_eq just below p_ref, stretched by a
+    /// relative volume outflow of 1e-5 in one step: the linear increment asks for
+    /// −outflow/Σθκ ≈ −1.2 MPa; the root is the small positive P at which the trace (along its
+    /// isentrope) and the steel (along its modified EOS) fill the void, checked against the
+    /// volume condition written out here, and the secant κ reproduce the outflow.
+    #[test]
+    fn a_stretched_solid_cell_with_a_gas_trace_gets_the_positive_root_of_its_volume_condition() {
+        let eos = [steel(), air()];
+        let (p_eq, outflow) = (1.0e5, 1.0e-5);
+        let theta = [[1.0 - 1e-9], [1e-9]];
+        let kappa = [[1.0 / 117e9], [1.0 / (1.4 * p_eq)]];
+        let linear = p_eq - outflow / (theta[0][0] * kappa[0][0] + theta[1][0] * kappa[1][0]);
+        assert!(
+            linear < 0.0,
+            "the linear increment must fail here: {linear}"
+        );
+        let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+        let mut ka: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+        for m in 0..2 {
+            th[m] = &theta[m];
+            ka[m] = &kappa[m];
+        }
+        let cell = ExpansionCell {
+            n: 2,
+            eos: &eos,
+            p_ref: P_REF,
+            theta: th,
+            kappa: ka,
+        };
+        let p = cell
+            .root(0, p_eq, outflow)
+            .expect("a gas trace always has a root");
+        assert!(p > PRESSURE_FLOOR && p < p_eq, "P = {p}");
+        // Σθ V(P)/V(p_eq) = 1 + outflow: steel by its modified EOS in tension
+        // ρ = ρ₀ (p/p_ref)^(p_ref/K), air by its isentrope V ∝ p^(−1/γ)
+        let steel_ratio = (p_eq / p).powf(P_REF / 117e9);
+        let air_ratio = (p_eq / p).powf(1.0 / 1.4);
+        let filled = theta[0][0] * steel_ratio + theta[1][0] * air_ratio;
+        assert!((filled - (1.0 + outflow)).abs() < 1e-12, "{filled}");
+        let (secant, sum) = cell.secant_kappa(0, p_eq, p);
+        assert!((sum * (p_eq - p) / outflow - 1.0).abs() < 1e-9, "Σθκ {sum}");
+        assert!(
+            secant[1] > kappa[1][0],
+            "the gas's secant exceeds its tangent at p_eq"
+        );
+    }
+
+    /// A cell of solid alone: the modified EOS in tension, ρ = ρ₀ (p/p_ref)^(p_ref/K), is what
+    /// gives it a root (reference §3), P = p_eq (1 + outflow)^(−K/p_ref); without the
+    /// modification no positive pressure fills the void and the floor stays.
+    #[test]
+    fn a_stretched_cell_of_solid_alone_has_the_root_of_its_modified_eos_only() {
+        let theta = [1.0];
+        let kappa = [1.0 / 117e9];
+        let (p_eq, outflow) = (1.0e5, 1.0e-5);
+        for modified in [true, false] {
+            let eos = [MaterialEos::Solid(SolidEos {
+                kind: SolidEosKind::NeoHookean,
+                bulk_modulus: 117e9,
+                density0: 8900.0,
+                modified,
+            })];
+            let mut th: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+            let mut ka: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+            (th[0], ka[0]) = (&theta, &kappa);
+            let cell = ExpansionCell {
+                n: 1,
+                eos: &eos,
+                p_ref: P_REF,
+                theta: th,
+                kappa: ka,
+            };
+            let root = cell.root(0, p_eq, outflow);
+            if modified {
+                let exact = p_eq * (1.0 + outflow).powf(-117e9 / P_REF);
+                let p = root.expect("the modified EOS has a root");
+                assert!((p / exact - 1.0).abs() < 1e-6, "{p} vs {exact}");
+            } else {
+                assert_eq!(root, None);
+            }
+        }
     }
 }
