@@ -14,7 +14,8 @@
 //! a small positive P. The materials' κ of that cell become the secant compressibilities of the
 //! root for the rest of the step, so the fused pass of steps 8–11 gives each its own share of
 //! the volume change (with the tangent κ a trace gas beside stretched steel went below 0 K).
-//! Only a cell of solid alone, which no volume law can fill, is still clamped (and counted).
+//! Only a cell whose laws cannot fill the void is still clamped (and counted): a registered
+//! fluid law (linear volume), or a solid without the modified EOS, with no gas in the cell.
 
 use super::MAX_MATERIALS;
 use super::bc::pressure_ghosts;
@@ -336,8 +337,10 @@ impl ExpansionCell<'_> {
     /// registered law) and a solid's own ρ(p) (the modified EOS in tension, reference §3).
     /// The left side falls monotonically with P from 1 at p_eq; a gas, even a trace, makes
     /// it grow without bound as P → 0, so the root lies in (0, p_eq): bisection in ln P
-    /// between [`PRESSURE_FLOOR`] and p_eq. `None` if even the floor leaves the materials
-    /// short of the volume (a cell of solid alone: the floor stays, counted as a clamp).
+    /// between [`PRESSURE_FLOOR`] and p_eq; a solid alone has one through its modified EOS,
+    /// ρ → 0 as p → 0. `None` if even the floor leaves the materials short of the volume (a
+    /// registered fluid law, or a solid without the modified EOS, with no gas: the floor
+    /// stays, counted as a clamp).
     #[cold]
     #[inline(never)]
     fn root(&self, c: usize, press_eq: f64, outflow: f64) -> Option<f64> {
