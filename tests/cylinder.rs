@@ -46,23 +46,61 @@ fn twin_converges_to_lame_at_24_and_48_cells() {
         assert!(s.metric("kinetic_to_strain_energy") < 1e-6);
         assert!(s.metric("stress_error_window_change") < 0.01);
         assert_eq!(s.metric("inner_pressure"), 19.4e6, "the ramp has reached P");
-        // Bore and outer displacements within 1 % of Lamé (measured: bore −0.82 % at 24
-        // cells, −0.37 % at 48; the bore load of the particles within h_p of the bore,
-        // built for the centre rule's lattice, gave the clipped layout −1.46 % at 24).
+        // Bore and outer displacements within 1 % of Lamé (measured with the pressure layer:
+        // bore −0.48 % at 24 cells, −0.22 % at 48; each arc piece on its sub-cell's particle
+        // gave −0.82 %, −0.37 %; the particles within h_p of the bore, built for the centre
+        // rule's lattice, gave the clipped layout −1.46 % at 24).
         assert!(s.metric("u_inner_error").abs() < 0.01, "{:?}", s.metrics);
         assert!(s.metric("u_outer_error").abs() < 0.01, "{:?}", s.metrics);
     }
-    // Measured E_Σ (clipped, the default): 0.0400 (24), 0.0231 (48), 0.0116 (96), order 0.89
-    // (docs/studies/cylinder-mpm); the centre rule's lattice 0.0480, 0.0254.
+    // Measured E_Σ (clipped, the default): 0.0328 (24), 0.0171 (48) with the pressure layer
+    // (0.0400, 0.0231 with each arc piece on its sub-cell's particle); the centre rule's
+    // lattice 0.0441, 0.0229 (0.0480, 0.0254).
     let (e24, e48) = (coarse.metric("stress_error"), fine.metric("stress_error"));
     assert!(e24 < 0.05, "E_Σ(24) = {e24}");
-    // First order or close to it: E(48)/E(24) < 2^(−0.7) (measured 0.579, order 0.79).
+    // First order or close to it: E(48)/E(24) < 2^(−0.7) (measured 0.52, order 0.94).
     assert!(
         e48 < e24 * 2f64.powf(-0.7),
         "E_Σ(24) = {e24}, E_Σ(48) = {e48}"
     );
     assert!(fine.metric("stress_error_rtheta") < coarse.metric("stress_error_rtheta"));
     assert!(fine.metric("pressure_error") < coarse.metric("pressure_error"));
+}
+
+/// No stress spikes at the sliver particles the bore cuts from sub-cells (issue #8): the
+/// clipped twin's largest pointwise error and its L2 error are no worse than the centre rule's
+/// at 24 and 48 cells, and the largest is below a bound. Each arc piece carried whole by its
+/// sub-cell's particle loaded a sliver of 2.7 % of a particle's volume with an arc of h_p, and
+/// stress_error_max was 2.27 (24) and 5.83 (48) against the centre rule's 0.59 and 0.61
+/// (stress_error_l2 0.118 and 0.144 against 0.084 and 0.053). Measured with the pressure
+/// layer: clipped max 0.39, 0.37 and L2 0.049, 0.029; centre max 0.66, 0.61 and L2 0.076,
+/// 0.045.
+#[test]
+fn clipped_twin_has_no_stress_spikes_at_slivers() {
+    for resolution in [24, 48] {
+        let errors = |fill: &str| {
+            let s = run_with(&[
+                format!("resolution={resolution}"),
+                format!("materials.0.fill={fill}"),
+            ]);
+            (s.metric("stress_error_max"), s.metric("stress_error_l2"))
+        };
+        let (clipped, centre) = (errors("clipped"), errors("centre"));
+        eprintln!("{resolution} cells: (max, L2) clipped {clipped:?}, centre {centre:?}");
+        assert!(
+            clipped.0 <= centre.0,
+            "{resolution}: {clipped:?} {centre:?}"
+        );
+        assert!(
+            clipped.1 <= centre.1,
+            "{resolution}: {clipped:?} {centre:?}"
+        );
+        assert!(
+            clipped.0 < 0.6,
+            "{resolution}: stress_error_max {}",
+            clipped.0
+        );
+    }
 }
 
 /// Linear shape functions on the twin (its particles never cross a cell): with the bore load
@@ -83,7 +121,7 @@ fn linear_twin_is_as_accurate_as_gimp_at_48_cells() {
 }
 
 #[test]
-fn the_bore_load_covers_the_quarter_arc_exactly() {
+fn the_bore_load_layer_integrates_the_pressure() {
     for fill in [Fill::Centre, Fill::Clipped] {
         let mut scene = cylinder()
             .with_overrides(&["resolution=24".into()])
@@ -98,33 +136,46 @@ fn the_bore_load_covers_the_quarter_arc_exactly() {
             .collect();
         assert_eq!(loads.len(), 1);
         let load = &loads[0].loads[0];
-        // The quarter bore: arc π/2 · 0.5 m on a 1 m thick slab.
-        let area: f64 = load.area.iter().sum();
+        // The layer Λ of depth δ = h_p = 0.025 m (24 cells over 1.2 m, 2 particles per cell)
+        // behind the quarter bore R = 0.5 m, slab 1 m thick, p/P = (1 − s)²:
+        // ∫_Λ −∇p/P dA = (R + δ/3)(1, 1) and ∫_Λ p/P dA = (π/2) δ (R/3 + δ/12), each sample
+        // carrying its polar cell's exact integrals.
+        let (r, h) = (0.5, 0.025);
+        assert!((load.depth - h).abs() < 1e-15, "δ = {}", load.depth);
+        let b: glam::DVec3 = load.body_force.iter().sum();
+        let b_exact = r + h / 3.0;
         assert!(
-            (area - std::f64::consts::FRAC_PI_2 * 0.5).abs() < 1e-12,
-            "{fill:?}: Σ A_p = {area}"
+            ((b.x - b_exact) / b_exact).abs() < 1e-12 && (b.x - b.y).abs() < 1e-12,
+            "{fill:?}: Σ B_p = {b:?}"
         );
-        assert!(load.area.iter().all(|a| *a > 0.0));
+        let pi: f64 = load.pressure_volume.iter().sum();
+        let pi_exact = std::f64::consts::FRAC_PI_2 * h * (r / 3.0 + h / 12.0);
+        eprintln!(
+            "{fill:?}: Σ B_p/(R + δ/3) − 1 = {:.2e}, Σ Π_p/exact − 1 = {:.2e}",
+            b.x / b_exact - 1.0,
+            pi / pi_exact - 1.0
+        );
+        assert!(
+            ((pi - pi_exact) / pi_exact).abs() < 1e-12,
+            "{fill:?}: Σ Π_p = {pi}, exact {pi_exact}"
+        );
+        assert!(load.pressure_volume.iter().all(|a| *a > 0.0));
         let p = {
             let mut qp = sim.world.query::<&mpmice_engine::components::Particles>();
             qp.iter(&sim.world).next().unwrap().clone()
         };
-        // Surface particles: those of the sub-cells (h = Δx/2 = 0.025 m at 24 cells over
-        // 1.2 m) the bore cuts, or the nearest particle to a piece of the bore in an empty
-        // sub-cell: at most √2 h outside the bore.
-        let h = 0.025;
+        // Layer particles: those of the sub-cells that meet Λ, or the nearest particle to a
+        // sample in an empty sub-cell: at most δ + √2 h outside the bore.
         for &i in &load.particles {
-            let r = (p.x0[i].x.powi(2) + p.x0[i].y.powi(2)).sqrt();
+            let rho = (p.x0[i].x.powi(2) + p.x0[i].y.powi(2)).sqrt();
             assert!(
-                (0.5..0.5 + 2f64.sqrt() * h).contains(&r),
-                "{fill:?}: r = {r}"
+                (r..r + h + 2f64.sqrt() * h).contains(&rho),
+                "{fill:?}: r = {rho}"
             );
         }
         if fill == Fill::Clipped {
-            // every particle of a sub-cell the bore cuts carries a piece of it, and the only
-            // others are the nearest particles to pieces in sub-cells too thinly cut to hold
-            // one, whose sub-cells touch the bore (the rule "within h_p of the bore" loaded a
-            // second, deeper layer of whole sub-cells behind the cut ones)
+            // every particle of a sub-cell the bore cuts is in the layer, and the others are
+            // of sub-cells that reach into it (|x| < R + δ at their nearest corner)
             let box_radii = |x: glam::DVec3| {
                 let lo = [0, 1].map(|d| (x[d] / h).floor() * h);
                 let near = (lo[0].powi(2) + lo[1].powi(2)).sqrt();
@@ -134,10 +185,10 @@ fn the_bore_load_covers_the_quarter_arc_exactly() {
             for i in 0..p.len() {
                 let (near, far) = box_radii(p.x0[i]);
                 let loaded = load.particles.contains(&i);
-                if near < 0.5 && far > 0.5 {
+                if near < r && far > r {
                     assert!(loaded, "particle {i} at {:?} of a cut sub-cell", p.x0[i]);
                 } else if loaded {
-                    assert!(near <= 0.5, "particle {i} at {:?} loaded", p.x0[i]);
+                    assert!(near < r + h, "particle {i} at {:?} loaded", p.x0[i]);
                 }
             }
         }
@@ -272,8 +323,11 @@ fn the_nodal_bore_force_is_the_pressure_integrated_over_the_quarter_bore() {
 }
 
 fn nodal_bore_force_is_the_integrated_pressure(fill: Fill) {
-    // At full pressure from t = 0: Σ_i f_ext,i = Σ_p P A_p r̂_p (partition of unity), which
-    // must approximate ∫₀^{π/2} P r̂ R dθ = P R (1, 1) per metre of thickness.
+    // At full pressure from t = 0: Σ_i f_ext,i = Σ_p P B_p (partition of unity; the
+    // pressure term Σ_i ∇S_ip vanishes), which must approximate the layer's body force
+    // ∫_Λ −∇p dA = P (R + δ/3)(1, 1) per metre of thickness: the bore's ∫₀^{π/2} P r̂ R dθ =
+    // P R (1, 1) plus the pressure P δ/3 on the layer's ends, normal to the symmetry planes,
+    // whose condition takes it out of v* (δ = h_p = 0.025 m at 24 cells).
     let mut s = cylinder()
         .with_overrides(&["resolution=24".into()])
         .unwrap();
@@ -290,17 +344,17 @@ fn nodal_bore_force_is_the_integrated_pressure(fill: Fill) {
         .unwrap()
         .clone();
     let total = nodes.f_ext.iter().fold(glam::DVec3::ZERO, |a, f| a + *f);
-    let expect = 19.4e6 * 0.5;
+    let expect = 19.4e6 * (0.5 + 0.025 / 3.0);
     let rel = (
         (total.x - expect) / expect,
         (total.y - expect) / expect,
         total.z,
     );
     eprintln!("{fill:?}: Σ f_ext = {total:?}, relative error {rel:?}");
-    // A_p ê_p against ∫ n dA over a particle's curved pieces: measured 1.3e-4 (centre rule)
-    // and 1.0e-4 (clipped) at 24 cells.
+    // The layer's integrals are exact (each arc piece's A_p ê_p on one particle gave
+    // 1.3e-4 centre rule, 1.0e-4 clipped, at 24 cells).
     assert!(
-        rel.0.abs() < 2e-4 && rel.1.abs() < 2e-4 && rel.2 == 0.0,
+        rel.0.abs() < 1e-12 && rel.1.abs() < 1e-12 && rel.2 == 0.0,
         "{rel:?}"
     );
     // The lattice is symmetric under x ↔ y, and so must the load be.

@@ -1,48 +1,54 @@
 //! A ramped gauge pressure on a solid's surface (scene `[[loads]] type = "pressure"`, effect
 //! `surface_pressure`): the traction t = −P(t) n on the body's surface r = R around a
 //! pressurised disk |x − c| < R, applied as an external nodal force of the MPM momentum
-//! equation, f_ext,i = Σ_p S_ip f_p, with a_i += f_ext,i/m_i and v*_i += Δt f_ext,i/m_i
-//! (Eq. 8 with the external force the paper's Eq. 7 leaves out).
+//! equation, a_i += f_ext,i/m_i and v*_i += Δt f_ext,i/m_i (Eq. 8 with the external force the
+//! paper's Eq. 7 leaves out).
 //!
-//! # Method: a traction force per surface particle
+//! # Method: the bore pressure carried into a surface layer
 //!
-//! * **Surface pieces and their particles.** The loaded surface is the part of the circle
-//!   inside the domain (a quarter for the symmetric cylinder). The lines of the particle
-//!   lattice (the sub-cells of side h_p = Δx/particles per cell that seeding fills, one
-//!   particle each: `crate::seeding`) cut it into pieces, each inside one sub-cell. A piece
-//!   is carried by the particle of its sub-cell (the one whose reference position X_p lies
-//!   in it): the particle whose material the piece bounds. A piece in a sub-cell without a
-//!   particle (the centre rule leaves a sub-cell whose centre is in the disk empty although
-//!   the circle crosses it) goes to the particle nearest to the piece's midpoint. Both
-//!   layouts are one rule: for the centre rule's lattice the sub-cell of a point is the
-//!   Voronoi cell of its lattice point, so every piece goes to its nearest particle; for
-//!   the clipped fill the cut sub-cell's particle sits at its overlap's centroid and carries
-//!   the exact arc that bounds its overlap. The surface particles are those carrying a piece.
-//! * **Force.** f_p = P(t) A_p ê_p, ê_p = ∫ r̂ dθ/|∫ r̂ dθ| over the particle's pieces: the
-//!   pressure pushes the body away from the cavity (the body's outward normal at the bore is
-//!   −r̂, so t = −P(−r̂) = P r̂). Area and direction are the reference ones (nominal traction,
-//!   consistent with the small-strain Lamé solution the cylinder is checked against: the
-//!   bore's area changes by u/R ≈ 3·10⁻⁴ there, and its points move radially). The
-//!   direction is the pieces' own, not r̂ at the particle: a piece handed to a neighbouring
-//!   particle keeps its normal (with r̂ at the particle, Σ f missed P R (1, 1) by −2.9·10⁻³
-//!   on the centre rule's lattice at 24 cells).
-//! * **Area A_p: the arcs of its pieces**, A_p = R Σ Δθ_piece · (slab thickness). The pieces
-//!   tile the loaded arcs, so Σ_p |f_p| = P·R·Θ·thickness exactly. Rejected before: the
-//!   per-particle area V_p/h_p (the layer's particle count fluctuates with the lattice, so
-//!   the total load is off by +12 % at 24 cells and +6 % at 48 on the quarter bore), equal
-//!   shares of the exact total (lattice aliasing makes the load per unit arc non-uniform),
-//!   and the arc nearest in angle among the particles within h_p of the circle
-//!   (R ≤ |X_p − c| < R + h_p): built for the centre rule's lattice, it gave clipped
-//!   particles a second, deeper layer of loaded particles and the bore displacement of the
-//!   clipped twin was 1.46 % short at 24 cells (0.82 % with the pieces).
-//! * **Scatter.** f_p is spread to the nodes with the material's shape functions (uGIMP or
-//!   linear), as the internal force is, and accelerates the nodes by the same light-node
-//!   rule as f_int (`forces::node_acceleration`). The velocity BCs are then re-applied to v* (the
-//!   symmetry planes of the quarter cylinder take the normal component out again).
+//! * **Weak form.** The traction's nodal force is f_ext,i = ∫_Γ N_i t ds. For any pressure
+//!   field p with p = P on the loaded surface Γ and p = 0 at depth δ (and on the rest of the
+//!   body's boundary), the divergence theorem on the layer Λ = {R ≤ |x − c| < R + δ} turns it
+//!   into volume integrals, f_ext,i = ∫_Λ (N_i b − p ∇N_i) dA with the body force b = −∇p,
+//!   up to the pressure on the layer's ends where a symmetry plane cuts it (normal to that
+//!   plane, so its symmetry condition takes it out of v* again). The MPM quadrature of the
+//!   two integrals is the internal force's own: f_ext,i = Σ_p P(t) (S_ip B_p − J_p Π_p ∇S_ip),
+//!   B_p = ∫_{Ω_p∩Λ} b dA/P and Π_p = ∫_{Ω_p∩Λ} p dA/P over the particle's region Ω_p (its
+//!   sub-cell, `crate::seeding`), J_p = V_p/V_p⁰ (the pressure acts on the current volume,
+//!   like σ_p). The p-term is what a layer particle under the isotropic stress −p I exerts on
+//!   its nodes, so a node that only thin particles reach (a sliver that the bore cuts from a
+//!   sub-cell, a few per cent of a particle's volume) is loaded in proportion to their
+//!   volume and balanced by their stress −P I: loading such a particle with its whole arc
+//!   piece (the previous rule) gave it σ_yy = −170 MPa, 9× the load, at 48 cells (issue #8).
+//! * **Profile.** p = P (1 − s)², s = (|x − c| − R)/δ, so b = 2P(1 − s)/δ r̂ is continuous at
+//!   the layer's inner edge s = 1, which cuts whole particles (no jump for the quadrature to
+//!   alias), and δ = h_p, one particle spacing (the width a uGIMP particle smears over; at
+//!   2 h_p the centre rule's bore displacement moved 1.5 % from Lamé at 24 cells). Area and
+//!   directions are the reference ones (nominal, consistent with the small-strain Lamé
+//!   solution the cylinder is checked against).
+//! * **Integrals over Ω_p∩Λ.** Sampled at setup on a polar grid over the loaded arcs (the
+//!   part of the circle inside the domain, `arcs_inside`, cut at the particle lattice's lines
+//!   so no sample straddles a sub-cell edge in angle) with [`SAMPLES_PER_PIECE`] angles per
+//!   piece and [`SAMPLES_PER_SPACING`] radii per h_p of depth; a sample goes to the particle of
+//!   its sub-cell, else (the centre rule leaves a sub-cell whose centre is in the disk empty)
+//!   to the nearest particle. For the clipped fill the sub-cell's particle is exactly the
+//!   material there. Each sample carries the exact integrals over its polar cell, so
+//!   Σ_p B_p = ∫_Λ b dA/P = (R + δ/3) ∫ r̂ dθ (× slab thickness) to round-off: the bore's
+//!   R ∫ r̂ dθ plus the pressure δ/3 on each end of Λ.
+//!   Rejected before: each arc piece's whole force on the particle of its sub-cell (the
+//!   sliver spikes above); the load straight to the nodes, ∫_Γ N_i t ds with the tent
+//!   functions (stress_error_max 2.17 at 48 cells, and under the centre rule 1 % of the load
+//!   fell on massless nodes); the piece's force shared by volume over the particles of a layer
+//!   without the p-term (the load acts too deep: bore displacement −1.0 % at 48 cells).
+//! * **Scatter.** With the material's shape functions (uGIMP or linear), as the internal force,
+//!   accelerating the nodes by the same light-node rule (`forces::node_acceleration`); the
+//!   velocity BCs are then re-applied to v*. The load work of the energy budget is
+//!   Σ_i f_ext,i·Δt v*_i, the same sum through the same stencils.
 //!
 //! The system runs in the `Solid` part of the step that forms a_i and v*_i, right after that
-//! system (step 1 without fluids, step 8 with them, before the coupling reads v*). It touches only the ~10² surface particles and their nodes, serially, and is
-//! scheduled only when the scene declares the effect: other scenes do not run it.
+//! system (step 1 without fluids, step 8 with them, before the coupling reads v*). It touches
+//! only the ~10² layer particles and their nodes, serially, and is scheduled only when the
+//! scene declares the effect: other scenes do not run it.
 //!
 //! Ramp: P(t) = P·ρ(t/t_ramp) with the scene's `ramp` shape (cosine by default, see
 //! `RampShape`), evaluated at the start of the step (explicit, like the internal force).
@@ -58,9 +64,17 @@ use mpmice_engine::grid::Grid;
 use mpmice_engine::resources::{GridRes, SimClock};
 use mpmice_engine::scene::{LoadSpec, RampShape, Scene};
 use mpmice_engine::schedule::{Part, SimBuilder, Step};
+use std::collections::BTreeMap;
 use std::f64::consts::TAU;
 
-/// One pressure load on one material, with its surface particles resolved at setup.
+/// Depth δ of the loaded layer in particle spacings h_p.
+pub const LAYER_DEPTH_IN_SPACINGS: f64 = 1.0;
+/// Sample angles per arc piece (the arc between two lattice lines) in the layer integrals.
+pub const SAMPLES_PER_PIECE: usize = 8;
+/// Sample radii per particle spacing of the layer's depth.
+pub const SAMPLES_PER_SPACING: usize = 32;
+
+/// One pressure load on one material, with its layer particles resolved at setup.
 #[derive(Clone, Debug)]
 pub struct PressureLoad {
     /// Centre of the pressurised disk (m; only x and y count).
@@ -73,13 +87,14 @@ pub struct PressureLoad {
     pub ramp_time: f64,
     /// Shape of the rise.
     pub ramp: RampShape,
-    /// Indices of the surface particles.
+    /// Depth δ of the loaded layer (m).
+    pub depth: f64,
+    /// Indices of the layer particles (those whose region meets the layer).
     pub particles: Vec<usize>,
-    /// Surface area A_p each represents (m²: arc length × slab thickness), same order.
-    pub area: Vec<f64>,
-    /// The direction ê_p of its force: the mean outward normal of the cavity over its
-    /// pieces, ∫ r̂ dθ / |∫ r̂ dθ| (reference configuration), same order.
-    pub direction: Vec<DVec3>,
+    /// Π_p = ∫_{Ω_p∩Λ} p dA / P (m³ with the slab thickness), same order.
+    pub pressure_volume: Vec<f64>,
+    /// B_p = ∫_{Ω_p∩Λ} −∇p dA / P (m², reference configuration), same order.
+    pub body_force: Vec<DVec3>,
     /// The gauge pressure applied in the last step (Pa).
     pub applied: f64,
 }
@@ -179,9 +194,68 @@ pub fn lattice_crossings(
     t
 }
 
-/// Resolve the surface particles and their areas of one load: the loaded arcs cut into
-/// pieces by the sub-cell lattice (spacing `h`), each piece carried by the particle of its
-/// sub-cell, else by the particle nearest to the piece's midpoint.
+/// The owner of a point: the particle of its sub-cell of the lattice (spacing `h`), else the
+/// particle nearest to it, among the `candidates` (indices into `x0`).
+struct SubCellOwners<'a> {
+    x0: &'a [DVec3],
+    lower: DVec3,
+    h: DVec3,
+    candidates: Vec<usize>,
+    by_sub_cell: BTreeMap<[i64; 2], Vec<usize>>,
+}
+
+impl<'a> SubCellOwners<'a> {
+    fn new(x0: &'a [DVec3], lower: DVec3, h: DVec3, candidates: Vec<usize>) -> Self {
+        let mut by_sub_cell: BTreeMap<[i64; 2], Vec<usize>> = BTreeMap::new();
+        for &i in &candidates {
+            let key = sub_cell(x0[i], lower, h);
+            by_sub_cell.entry(key).or_default().push(i);
+        }
+        Self {
+            x0,
+            lower,
+            h,
+            candidates,
+            by_sub_cell,
+        }
+    }
+
+    fn owner(&self, q: DVec3) -> Option<usize> {
+        let distance = |i: &&usize| (self.x0[**i].truncate() - q.truncate()).length();
+        let nearest = |set: &[usize]| {
+            set.iter()
+                .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+                .copied()
+        };
+        match self.by_sub_cell.get(&sub_cell(q, self.lower, self.h)) {
+            Some(own) => nearest(own),
+            None => nearest(&self.candidates),
+        }
+    }
+}
+
+/// The sub-cell (spacing `h` from `lower`) holding `x`, in x–y.
+fn sub_cell(x: DVec3, lower: DVec3, h: DVec3) -> [i64; 2] {
+    [0, 1].map(|d| ((x[d] - lower[d]) / h[d]).floor() as i64)
+}
+
+/// The exact radial integrals of the profile over s0 ≤ s ≤ s1 (ρ = R + sδ, dA = ρ dθ δ ds):
+/// [∫ p/P ρ δ ds, ∫ |∇p|/P ρ δ ds] with p/P = (1 − s)² and |∇p|/P = 2(1 − s)/δ, so that the
+/// samples' sums are the layer's integrals to round-off, whatever the sampling.
+fn profile_integrals(r: f64, depth: f64, s0: f64, s1: f64) -> [f64; 2] {
+    // (1 − s)² (R + δ s) = R + (δ − 2R) s + (R − 2δ) s² + δ s³
+    let p = |s: f64| {
+        s * (r + s * ((depth - 2.0 * r) / 2.0 + s * ((r - 2.0 * depth) / 3.0 + s * depth / 4.0)))
+    };
+    // 2 (1 − s)(R + δ s)/δ = (2/δ)(R + (δ − R) s − δ s²)
+    let b = |s: f64| 2.0 / depth * s * (r + s * ((depth - r) / 2.0 - s * depth / 3.0));
+    [depth * (p(s1) - p(s0)), depth * (b(s1) - b(s0))]
+}
+
+/// Resolve the layer particles of one load and their integrals Π_p, B_p (module doc): the
+/// layer Λ of depth δ = h_p behind the loaded arcs, sampled on a polar grid whose angles cut
+/// at the sub-cell lattice (spacing `h`), each sample given to the particle of its sub-cell,
+/// else to the nearest one.
 fn resolve(
     k: usize,
     spec: &LoadSpec,
@@ -200,14 +274,13 @@ fn resolve(
     let c = DVec3::new(center[0], center[1], 0.0);
     let r = *radius;
     let field = |key: &str| format!("loads[{k}].{key}");
-    let sub_cell = |x: DVec3| [0, 1].map(|d| ((x[d] - grid.lower[d]) / h[d]).floor() as i64);
-    // the particles outside the disk within two sub-cells of the circle can carry a piece
-    let reach = 2.0 * h.x.max(h.y);
+    let spacing = h.x.min(h.y);
+    let depth = LAYER_DEPTH_IN_SPACINGS * spacing;
+    // the particles outside the disk within reach of the layer can own a sample
+    let reach = depth + 2.0 * h.x.max(h.y);
+    let radial = |i: usize| (DVec3::new(p.x0[i].x, p.x0[i].y, 0.0) - c).length();
     let near: Vec<usize> = (0..p.len())
-        .filter(|&i| {
-            let rho = (DVec3::new(p.x0[i].x, p.x0[i].y, 0.0) - c).length();
-            rho >= r && rho < r + reach
-        })
+        .filter(|&i| (r..r + reach).contains(&radial(i)))
         .collect();
     if near.is_empty() {
         return Err(SceneError::new(
@@ -218,37 +291,39 @@ fn resolve(
             ),
         ));
     }
+    let owners = SubCellOwners::new(&p.x0, grid.lower, h, near);
     let arcs = arcs_inside(c, r, grid.lower, grid.upper()).unwrap_or_else(|| vec![[0.0, TAU]]);
-    let mut area_of = vec![0.0; near.len()];
-    let mut normal_of = vec![DVec3::ZERO; near.len()];
+    let mut pressure_volume: BTreeMap<usize, f64> = BTreeMap::new();
+    let mut body_force: BTreeMap<usize, DVec3> = BTreeMap::new();
+    let radii = (LAYER_DEPTH_IN_SPACINGS * SAMPLES_PER_SPACING as f64).ceil() as usize;
+    let ds = 1.0 / radii as f64;
     let thickness = grid.dx.z;
     for arc in arcs {
-        let t = lattice_crossings(c, r, grid.lower, h, arc);
-        for w in t.windows(2) {
-            let mid = 0.5 * (w[0] + w[1]);
-            let q = c + r * DVec3::new(mid.cos(), mid.sin(), 0.0);
-            let cell = sub_cell(q);
-            let distance = |j: &usize| (p.x0[near[*j]].truncate() - q.truncate()).length();
-            let own = (0..near.len())
-                .filter(|j| sub_cell(p.x0[near[*j]]) == cell)
-                .min_by(|a, b| distance(a).total_cmp(&distance(b)));
-            let carrier =
-                own.or_else(|| (0..near.len()).min_by(|a, b| distance(a).total_cmp(&distance(b))));
-            if let Some(j) = carrier {
-                area_of[j] += r * (w[1] - w[0]) * thickness;
-                // ∫ r̂ dθ over the piece
-                normal_of[j] += DVec3::new(w[1].sin() - w[0].sin(), w[0].cos() - w[1].cos(), 0.0);
+        for piece in lattice_crossings(c, r, grid.lower, h, arc).windows(2) {
+            let dtheta = (piece[1] - piece[0]) / SAMPLES_PER_PIECE as f64;
+            for a in 0..SAMPLES_PER_PIECE {
+                let (t0, t1) = (
+                    piece[0] + a as f64 * dtheta,
+                    piece[0] + (a + 1) as f64 * dtheta,
+                );
+                let theta = 0.5 * (t0 + t1);
+                let r_hat = DVec3::new(theta.cos(), theta.sin(), 0.0);
+                // ∫ r̂ dθ over the sample's angles
+                let r_hat_integral = DVec3::new(t1.sin() - t0.sin(), t0.cos() - t1.cos(), 0.0);
+                for b in 0..radii {
+                    let (s0, s1) = (b as f64 * ds, (b + 1) as f64 * ds);
+                    let rho = r + 0.5 * (s0 + s1) * depth;
+                    let Some(i) = owners.owner(c + rho * r_hat) else {
+                        continue;
+                    };
+                    let [p_integral, b_integral] = profile_integrals(r, depth, s0, s1);
+                    *pressure_volume.entry(i).or_default() += p_integral * dtheta * thickness;
+                    *body_force.entry(i).or_default() += (b_integral * thickness) * r_hat_integral;
+                }
             }
         }
     }
-    let carriers: Vec<usize> = (0..near.len()).filter(|&j| area_of[j] > 0.0).collect();
-    let particles: Vec<usize> = carriers.iter().map(|&j| near[j]).collect();
-    let area: Vec<f64> = carriers.iter().map(|&j| area_of[j]).collect();
-    let direction: Vec<DVec3> = carriers
-        .iter()
-        .map(|&j| normal_of[j].normalize_or_zero())
-        .collect();
-    if particles.is_empty() {
+    if pressure_volume.is_empty() {
         return Err(SceneError::new(
             field("center"),
             "the loaded circle lies outside the domain".to_string(),
@@ -260,9 +335,10 @@ fn resolve(
         pressure: *pressure,
         ramp_time: *ramp_time,
         ramp: *ramp,
-        particles,
-        area,
-        direction,
+        depth,
+        particles: pressure_volume.keys().copied().collect(),
+        pressure_volume: pressure_volume.values().copied().collect(),
+        body_force: body_force.values().copied().collect(),
         applied: 0.0,
     })
 }
@@ -325,8 +401,9 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene, path: ForcePath) -> Result<()
     Ok(())
 }
 
-/// The surface-pressure system for `D` active axes and stencil width `N`: f_ext,i = Σ_p S_ip
-/// P(t) A_p r̂_p, a_i += f_ext,i/m_i, v*_i += Δt f_ext,i/m_i, then the velocity BCs on v*.
+/// The surface-pressure system for `D` active axes and stencil width `N`: f_ext,i = Σ_p P(t)
+/// (S_ip B_p − J_p Π_p ∇S_ip), a_i += f_ext,i/m_i, v*_i += Δt f_ext,i/m_i, then the velocity
+/// BCs on v*.
 pub fn apply_surface_pressure<const D: usize, const N: usize>(
     grid: Res<GridRes>,
     clock: Res<SimClock>,
@@ -347,22 +424,12 @@ pub fn apply_surface_pressure<const D: usize, const N: usize>(
         }
         touched.clear();
         let geom = &scratch.geom;
-        let strides = geom.strides;
         for load in loads.iter_mut() {
-            let pressure = load.pressure_at(clock.time);
-            load.applied = pressure;
-            for ((&i, &a), &e) in load.particles.iter().zip(&load.area).zip(&load.direction) {
-                let x = p.x[i];
-                let f = (pressure * a) * e;
-                let st = Stencil::<N>::new::<D>(x, geom);
-                let origin =
-                    st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
-                st.for_each::<D>(strides, |off, w, _| {
-                    let n = origin + off;
-                    nodes.f_ext[n] += w * f;
-                    touched.push(n);
-                });
-            }
+            load.applied = load.pressure_at(clock.time);
+            for_each_layer_force::<D, N>(load, p, geom, |n, f| {
+                nodes.f_ext[n] += f;
+                touched.push(n);
+            });
         }
         touched.sort_unstable();
         touched.dedup();
@@ -383,8 +450,36 @@ pub fn apply_surface_pressure<const D: usize, const N: usize>(
     }
 }
 
-/// The work of the loads in this step, Σ_p f_p·Δx_p with the displacement Δx_p = Δt Σ_i S_ip
-/// v*_i the particle update gives their particles (for the energy budget, `mpm::sanity`).
+/// Visit the nodal forces of one load's layer particles at its applied pressure:
+/// `f(node, P (S_ip B_p − J_p Π_p ∇S_ip))`.
+fn for_each_layer_force<const D: usize, const N: usize>(
+    load: &PressureLoad,
+    p: &Particles,
+    geom: &super::shape::ShapeGeom,
+    mut f: impl FnMut(usize, DVec3),
+) {
+    let strides = geom.strides;
+    let pressure = load.applied;
+    let layer = load
+        .particles
+        .iter()
+        .zip(&load.pressure_volume)
+        .zip(&load.body_force);
+    for ((&i, &pi), &b) in layer {
+        let body = pressure * b;
+        // P Π_p on the current volume: J_p = V_p/V_p⁰
+        let pressure_volume = pressure * pi * (p.vol[i] / p.vol0[i]);
+        let st = Stencil::<N>::new::<D>(p.x[i], geom);
+        let origin = st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
+        st.for_each::<D>(strides, |off, w, grad| {
+            f(origin + off, w * body - pressure_volume * grad);
+        });
+    }
+}
+
+/// The work of the loads in this step, Σ_i f_ext,i·Δt v*_i (for the energy budget,
+/// `mpm::sanity`): the nodal displacement Δt v*_i is what the particle update moves the
+/// particles by, Δx_p = Δt Σ_i S_ip v*_i.
 fn load_work<const D: usize, const N: usize>(
     loads: &[PressureLoad],
     p: &Particles,
@@ -392,19 +487,11 @@ fn load_work<const D: usize, const N: usize>(
     geom: &super::shape::ShapeGeom,
     dt: f64,
 ) -> f64 {
-    let strides = geom.strides;
     let mut work = 0.0;
     for load in loads {
-        for ((&i, &a), &e) in load.particles.iter().zip(&load.area).zip(&load.direction) {
-            let x = p.x[i];
-            let f = (load.applied * a) * e;
-            let st = Stencil::<N>::new::<D>(x, geom);
-            let origin =
-                st.base[0] * strides[0] + st.base[1] * strides[1] + st.base[2] * strides[2];
-            let mut v = DVec3::ZERO;
-            st.for_each::<D>(strides, |off, w, _| v += w * nodes.vel_new[origin + off]);
-            work += dt * f.dot(v);
-        }
+        for_each_layer_force::<D, N>(load, p, geom, |n, f| {
+            work += dt * f.dot(nodes.vel_new[n]);
+        });
     }
     work
 }
