@@ -107,7 +107,8 @@ fn clipped_twin_has_no_stress_spikes_at_slivers() {
 /// accelerating light nodes by the same rule as the internal force (as if they had the
 /// light-node mass), E_Σ at 48 cells is no worse than uGIMP's; while the load skipped the
 /// nodes below 10 % of a full node's mass it was 3 % worse (0.02654 against 0.02569, centre
-/// rule). Measured with the clipped layout: 0.02032 against 0.02312.
+/// rule). Measured with the clipped layout and the pressure layer: 0.01625 against 0.01713
+/// (0.02032 against 0.02312 with each arc piece on its sub-cell's particle).
 #[test]
 fn linear_twin_is_as_accurate_as_gimp_at_48_cells() {
     let error = |shape: &str| {
