@@ -903,10 +903,11 @@ fn law_expansivity(eos: &MaterialEos, rho: f64, temp: f64) -> f64 {
 }
 
 /// The isentrope's (Mv)_L = Mv ((p − ΔP + p∞)/(p + p∞))^(1/γ), out of line: rare, and its
-/// `powf` call would otherwise hold the hot loop's registers across it.
+/// `powf` call would otherwise hold the hot loop's registers across it. Step 5's volume root
+/// (`ice::pressure`) moves a fluid along the same law.
 #[cold]
 #[inline(never)]
-fn isentrope_volume(mv0: f64, base: f64, press_p_inf: f64, inv_gamma: f64) -> f64 {
+pub(super) fn isentrope_volume(mv0: f64, base: f64, press_p_inf: f64, inv_gamma: f64) -> f64 {
     let ratio = base / press_p_inf;
     mv0 * ratio.powf(inv_gamma)
 }

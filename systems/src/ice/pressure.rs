@@ -24,6 +24,7 @@ use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, IdealGasConstants, Layout, PRESSURE_FLOOR,
     PressureClamps,
 };
+use super::lagrangian::isentrope_volume;
 use super::split::{EMPTY3, PerMat, by_index, par_rows};
 use crate::eos::MaterialEos;
 use bevy_ecs::prelude::*;
@@ -385,7 +386,9 @@ impl ExpansionCell<'_> {
     fn volume_ratio(&self, m: usize, c: usize, press_eq: f64, p: f64) -> f64 {
         match &self.eos[m] {
             MaterialEos::Fluid(fl) => match fl.stiffened_constants() {
-                Some((gamma, p_inf)) => ((press_eq + p_inf) / (p + p_inf)).powf(1.0 / gamma),
+                Some((gamma, p_inf)) => {
+                    isentrope_volume(1.0, press_eq + p_inf, p + p_inf, 1.0 / gamma)
+                }
                 None => 1.0 - self.kappa[m][c] * (p - press_eq),
             },
             MaterialEos::Solid(s) => s.density(press_eq, self.p_ref) / s.density(p, self.p_ref),
