@@ -17,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod components;
+pub mod cpu;
 pub mod effects;
 pub mod error;
 pub mod grid;

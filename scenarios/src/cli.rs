@@ -430,6 +430,7 @@ pub fn bench(scene: &Scene, steps: u64, warmup: u64, threads: usize) -> Result<S
         "advection_order": scene.advection_order,
         "steps": steps,
         "threads": sim.threads(),
+        "cpu": mpmice_engine::cpu::level().name(),
         "particles": particles,
         "cells": cells,
         "wall_seconds": wall,

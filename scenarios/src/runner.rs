@@ -121,6 +121,9 @@ pub struct Summary {
     pub peak_memory_mb: Option<f64>,
     /// Worker threads.
     pub threads: usize,
+    /// Instruction set of the hot loops (`x86-64` or `x86-64-v3`, see `mpmice_engine::cpu`;
+    /// the results are the same bits with either).
+    pub cpu: String,
     /// Interior cells.
     pub cells: usize,
     /// Particles (all solids).
@@ -693,6 +696,7 @@ impl RunLoop {
             wall_seconds: self.wall,
             peak_memory_mb: crate::memory::peak_memory().map(|b| b as f64 / (1024.0 * 1024.0)),
             threads: sim.threads(),
+            cpu: mpmice_engine::cpu::level().name().to_string(),
             cells: sim.world.resource::<GridRes>().0.num_interior_cells(),
             particles: sim.particle_count(),
             metrics,

@@ -365,7 +365,10 @@ impl Columns<'_> {
                         keys,
                     };
                     let ch = ChunkMut { cols, l, stress };
-                    *out = gather_chunk::<D, N, H>(c, ch, ctx, keyer, hook);
+                    *out = mpmice_engine::cpu::wide(
+                        #[inline(always)]
+                        || gather_chunk::<D, N, H>(c, ch, ctx, keyer, hook),
+                    );
                 },
             );
     }

@@ -56,20 +56,29 @@ pub fn particles_to_grid<const D: usize, const N: usize>(
 fn split_nodes<const D: usize, const RAW: bool>(nodes: &mut NodeFields, scratch: &mut MpmScratch) {
     let slabs = &scratch.slabs;
     let buffers = &scratch.split_buffers;
-    for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
-        let src = slabs.sources(buffers, k);
-        let [lo, hi] = src.range.unwrap_or([0, 0]);
-        let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
-        src.for_each_node(|i, s| {
-            m[i - lo] = s[0];
-            v[i - lo] = if RAW {
-                lanes::<D>(&s[1..])
-            } else {
-                velocity::<D, 4>(&s)
-            };
-        });
-        src.range
-    });
+    for_each_plane(
+        nodes,
+        &mut scratch.plane_range,
+        slabs.plane_size,
+        #[inline(always)]
+        |k, n| {
+            let src = slabs.sources(buffers, k);
+            let [lo, hi] = src.range.unwrap_or([0, 0]);
+            let (m, v) = (&mut n.m[lo..hi], &mut n.v[lo..hi]);
+            src.for_each_node(
+                #[inline(always)]
+                |i, s| {
+                    m[i - lo] = s[0];
+                    v[i - lo] = if RAW {
+                        lanes::<D>(&s[1..])
+                    } else {
+                        velocity::<D, 4>(&s)
+                    };
+                },
+            );
+            src.range
+        },
+    );
 }
 
 /// Periodic grids: fold the node sums m_i, (m v)_i (stored in `vel`) and, with `force`,
@@ -186,32 +195,50 @@ fn fused<const D: usize, const N: usize, const W: usize>(
     let (dt, gravity, damping) = (ctx.dt, ctx.gravity, ctx.damping);
     if scratch.periodic.is_empty() {
         let slabs = &scratch.slabs;
-        for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
-            let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
-            src.for_each_node(|i, s| {
-                let (mi, vi) = (s[0], velocity::<D, W>(&s));
-                let fi = lanes::<D>(&s[1 + D..]);
-                let ai = node_acceleration::<D, N>(mi, vi, fi, tiny, gravity, damping);
-                n.m[i] = mi;
-                n.v[i] = vi;
-                n.f[i] = fi;
-                n.a[i] = ai;
-                n.vn[i] = vi + dt * ai;
-            });
-            src.range
-        });
+        for_each_plane(
+            nodes,
+            &mut scratch.plane_range,
+            slabs.plane_size,
+            #[inline(always)]
+            |k, n| {
+                let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
+                src.for_each_node(
+                    #[inline(always)]
+                    |i, s| {
+                        let (mi, vi) = (s[0], velocity::<D, W>(&s));
+                        let fi = lanes::<D>(&s[1 + D..]);
+                        let ai = node_acceleration::<D, N>(mi, vi, fi, tiny, gravity, damping);
+                        n.m[i] = mi;
+                        n.v[i] = vi;
+                        n.f[i] = fi;
+                        n.a[i] = ai;
+                        n.vn[i] = vi + dt * ai;
+                    },
+                );
+                src.range
+            },
+        );
     } else {
         // the sums m, m v, f first; v, a and v* once the periodic images are folded
         let slabs = &scratch.slabs;
-        for_each_plane(nodes, &mut scratch.plane_range, slabs.plane_size, |k, n| {
-            let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
-            src.for_each_node(|i, s| {
-                n.m[i] = s[0];
-                n.v[i] = lanes::<D>(&s[1..]);
-                n.f[i] = lanes::<D>(&s[1 + D..]);
-            });
-            src.range
-        });
+        for_each_plane(
+            nodes,
+            &mut scratch.plane_range,
+            slabs.plane_size,
+            #[inline(always)]
+            |k, n| {
+                let src: PlaneSources<'_, W> = slabs.sources(buffers, k);
+                src.for_each_node(
+                    #[inline(always)]
+                    |i, s| {
+                        n.m[i] = s[0];
+                        n.v[i] = lanes::<D>(&s[1..]);
+                        n.f[i] = lanes::<D>(&s[1 + D..]);
+                    },
+                );
+                src.range
+            },
+        );
         fold_periodic(nodes, scratch, true);
         periodic_velocity::<D>(nodes);
         super::forces::periodic_acceleration::<D, N>(nodes, tiny, gravity, damping, dt);
@@ -290,7 +317,10 @@ fn for_each_plane(
         .with_min_len(min_len)
         .for_each(|(k, (((((m, v), vn), a), f), range))| {
             let mut plane = PlaneMut { m, v, vn, a, f };
-            let new = fill(k, &mut plane);
+            let new = mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || fill(k, &mut plane),
+            );
             let [lo, hi] = new.unwrap_or([0, 0]);
             if let Some([old_lo, old_hi]) = *range {
                 for part in [old_lo..old_hi.min(lo).max(old_lo), hi.max(old_lo)..old_hi] {

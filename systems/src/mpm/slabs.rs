@@ -149,7 +149,10 @@ impl Slabs {
             .zip(self.chunk_extent.par_chunks_mut(ns))
             .enumerate()
             .for_each(|(c, (((keys, order), start), extent))| {
-                sort_chunk(c * SORT_CHUNK, keys, order, start, extent);
+                mpmice_engine::cpu::wide(
+                    #[inline(always)]
+                    || sort_chunk(c * SORT_CHUNK, keys, order, start, extent),
+                );
             });
         for s in 0..ns {
             let (mut lo, mut hi, mut count) = (usize::MAX, 0, 0);
@@ -202,37 +205,45 @@ impl Slabs {
                 if !used[s] {
                     return;
                 }
-                // Only the in-plane range the slab's particles reach is zeroed and summed.
-                for plane in buf.chunks_mut(ps) {
-                    plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; W]);
-                }
-                let first_plane = s * h;
-                for run in bins.runs(s) {
-                    for &p in run {
-                        let p = p as usize;
-                        let st = Stencil::<N>::new::<D>(x[p], g);
-                        let mut base = st.base;
-                        base[last] -= first_plane;
-                        let origin =
-                            base[0] * strides[0] + base[1] * strides[1] + base[2] * strides[2];
-                        let pre = prep(p);
-                        let (wx, dwx) = (&st.w[0], &st.dw[0]);
-                        let (ny, nz) = Stencil::<N>::rows::<D>();
-                        for c in 0..nz {
-                            for b in 0..ny {
-                                let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
-                                let start = origin + row;
-                                let cells: &mut [[f64; W]; N] = (&mut buf[start..start + N])
-                                    .try_into()
-                                    .expect("stencil row of N nodes");
-                                for (a, e) in cells.iter_mut().enumerate() {
-                                    let grad = DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
-                                    add(&pre, wx[a] * wyz, grad, e);
+                mpmice_engine::cpu::wide(
+                    #[inline(always)]
+                    || {
+                        // Only the in-plane range the slab's particles reach is zeroed and summed.
+                        for plane in buf.chunks_mut(ps) {
+                            plane[lo..hi].iter_mut().for_each(|e| *e = [0.0; W]);
+                        }
+                        let first_plane = s * h;
+                        for run in bins.runs(s) {
+                            for &p in run {
+                                let p = p as usize;
+                                let st = Stencil::<N>::new::<D>(x[p], g);
+                                let mut base = st.base;
+                                base[last] -= first_plane;
+                                let origin = base[0] * strides[0]
+                                    + base[1] * strides[1]
+                                    + base[2] * strides[2];
+                                let pre = prep(p);
+                                let (wx, dwx) = (&st.w[0], &st.dw[0]);
+                                let (ny, nz) = Stencil::<N>::rows::<D>();
+                                for c in 0..nz {
+                                    for b in 0..ny {
+                                        let (row, wyz, gy, gz) = st.row::<D>(strides, b, c);
+                                        let start = origin + row;
+                                        let cells: &mut [[f64; W]; N] = (&mut buf
+                                            [start..start + N])
+                                            .try_into()
+                                            .expect("stencil row of N nodes");
+                                        for (a, e) in cells.iter_mut().enumerate() {
+                                            let grad =
+                                                DVec3::new(dwx[a] * wyz, wx[a] * gy, wx[a] * gz);
+                                            add(&pre, wx[a] * wyz, grad, e);
+                                        }
+                                    }
                                 }
                             }
                         }
-                    }
-                }
+                    },
+                )
             });
     }
 
@@ -305,6 +316,7 @@ impl<'a> Bins<'a> {
 
 /// Counting sort of one chunk's particle indices (global index `first + k`) by slab into
 /// `order`; `start[s]..start[s+1]` is slab s's run, `extent[s]` its in-plane range.
+#[inline(always)]
 fn sort_chunk(
     first: usize,
     keys: &[u64],
