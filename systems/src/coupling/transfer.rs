@@ -76,14 +76,19 @@ fn for_interior_rows<T: Send>(
     rows.enumerate()
         .with_min_len((MIN_LEN / l.row()).max(1))
         .for_each(|(r, mut out)| {
-            let (j, k) = (r % l.dims[1], r / l.dims[1]);
-            if !l.interior_row(j, k) {
-                return;
-            }
-            let node_base = j * node_row + k * node_plane;
-            for i in l.interior_i() {
-                f(&mut out, i, r * l.row() + i, node_base + i);
-            }
+            mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || {
+                    let (j, k) = (r % l.dims[1], r / l.dims[1]);
+                    if !l.interior_row(j, k) {
+                        return;
+                    }
+                    let node_base = j * node_row + k * node_plane;
+                    for i in l.interior_i() {
+                        f(&mut out, i, r * l.row() + i, node_base + i);
+                    }
+                },
+            )
         });
 }
 
@@ -113,21 +118,26 @@ pub fn nodes_to_cells<const D: usize>(
             .par_chunks_mut(l.row())
             .zip(vel.par_chunks_mut(l.row()))
             .zip(sp_vol.par_chunks_mut(l.row()));
-        for_interior_rows(grid, rows, |((m, u), v), i, c, n0| {
-            // the m_tiny floor carries the cell's last velocity (as in step 8's blend): with
-            // zero velocity it would be re-accelerated by the exchange every step, a momentum
-            // sink of m_tiny u per empty cell and step
-            let (mut mc, mut mv) = (tiny, tiny * u[i]);
-            for &o in &corners[..count] {
-                let n = n0 + o;
-                let wm = w[n] * nm[n];
-                mc += wm;
-                mv += wm * nv[n];
-            }
-            m[i] = mc;
-            u[i] = mv / mc;
-            v[i] = 1.0 / eos.density(press[c], p_ref);
-        });
+        for_interior_rows(
+            grid,
+            rows,
+            #[inline(always)]
+            |((m, u), v), i, c, n0| {
+                // the m_tiny floor carries the cell's last velocity (as in step 8's blend): with
+                // zero velocity it would be re-accelerated by the exchange every step, a momentum
+                // sink of m_tiny u per empty cell and step
+                let (mut mc, mut mv) = (tiny, tiny * u[i]);
+                for &o in &corners[..count] {
+                    let n = n0 + o;
+                    let wm = w[n] * nm[n];
+                    mc += wm;
+                    mv += wm * nv[n];
+                }
+                m[i] = mc;
+                u[i] = mv / mc;
+                v[i] = 1.0 / eos.density(press[c], p_ref);
+            },
+        );
         fill_solid_ghosts(&l, &bcs.0, &mut cf);
     }
 }
@@ -153,12 +163,17 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
         .enumerate()
         .with_min_len((MIN_LEN / node_dims[0]).max(1))
         .for_each(|(r, row)| {
-            let (j, k) = (r % node_dims[1], r / node_dims[1]);
-            for (i, out) in row.iter_mut().enumerate() {
-                let mut sum = 0.0;
-                for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += press[c]);
-                *out = scale * sum;
-            }
+            mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || {
+                    let (j, k) = (r % node_dims[1], r / node_dims[1]);
+                    for (i, out) in row.iter_mut().enumerate() {
+                        let mut sum = 0.0;
+                        for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += press[c]);
+                        *out = scale * sum;
+                    }
+                },
+            )
         });
     cfg.periodic.sync(&mut node_press.0);
     let node_press = &node_press.0[..];
@@ -171,11 +186,16 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
             .zip(x.par_iter())
             .with_min_len(MIN_LEN)
             .for_each(|(pp, x)| {
-                let s = Stencil::<N>::new::<D>(*x, &geom);
-                let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
-                let mut acc = 0.0;
-                s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_press[base + o]);
-                *pp = acc - p_ref;
+                mpmice_engine::cpu::wide(
+                    #[inline(always)]
+                    || {
+                        let s = Stencil::<N>::new::<D>(*x, &geom);
+                        let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
+                        let mut acc = 0.0;
+                        s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_press[base + o]);
+                        *pp = acc - p_ref;
+                    },
+                )
             });
     }
 }
@@ -197,14 +217,19 @@ pub fn solid_lagrangian_momentum<const D: usize>(
         let (nm, nv) = (&nodes.mass[..], &nodes.vel_new[..]);
         let CellFields { mass, vel, .. } = &mut *cf;
         let rows = mass.par_chunks(l.row()).zip(vel.par_chunks_mut(l.row()));
-        for_interior_rows(grid, rows, |(m, u), i, _, n0| {
-            let mut mv = tiny * u[i];
-            for &o in &corners[..count] {
-                let n = n0 + o;
-                mv += w[n] * nm[n] * nv[n];
-            }
-            u[i] = mv / m[i];
-        });
+        for_interior_rows(
+            grid,
+            rows,
+            #[inline(always)]
+            |(m, u), i, _, n0| {
+                let mut mv = tiny * u[i];
+                for &o in &corners[..count] {
+                    let n = n0 + o;
+                    mv += w[n] * nm[n] * nv[n];
+                }
+                u[i] = mv / m[i];
+            },
+        );
     }
 }
 
@@ -261,11 +286,16 @@ pub fn exchange_to_nodes<const D: usize, const N: usize>(
                 .par_chunks_mut(l.row())
                 .zip(vel.par_chunks_mut(l.row()))
                 .zip(temp.par_chunks_mut(l.row()));
-            for_interior_rows(grid, rows, |((r, u), t), i, c, _| {
-                r[i] = (lag.vel[c] - u[i]) * inv_dt;
-                u[i] = lag.vel[c];
-                t[i] = lag.temp[c];
-            });
+            for_interior_rows(
+                grid,
+                rows,
+                #[inline(always)]
+                |((r, u), t), i, c, _| {
+                    r[i] = (lag.vel[c] - u[i]) * inv_dt;
+                    u[i] = lag.vel[c];
+                    t[i] = lag.temp[c];
+                },
+            );
         }
         fill_vector_ghosts(&l, &bcs.0, rate);
         let rate = &rate[..];
@@ -279,19 +309,24 @@ pub fn exchange_to_nodes<const D: usize, const N: usize>(
             .enumerate()
             .with_min_len((MIN_LEN / node_dims[0]).max(1))
             .for_each(|(r, ((m, vn), a))| {
-                let (j, k) = (r % node_dims[1], r / node_dims[1]);
-                for i in 0..m.len() {
-                    if m[i] <= 0.0 {
-                        continue;
-                    }
-                    let mut sum = DVec3::ZERO;
-                    for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += rate[c]);
-                    let dv = scale * sum;
-                    // (× 1 exactly on every node but the light ones of linear shapes)
-                    let dv = exchange_share::<N>(m[i], light) * dv;
-                    vn[i] += dt * dv;
-                    a[i] += dv;
-                }
+                mpmice_engine::cpu::wide(
+                    #[inline(always)]
+                    || {
+                        let (j, k) = (r % node_dims[1], r / node_dims[1]);
+                        for i in 0..m.len() {
+                            if m[i] <= 0.0 {
+                                continue;
+                            }
+                            let mut sum = DVec3::ZERO;
+                            for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += rate[c]);
+                            let dv = scale * sum;
+                            // (× 1 exactly on every node but the light ones of linear shapes)
+                            let dv = exchange_share::<N>(m[i], light) * dv;
+                            vn[i] += dt * dv;
+                            a[i] += dv;
+                        }
+                    },
+                )
             });
         scratch.periodic.sync(vel_new);
         scratch.periodic.sync(acc);
@@ -390,13 +425,18 @@ pub fn temperature_to_cells<const D: usize, const N: usize>(
                 .enumerate()
                 .with_min_len((MIN_LEN / ps).max(1))
                 .for_each(|(k, row)| {
-                    row.fill(0.0);
-                    let m = &nm[k * ps..(k + 1) * ps];
-                    slabs.sources(slab, k).for_each_node(|i, s| {
-                        if m[i] > 0.0 {
-                            row[i] = s[0] / m[i];
-                        }
-                    });
+                    mpmice_engine::cpu::wide(
+                        #[inline(always)]
+                        || {
+                            row.fill(0.0);
+                            let m = &nm[k * ps..(k + 1) * ps];
+                            slabs.sources(slab, k).for_each_node(|i, s| {
+                                if m[i] > 0.0 {
+                                    row[i] = s[0] / m[i];
+                                }
+                            });
+                        },
+                    )
                 });
         } else {
             // the sums (m T)_i folded over the periodic images, then divided by the folded m_i
@@ -405,8 +445,13 @@ pub fn temperature_to_cells<const D: usize, const N: usize>(
                 .enumerate()
                 .with_min_len((MIN_LEN / ps).max(1))
                 .for_each(|(k, row)| {
-                    row.fill(0.0);
-                    slabs.sources(slab, k).for_each_node(|i, s| row[i] = s[0]);
+                    mpmice_engine::cpu::wide(
+                        #[inline(always)]
+                        || {
+                            row.fill(0.0);
+                            slabs.sources(slab, k).for_each_node(|i, s| row[i] = s[0]);
+                        },
+                    )
                 });
             scratch.periodic.fold(node_temp);
             node_temp
@@ -419,14 +464,19 @@ pub fn temperature_to_cells<const D: usize, const N: usize>(
         let node_temp = &node_temp[..];
         let CellFields { mass, temp, .. } = &mut *cf;
         let rows = mass.par_chunks(l.row()).zip(temp.par_chunks_mut(l.row()));
-        for_interior_rows(grid, rows, |(m, t), i, _, n0| {
-            let mut mt = tiny * t[i];
-            for &o in &corners[..count] {
-                let n = n0 + o;
-                mt += w[n] * nm[n] * node_temp[n];
-            }
-            t[i] = mt / m[i];
-        });
+        for_interior_rows(
+            grid,
+            rows,
+            #[inline(always)]
+            |(m, t), i, _, n0| {
+                let mut mt = tiny * t[i];
+                for &o in &corners[..count] {
+                    let n = n0 + o;
+                    mt += w[n] * nm[n] * node_temp[n];
+                }
+                t[i] = mt / m[i];
+            },
+        );
         fill_scalar_ghosts(&l, &bcs.0, temp);
     }
 }
@@ -467,9 +517,14 @@ pub fn heat_to_particles<const D: usize, const N: usize>(
             ..
         } = &mut *heat;
         let temp = &cf.temp[..];
-        for_interior_rows(grid, cell_rate.par_chunks_mut(l.row()), |r, i, c, _| {
-            r[i] = (lag.temp[c] - temp[c]) * inv_dt;
-        });
+        for_interior_rows(
+            grid,
+            cell_rate.par_chunks_mut(l.row()),
+            #[inline(always)]
+            |r, i, c, _| {
+                r[i] = (lag.temp[c] - temp[c]) * inv_dt;
+            },
+        );
         fill_scalar_ghosts(&l, &bcs.0, cell_rate);
         let cell_rate = &cell_rate[..];
         node_rate
@@ -492,11 +547,16 @@ pub fn heat_to_particles<const D: usize, const N: usize>(
             .zip(x.par_iter())
             .with_min_len(MIN_LEN)
             .for_each(|(tp, x)| {
-                let s = Stencil::<N>::new::<D>(*x, &geom);
-                let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
-                let mut acc = 0.0;
-                s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_rate[base + o]);
-                *tp += dt * acc;
+                mpmice_engine::cpu::wide(
+                    #[inline(always)]
+                    || {
+                        let s = Stencil::<N>::new::<D>(*x, &geom);
+                        let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
+                        let mut acc = 0.0;
+                        s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_rate[base + o]);
+                        *tp += dt * acc;
+                    },
+                )
             });
     }
 }

@@ -111,19 +111,24 @@ fn particle_pressure_work<const D: usize, const N: usize>(
         .zip(p.pressure.par_chunks(CHUNK))
         .zip(slots.particle_chunks.par_iter_mut())
         .for_each(|(((x, vol), press), out)| {
-            let mut sum = 0.0;
-            for ((x, vol), press) in x.iter().zip(vol).zip(press) {
-                let st = Stencil::<N>::new::<D>(*x, geom);
-                let base: usize = (0..D).map(|d| st.base[d] * geom.strides[d]).sum();
-                // tr L_p over the nodes the pressure force reaches
-                let mut div = 0.0;
-                st.for_each::<D>(geom.strides, |o, _, grad| {
-                    let n = base + o;
-                    div += force_share::<N>(mass[n], light) * grad.dot(vel_new[n]);
-                });
-                sum -= vol * press * div;
-            }
-            *out = dt * sum;
+            mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || {
+                    let mut sum = 0.0;
+                    for ((x, vol), press) in x.iter().zip(vol).zip(press) {
+                        let st = Stencil::<N>::new::<D>(*x, geom);
+                        let base: usize = (0..D).map(|d| st.base[d] * geom.strides[d]).sum();
+                        // tr L_p over the nodes the pressure force reaches
+                        let mut div = 0.0;
+                        st.for_each::<D>(geom.strides, |o, _, grad| {
+                            let n = base + o;
+                            div += force_share::<N>(mass[n], light) * grad.dot(vel_new[n]);
+                        });
+                        sum -= vol * press * div;
+                    }
+                    *out = dt * sum;
+                },
+            )
         });
     slots.particle_chunks.iter().sum()
 }
@@ -166,19 +171,24 @@ fn node_exchange_work<const D: usize, const N: usize>(
         .zip(slots.node_rows.par_iter_mut())
         .enumerate()
         .for_each(|(r, ((m, vn), out))| {
-            let (j, k) = (r % node_dims[1], r / node_dims[1]);
-            let mut sum = 0.0;
-            for i in 0..m.len() {
-                if m[i] <= 0.0 {
-                    continue;
-                }
-                let mut du = DVec3::ZERO;
-                for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| du += rate[c]);
-                let dv = dt * (scale * du);
-                let dv = super::transfer::exchange_share::<N>(m[i], light) * dv;
-                sum += m[i] * vn[i].dot(dv);
-            }
-            *out = sum;
+            mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || {
+                    let (j, k) = (r % node_dims[1], r / node_dims[1]);
+                    let mut sum = 0.0;
+                    for i in 0..m.len() {
+                        if m[i] <= 0.0 {
+                            continue;
+                        }
+                        let mut du = DVec3::ZERO;
+                        for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| du += rate[c]);
+                        let dv = dt * (scale * du);
+                        let dv = super::transfer::exchange_share::<N>(m[i], light) * dv;
+                        sum += m[i] * vn[i].dot(dv);
+                    }
+                    *out = sum;
+                },
+            )
         });
     slots.node_rows.iter().sum()
 }

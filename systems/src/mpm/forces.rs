@@ -140,21 +140,27 @@ fn integrate_grid<const D: usize, const N: usize>(
         .enumerate()
         .with_min_len(min_len)
         .for_each(|(k, (((((m, v), vn), a), f), range))| {
-            if range.is_none() {
-                return;
-            }
-            // The same binning as the P2G: the sources cover exactly `range`.
-            let src = slabs.sources(&scratch.split_buffers, k);
-            src.for_each_node(
+            mpmice_engine::cpu::wide(
                 #[inline(always)]
-                |i, s| {
-                    let fi = lanes::<D>(&s[..3]);
-                    f[i] = fi;
-                    let ai = node_acceleration::<D, N>(m[i], v[i], fi, tiny, gravity, damping);
-                    a[i] = ai;
-                    vn[i] = v[i] + dt * ai;
+                || {
+                    if range.is_none() {
+                        return;
+                    }
+                    // The same binning as the P2G: the sources cover exactly `range`.
+                    let src = slabs.sources(&scratch.split_buffers, k);
+                    src.for_each_node(
+                        #[inline(always)]
+                        |i, s| {
+                            let fi = lanes::<D>(&s[..3]);
+                            f[i] = fi;
+                            let ai =
+                                node_acceleration::<D, N>(m[i], v[i], fi, tiny, gravity, damping);
+                            a[i] = ai;
+                            vn[i] = v[i] + dt * ai;
+                        },
+                    );
                 },
-            );
+            )
         });
 }
 
@@ -169,11 +175,16 @@ fn store_periodic_force<const D: usize>(nodes: &mut NodeFields, scratch: &MpmScr
         .enumerate()
         .with_min_len((mpmice_engine::par::MIN_LEN / ps).max(1))
         .for_each(|(k, f)| {
-            let src = slabs.sources(&scratch.split_buffers, k);
-            src.for_each_node(
+            mpmice_engine::cpu::wide(
                 #[inline(always)]
-                |i, s| f[i] = lanes::<D>(&s[..3]),
-            );
+                || {
+                    let src = slabs.sources(&scratch.split_buffers, k);
+                    src.for_each_node(
+                        #[inline(always)]
+                        |i, s| f[i] = lanes::<D>(&s[..3]),
+                    );
+                },
+            )
         });
     scratch.periodic.fold(&mut nodes.f_int);
 }
