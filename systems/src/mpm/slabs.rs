@@ -20,8 +20,10 @@ use mpmice_engine::grid::Grid;
 use rayon::prelude::*;
 
 /// Particles per chunk of the parallel binning (fixed, so the binning never depends on the
-/// thread count).
-pub const SORT_CHUNK: usize = 16384;
+/// thread count; a slab's particles come out in ascending index whatever the chunk, so the
+/// sums do not depend on it either). 4096, not 16384: `bench-block` at n = 128 has 16 384
+/// particles, which were one chunk binned on one thread, about a quarter of its step.
+pub const SORT_CHUNK: usize = 4096;
 
 /// Binning of one material's particles into slabs (shared by all slab buffers of the material).
 #[derive(Clone, Debug)]
