@@ -37,6 +37,9 @@ use rayon::prelude::*;
 /// Iteration count marking a cell whose equilibration failed.
 const FAILED: u32 = u32::MAX;
 
+/// Cells of a row whose net volume outflow step 5 forms before their pressures.
+const TILE: usize = 32;
+
 /// Step 2 over every storage cell (ghosts included, their state set by the BCs):
 /// p_eq with Σθ = 1, then per material ρ, v = 1/ρ, θ, c, κ = v/c², and Σθκ, Σρ̄.
 /// A single material needs no iteration: θ = 1, ρ = M/V, p = EOS(ρ, T) (iteration count 0).
@@ -252,14 +255,26 @@ fn ideal_gas_piece<const N: usize>(
         temp,
         flag,
     } = *piece;
+    // every row of the piece sliced to its length once (no bounds checks in the cell loop)
+    let len = pe.len();
+    let (it, sk, sr) = (&mut it[..len], &mut sk[..len], &mut sr[..len]);
     let mut sv: [&mut [f64]; MAX_MATERIALS] = Default::default();
     let mut rm: [&mut [f64]; MAX_MATERIALS] = Default::default();
     let mut vf: [&mut [f64]; MAX_MATERIALS] = Default::default();
     let mut ss: [&mut [f64]; MAX_MATERIALS] = Default::default();
     let mut ka: [&mut [f64]; MAX_MATERIALS] = Default::default();
+    let mut ms: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
+    let mut ts: [&[f64]; MAX_MATERIALS] = [&[]; MAX_MATERIALS];
     for (m, slot) in o.0.iter_mut().enumerate().take(nm) {
         let (a, b, c, d, e) = slot.as_mut().expect("material slot");
-        (sv[m], rm[m], vf[m], ss[m], ka[m]) = (&mut **a, &mut **b, &mut **c, &mut **d, &mut **e);
+        (sv[m], rm[m], vf[m], ss[m], ka[m]) = (
+            &mut a[..len],
+            &mut b[..len],
+            &mut c[..len],
+            &mut d[..len],
+            &mut e[..len],
+        );
+        (ms[m], ts[m]) = (&mass[m][off..off + len], &temp[m][off..off + len]);
     }
     let mut g = [IdealGasConstants {
         r_gas: 0.0,
@@ -267,17 +282,18 @@ fn ideal_gas_piece<const N: usize>(
         inv_gamma: 0.0,
     }; MAX_MATERIALS];
     g[..nm].copy_from_slice(&gas[..nm]);
-    for k in 0..pe.len() {
-        let c = off + k;
+    // a θ outside [0, 1] (beyond round-off) raises the flag after the loop
+    let mut theta_ok = true;
+    for k in 0..len {
         let mut m_c = [0.0; MAX_MATERIALS];
         let mut rt = [0.0; MAX_MATERIALS];
         let mut tmv = 0.0;
         let mut mrt = 0.0;
         let mut rho_sum = 0.0;
         for m in 0..nm {
-            m_c[m] = mass[m][c];
+            m_c[m] = ms[m][k];
             tmv += m_c[m] * sv[m][k];
-            rt[m] = g[m].r_gas * temp[m][c];
+            rt[m] = g[m].r_gas * ts[m][k];
             mrt += m_c[m] * rt[m];
             rho_sum += m_c[m] / vol;
         }
@@ -292,9 +308,7 @@ fn ideal_gas_piece<const N: usize>(
             sv[m][k] = v;
             rm[m][k] = p / rt[m];
             vf[m][k] = theta;
-            if !(-1e-10..=1.0 + 1e-10).contains(&theta) {
-                flag.raise();
-            }
+            theta_ok &= (theta >= -1e-10) & (theta <= 1.0 + 1e-10);
             ss[m][k] = (g[m].gamma * rt[m]).sqrt();
             ka[m][k] = kappa;
             skap += theta * kappa;
@@ -303,6 +317,9 @@ fn ideal_gas_piece<const N: usize>(
         it[k] = 1;
         sk[k] = skap;
         sr[k] = rho_sum;
+    }
+    if !theta_ok {
+        flag.raise();
     }
 }
 
@@ -424,7 +441,7 @@ fn use_secant_kappa(
 /// [`upwind`] from the two cells' θ values: `theta_lo` if f ≥ 0, else `theta_hi`, times f.
 #[inline(always)]
 pub fn upwind_flux(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
-    if f >= 0.0 { theta_lo * f } else { theta_hi * f }
+    (if f >= 0.0 { theta_lo } else { theta_hi }) * f
 }
 
 /// Step 5: ΔP = −Σ_m (net outflow of θ_m through the faces)/Σθκ on interior cells, with
@@ -497,38 +514,54 @@ pub fn pressure_increment(
             let mut first = usize::MAX;
             l.rows(off, p.len(), |start, j, k| {
                 let r = start - off;
-                let interior = l.interior_row(j, k);
-                for i in 0..l.row() {
-                    let c = start + i;
-                    if !interior || !l.inside(0, i) {
-                        p[r + i] = press_eq[c];
-                        dp[r + i] = 0.0;
-                        continue;
-                    }
-                    let outflow = match (n, l.dim) {
-                        (2, 2) => outflow::<2, 2>(&faces, c),
-                        (1, 1) => outflow::<1, 1>(&faces, c),
-                        _ => outflow::<0, 0>(&faces, c),
-                    };
-                    let mut delta = -outflow / sum_kappa[c];
-                    let mut pc = press_eq[c] + delta;
-                    if !(pc > PRESSURE_FLOOR)
-                        && let Some(root) = expansion.root(c, press_eq[c], outflow)
-                    {
-                        n_roots += 1;
-                        (pc, delta) = (root, root - press_eq[c]);
-                        let secant = expansion.secant_kappa(c, press_eq[c], root);
-                        if let Ok(mut list) = secants.lock() {
-                            list.push((c, secant));
+                let (p, dp) = (&mut p[r..r + l.row()], &mut dp[r..r + l.row()]);
+                let eq = &press_eq[start..start + l.row()];
+                let cells = if l.interior_row(j, k) {
+                    l.interior_i()
+                } else {
+                    0..0
+                };
+                // ghosts keep P = p_eq
+                for i in (0..cells.start).chain(cells.end..l.row()) {
+                    p[i] = eq[i];
+                    dp[i] = 0.0;
+                }
+                let mut outflow = [0.0; TILE];
+                let mut t0 = cells.start;
+                while t0 < cells.end {
+                    let nt = TILE.min(cells.end - t0);
+                    let outflow = &mut outflow[..nt];
+                    outflow.fill(0.0);
+                    faces.add_outflow(start + t0, outflow);
+                    let sk = &sum_kappa[start + t0..start + t0 + nt];
+                    let cells = (&mut p[t0..t0 + nt], &mut dp[t0..t0 + nt], &eq[t0..t0 + nt]);
+                    let tile = outflow
+                        .iter()
+                        .zip(sk)
+                        .zip(cells.0.iter_mut().zip(cells.1).zip(cells.2));
+                    for (i, ((&outflow, &sk), ((p, dp), &eq))) in tile.enumerate() {
+                        let c = start + t0 + i;
+                        let mut delta = -outflow / sk;
+                        let mut pc = eq + delta;
+                        if !(pc > PRESSURE_FLOOR)
+                            && let Some(root) = expansion.root(c, eq, outflow)
+                        {
+                            n_roots += 1;
+                            (pc, delta) = (root, root - eq);
+                            let secant = expansion.secant_kappa(c, eq, root);
+                            if let Ok(mut list) = secants.lock() {
+                                list.push((c, secant));
+                            }
                         }
+                        if !(pc > PRESSURE_FLOOR) {
+                            flag.raise();
+                            n_clamped += 1;
+                            first = first.min(c);
+                        }
+                        *dp = delta;
+                        *p = pc.max(PRESSURE_FLOOR);
                     }
-                    if !(pc > PRESSURE_FLOOR) {
-                        flag.raise();
-                        n_clamped += 1;
-                        first = first.min(c);
-                    }
-                    dp[r + i] = delta;
-                    p[r + i] = pc.max(PRESSURE_FLOOR);
+                    t0 += nt;
                 }
             });
             if n_roots > 0 {
@@ -644,23 +677,30 @@ struct VolumeFluxes<'a> {
     face: [[&'a [f64]; 3]; MAX_MATERIALS],
 }
 
-/// Net outflow Σ_m Σ_faces ±θ_m,up f of cell `c`; `N` materials and `DIM` axes if non-zero
-/// (unrolled loops), else from `v`.
-#[inline(always)]
-fn outflow<const N: usize, const DIM: usize>(v: &VolumeFluxes, c: usize) -> f64 {
-    let nm = if N > 0 { N } else { v.n };
-    let dim = if DIM > 0 { DIM } else { v.dim };
-    let mut outflow = 0.0;
-    for m in 0..nm {
-        let th = v.theta[m];
-        for d in 0..dim {
-            let s = v.stride[d];
-            let f_lo = v.face[m][d][c] * v.courant[d];
-            let f_hi = v.face[m][d][c + s] * v.courant[d];
-            outflow += upwind(f_hi, th, c, c + s) - upwind(f_lo, th, c - s, c);
+impl VolumeFluxes<'_> {
+    /// Adds the net outflow Σ_m Σ_faces ±θ_m,up f of the consecutive cells from `c0` on to
+    /// `out` (one per cell), material by material and axis by axis in that order, each as one
+    /// loop over the cells (the upwind choice a select, so LLVM vectorises it).
+    fn add_outflow(&self, c0: usize, out: &mut [f64]) {
+        let n = out.len();
+        for m in 0..self.n {
+            let th = self.theta[m];
+            let th_c = &th[c0..c0 + n];
+            for d in 0..self.dim {
+                let (s, courant) = (self.stride[d], self.courant[d]);
+                let face = self.face[m][d];
+                let (f_lo, f_hi) = (&face[c0..c0 + n], &face[c0 + s..c0 + s + n]);
+                let (th_lo, th_hi) = (&th[c0 - s..c0 - s + n], &th[c0 + s..c0 + s + n]);
+                let faces = f_lo.iter().zip(f_hi).zip(th_lo.iter().zip(th_hi));
+                for ((o, &th_c), ((&f_lo, &f_hi), (&th_lo, &th_hi))) in
+                    out.iter_mut().zip(th_c).zip(faces)
+                {
+                    let (f_lo, f_hi) = (f_lo * courant, f_hi * courant);
+                    *o += upwind_flux(f_hi, th_c, th_hi) - upwind_flux(f_lo, th_lo, th_c);
+                }
+            }
         }
     }
-    outflow
 }
 
 /// Step 6: the pressure of the face between cells `lo` and `hi`,
