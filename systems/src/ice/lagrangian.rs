@@ -577,6 +577,9 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             &del_press[base..base + n_t],
             &sum_kappa[base..base + n_t],
         );
+        // step 8's volume fluxes Σ_m θ_m,up U_f of the tile's lower and upper faces per axis
+        let mut vol_flux = [[[0.0; TILE]; 3]; 2];
+        tile_volume_fluxes::<N>(&tc, nm, dim, n_t, &mut vol_flux);
         let r0 = base - off;
         let mut out_t: [LagrangianRows; N] =
             std::array::from_fn(|_| (&mut [][..], &mut [][..], &mut [][..], &mut [][..]));
@@ -599,13 +602,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             }
             let (mut acc, mut div) = (0.0, 0.0);
             for d in 0..dim {
-                let (mut u_hi, mut u_lo) = (0.0, 0.0);
-                for m in 0..nm {
-                    let th = tc.vol_frac[m][ti];
-                    let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
-                    u_hi += upwind_flux(f_hi[ti], th, th_hi[ti]);
-                    u_lo += upwind_flux(f_lo[ti], th_lo[ti], th);
-                }
+                let (u_lo, u_hi) = (vol_flux[0][d][ti], vol_flux[1][d][ti]);
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
                 div += area[d] * (u_hi - u_lo);
             }
@@ -824,6 +821,33 @@ impl<'a, const N: usize> TileCells<'a, N> {
             }
         }
         t
+    }
+}
+
+/// Step 8's volume fluxes of the tile's cells: `out[0][d][ti]` = Σ_m θ_m,up U_f,m of cell
+/// ti's lower face along axis d, `out[1][d][ti]` of its upper face (upwind θ; summed over the
+/// materials in order from 0.0), each (axis, material) as one loop over the tile's cells
+/// (the upwind choice a select, so LLVM vectorises it).
+#[inline(always)]
+fn tile_volume_fluxes<const N: usize>(
+    tc: &TileCells<N>,
+    nm: usize,
+    dim: usize,
+    n_t: usize,
+    out: &mut [[[f64; TILE]; 3]; 2],
+) {
+    let [lo, hi] = out;
+    for d in 0..dim {
+        let (lo, hi) = (&mut lo[d][..n_t], &mut hi[d][..n_t]);
+        for m in 0..nm {
+            let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
+            let cells = tc.vol_frac[m][..n_t].iter().zip(th_lo.iter().zip(th_hi));
+            let faces = lo.iter_mut().zip(hi.iter_mut()).zip(f_lo.iter().zip(f_hi));
+            for (((u_lo, u_hi), (&f_lo, &f_hi)), (&th, (&th_lo, &th_hi))) in faces.zip(cells) {
+                *u_hi += upwind_flux(f_hi, th, th_hi);
+                *u_lo += upwind_flux(f_lo, th_lo, th);
+            }
+        }
     }
 }
 

@@ -441,7 +441,15 @@ fn use_secant_kappa(
 /// [`upwind`] from the two cells' θ values: `theta_lo` if f ≥ 0, else `theta_hi`, times f.
 #[inline(always)]
 pub fn upwind_flux(f: f64, theta_lo: f64, theta_hi: f64) -> f64 {
-    (if f >= 0.0 { theta_lo } else { theta_hi }) * f
+    select(f >= 0.0, theta_lo, theta_hi) * f
+}
+
+/// `if c { a } else { b }` through a bit mask: the same bits, and a form LLVM vectorises
+/// across cells (a float select it leaves scalar, a branch or a pointer choice per cell).
+#[inline(always)]
+pub fn select(c: bool, a: f64, b: f64) -> f64 {
+    let mask = 0u64.wrapping_sub(u64::from(c));
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
 }
 
 /// Step 5: ΔP = −Σ_m (net outflow of θ_m through the faces)/Σθκ on interior cells, with
