@@ -373,11 +373,20 @@ struct GradRing<'a, const Q: usize> {
     /// The row each slot holds (`usize::MAX`: none).
     held: &'a mut [usize],
     row: usize,
+    /// The piece's cells: a row outside is only read as the y (z) neighbour of the piece's
+    /// rows, so its x gradients are not formed.
+    piece: std::ops::Range<usize>,
 }
 
 impl<'a, const Q: usize> GradRing<'a, Q> {
-    /// The ring of a piece's gradient rows `grad` and their `held` rows, holding no row.
-    fn of(grad: &'a mut [Vec<f64>; 3], held: &'a mut [usize], l: &Layout) -> Self {
+    /// The ring of the gradient rows `grad` and their `held` rows of the piece of cells
+    /// `piece`, holding no row.
+    fn of(
+        grad: &'a mut [Vec<f64>; 3],
+        held: &'a mut [usize],
+        l: &Layout,
+        piece: std::ops::Range<usize>,
+    ) -> Self {
         let row = l.row();
         held.fill(usize::MAX);
         let cells = held.len() * row;
@@ -391,6 +400,7 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
             grad: [view(a), view(b), view(c)],
             held,
             row,
+            piece,
         }
     }
 
@@ -408,7 +418,7 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
     }
 
     /// Make the ring hold the gradients of the row starting at `r`, every active axis for an
-    /// interior row; for a row of ghosts along y (z) of interior cells along the other axes,
+    /// interior row of the piece, those along y (z) for one outside it; for a row of ghosts along y (z) of interior cells along the other axes,
     /// the gradients along y (z) the ghost cells have: those of the opposite interior row
     /// across a periodic face, zero otherwise (first-order inflow from a ghost donor).
     fn hold<const DIM: usize>(&mut self, ctx: &MaterialPass, prims: &mut PrimRing<Q>, r: usize) {
@@ -428,6 +438,10 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
         let (j, k) = l.row_jk(r);
         if l.interior_row(j, k) {
             let rows = around::<Q>(ctx, prims, r, 1..DIM);
+            if !self.piece.contains(&r) {
+                row_gradients::<Q>(l, &rows, 1..DIM, &mut out);
+                return;
+            }
             row_gradients::<Q>(l, &rows, 0..DIM, &mut out);
             // the x ghosts of the row
             let n = l.n[0];
@@ -754,7 +768,7 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     let mut prims = PrimRing::<Q>::of(prim, prim_row, l);
     let flux_y = &mut flux_y.as_chunks_mut::<Q>().0[..if DIM >= 2 { row } else { 0 }];
     let flux_z = &mut flux_z.as_chunks_mut::<Q>().0[..if DIM == 3 { l.dims[1] * row } else { 0 }];
-    let mut ring = GradRing::<Q>::of(grad, grad_row, l);
+    let mut ring = GradRing::<Q>::of(grad, grad_row, l, off..off + mo.len());
     // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
     let mut sums = [[0.0; Q]; TILE];
     let mut outflow = [0.0; TILE];
