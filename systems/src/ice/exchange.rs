@@ -230,16 +230,70 @@ fn coupling_two(
     scale: [f64; 2],
     dt: f64,
 ) -> Option<(f64, f64)> {
-    let one = |r: usize, s: usize| {
-        let k_rs = k[r * 2 + s];
-        if !(k_rs > 0.0 && vol_frac[s] > 0.0) {
-            return 0.0;
+    TwoCoefficients::of(k).coupling(
+        [sp_vol[0], sp_vol[1]],
+        [vol_frac[0], vol_frac[1]],
+        scale,
+        dt,
+    )
+}
+
+/// The exchange coefficients K_01, K_10 of two materials (whether each couples, K > 0, and
+/// its value clamped to K_MAX), read once for the many cells or faces of a pass, so that
+/// the exchange of each reads no matrix and checks no length.
+#[derive(Clone, Copy, Debug)]
+pub struct TwoCoefficients {
+    on: [bool; 2],
+    k: [f64; 2],
+}
+
+impl TwoCoefficients {
+    /// From the row-major 2×2 K (zero diagonal).
+    pub fn of(k: &[f64]) -> Self {
+        let k = [k[1], k[2]];
+        Self {
+            on: k.map(|k| k > 0.0),
+            k: k.map(|k| k.min(K_MAX)),
         }
-        let b = dt * sp_vol[r] * vol_frac[s] * k_rs.min(K_MAX) * scale[r];
-        if b > 0.0 { b.min(BETA_MAX) } else { 0.0 }
-    };
-    let (b, c) = (one(0, 1), one(1, 0));
-    (b > 0.0 || c > 0.0).then_some((b, c))
+    }
+
+    /// β₀₁, β₁₀ (see [`exchange_scalar`]), or `None` if the materials do not couple here.
+    #[inline(always)]
+    fn coupling(
+        &self,
+        sp_vol: [f64; 2],
+        vol_frac: [f64; 2],
+        scale: [f64; 2],
+        dt: f64,
+    ) -> Option<(f64, f64)> {
+        let one = |r: usize, s: usize| {
+            if !(self.on[r] && vol_frac[s] > 0.0) {
+                return 0.0;
+            }
+            let b = dt * sp_vol[r] * vol_frac[s] * self.k[r] * scale[r];
+            if b > 0.0 { b.min(BETA_MAX) } else { 0.0 }
+        };
+        let (b, c) = (one(0, 1), one(1, 0));
+        (b > 0.0 || c > 0.0).then_some((b, c))
+    }
+
+    /// The exchange of two materials' q (a scalar or a velocity; `scale` as for
+    /// [`exchange_scalar`]): the same arithmetic as [`exchange_scalar`] and [`exchange_vec3`].
+    #[inline(always)]
+    pub fn exchange<T>(
+        &self,
+        sp_vol: [f64; 2],
+        vol_frac: [f64; 2],
+        scale: [f64; 2],
+        dt: f64,
+        q: &mut [T; 2],
+    ) where
+        T: Copy + Add<Output = T> + Mul<f64, Output = T>,
+    {
+        if let Some((b, c)) = self.coupling(sp_vol, vol_frac, scale, dt) {
+            solve_two(b, c, q);
+        }
+    }
 }
 
 /// Exchange among exactly N materials (N ≥ 3; two use [`solve_two`]).

@@ -17,7 +17,7 @@
 
 use super::MAX_MATERIALS;
 use super::bc::face_velocity_bcs;
-use super::exchange::exchange_scalar;
+use super::exchange::{TwoCoefficients, exchange_scalar};
 use super::fields::{FaceVelocity, IceConfig, Layout};
 use super::split::{PerMat, by_index, par_rows};
 use bevy_ecs::prelude::*;
@@ -278,6 +278,7 @@ fn exchange_faces<const N: usize, const AXIS: usize>(
         *o = &mut a[first_out..first_out + len];
     }
     let ones = [1.0; MAX_MATERIALS];
+    let two = (nm == 2).then(|| TwoCoefficients::of(k_mom));
     for i in 0..len {
         let dp = p_hi[i] - p_lo[i];
         let mut u = [0.0; MAX_MATERIALS];
@@ -301,15 +302,21 @@ fn exchange_faces<const N: usize, const AXIS: usize>(
             );
             tf[m] = 0.5 * (t_lo[m][i] + t_hi[m][i]);
         }
-        exchange_scalar(
-            nm,
-            k_mom,
-            &vh[..nm],
-            &tf[..nm],
-            &ones[..nm],
-            dt,
-            &mut u[..nm],
-        );
+        if let Some(two) = &two {
+            let mut uu = [u[0], u[1]];
+            two.exchange([vh[0], vh[1]], [tf[0], tf[1]], [1.0; 2], dt, &mut uu);
+            [u[0], u[1]] = uu;
+        } else {
+            exchange_scalar(
+                nm,
+                k_mom,
+                &vh[..nm],
+                &tf[..nm],
+                &ones[..nm],
+                dt,
+                &mut u[..nm],
+            );
+        }
         for m in 0..nm {
             out[m][i] = u[m];
         }

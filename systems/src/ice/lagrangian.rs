@@ -36,7 +36,7 @@
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
 use super::MAX_MATERIALS;
-use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
+use super::exchange::{Lanes, TwoCoefficients, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -521,6 +521,9 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         *rows = (&mut ml[..], &mut ul[..], &mut tl[..], &mut svl[..]);
     }
     let rho_micro = &fields.rho_micro;
+    // two materials: the exchange coefficients read once
+    let two = |k: &[f64]| (nm == 2 && !k.is_empty()).then(|| TwoCoefficients::of(k));
+    let (two_mom, two_heat) = (two(k_mom), two(k_heat));
     // tiles of the row: steps 8 + 9 of a tile first (into the output rows), then the
     // exchange and step 11, so that each loop's division chains overlap across cells
     let mut inv_m = [[0.0; N]; TILE];
@@ -694,7 +697,11 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 (u[m], t[m]) = (V::from_vec3(ul[ti]), tl[ti]);
             }
             // step 10
-            if !k_mom.is_empty() {
+            if let Some(two) = &two_mom {
+                let mut uu = [u[0], u[1]];
+                two.exchange([v[0], v[1]], [f[0], f[1]], [1.0; 2], dt, &mut uu);
+                [u[0], u[1]] = uu;
+            } else if !k_mom.is_empty() {
                 exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
             }
             // the rest of the pressure work less the cell's kinetic-energy change (the drag
@@ -709,7 +716,17 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                     t[m] += heat_per_mass * inv_cv[m];
                 }
             }
-            if !k_heat.is_empty() {
+            if let Some(two) = &two_heat {
+                let mut tt = [t[0], t[1]];
+                two.exchange(
+                    [v[0], v[1]],
+                    [f[0], f[1]],
+                    [inv_cv[0], inv_cv[1]],
+                    dt,
+                    &mut tt,
+                );
+                [t[0], t[1]] = tt;
+            } else if !k_heat.is_empty() {
                 exchange_scalar(
                     nm,
                     k_heat,
