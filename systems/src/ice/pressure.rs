@@ -308,7 +308,7 @@ fn ideal_gas_piece<const N: usize>(
             sv[m][k] = v;
             rm[m][k] = p / rt[m];
             vf[m][k] = theta;
-            theta_ok &= (theta >= -1e-10) & (theta <= 1.0 + 1e-10);
+            theta_ok &= (-1e-10..=1.0 + 1e-10).contains(&theta);
             ss[m][k] = (g[m].gamma * rt[m]).sqrt();
             ka[m][k] = kappa;
             skap += theta * kappa;
