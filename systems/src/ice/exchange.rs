@@ -694,4 +694,76 @@ mod tests {
         exchange_scalar(1, &[0.0], &sp_vol, &vol_frac, &scale, dt, &mut one);
         assert_eq!(one, [4.0]);
     }
+
+    /// Two materials' exchange from coefficients read once per pass (`TwoCoefficients`)
+    /// gives bitwise the values of the plain form that reads K_rs from the matrix in every
+    /// call — β_rs = Δt v_r θ_s min(K_rs, K_MAX) scale_r, none where K_rs ≤ 0 or θ_s ≤ 0 —
+    /// for couplings on one side only, on neither, beyond K_MAX and with an empty material;
+    /// and so does the matrix form of `exchange_scalar` / `exchange_vec3`.
+    #[test]
+    fn two_coefficients_read_once_match_the_matrix_read_per_call() {
+        fn plain(
+            k: &[f64],
+            v: [f64; 2],
+            th: [f64; 2],
+            sc: [f64; 2],
+            dt: f64,
+            q: [f64; 2],
+        ) -> [f64; 2] {
+            let one = |r: usize, s: usize| {
+                let k_rs = k[r * 2 + s];
+                if !(k_rs > 0.0 && th[s] > 0.0) {
+                    return 0.0;
+                }
+                let b = dt * v[r] * th[s] * k_rs.min(K_MAX) * sc[r];
+                if b > 0.0 { b.min(BETA_MAX) } else { 0.0 }
+            };
+            let (b, c) = (one(0, 1), one(1, 0));
+            let mut q = q;
+            if b > 0.0 || c > 0.0 {
+                let q1 = (q[1] * (1.0 + b) + q[0] * c) * (1.0 / (1.0 + b + c));
+                q = [(q[0] + q1 * b) * (1.0 / (1.0 + b)), q1];
+            }
+            q
+        }
+        let bits = |q: [f64; 2]| q.map(f64::to_bits);
+        let ks = [0.0, -1.0, 1e3, 1e18, 1e250, f64::INFINITY];
+        let thetas = [VOL_FRAC, [1.0, 0.0], [0.0, 1.0], [0.5, 1e-300]];
+        let (dt, q0) = (1e-5, [10.0, -4.0]);
+        let mut coupled = 0;
+        let cases = ks.iter().flat_map(|&a| ks.iter().map(move |&b| (a, b)));
+        for (k01, k10, th) in cases.flat_map(|(a, b)| thetas.map(|th| (a, b, th))) {
+            let k = [0.0, k01, k10, 0.0];
+            let two = TwoCoefficients::of(&k);
+            for sc in [[1.0, 1.0], [1.0 / CV[0], 1.0 / CV[1]]] {
+                let want = plain(&k, SP_VOL, th, sc, dt, q0);
+                coupled += usize::from(want != q0);
+                let mut q = q0;
+                two.exchange(SP_VOL, th, sc, dt, &mut q);
+                assert_eq!(
+                    bits(q),
+                    bits(want),
+                    "K = ({k01}, {k10}), θ = {th:?}, scale {sc:?}"
+                );
+                let mut q = q0;
+                exchange_scalar(2, &k, &SP_VOL, &th, &sc, dt, &mut q);
+                assert_eq!(
+                    bits(q),
+                    bits(want),
+                    "matrix form, K = ({k01}, {k10}), θ = {th:?}"
+                );
+            }
+            // a velocity: the same matrix for each component
+            let mut u = [DVec3::splat(q0[0]), DVec3::splat(q0[1])];
+            two.exchange(SP_VOL, th, [1.0; 2], dt, &mut u);
+            let want = plain(&k, SP_VOL, th, [1.0; 2], dt, q0);
+            assert_eq!(
+                bits([u[0].y, u[1].y]),
+                bits(want),
+                "K = ({k01}, {k10}), θ = {th:?}"
+            );
+        }
+        // most of the cases do couple (the comparison is not one of unchanged values)
+        assert!(coupled > 100, "{coupled}");
+    }
 }

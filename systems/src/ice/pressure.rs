@@ -762,6 +762,37 @@ pub fn central_face_pressures(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The bit-mask `select` (and so the upwind θ flux) gives the bits of `if c { a } else
+    /// { b }` for signed zeros, infinities, subnormals and NaNs, and a NaN or −0 face
+    /// velocity takes the upper (−0: lower) cell's θ as the plain comparison does.
+    #[test]
+    fn bit_mask_select_is_the_plain_choice() {
+        let values = [
+            0.0,
+            -0.0,
+            1.5,
+            -2.25,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE / 4.0,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for &a in &values {
+            for &b in &values {
+                for c in [false, true] {
+                    let plain = if c { a } else { b };
+                    assert_eq!(select(c, a, b).to_bits(), plain.to_bits(), "{c} {a} {b}");
+                }
+                for &f in &values {
+                    let plain = if f >= 0.0 { a * f } else { b * f };
+                    let flux = upwind_flux(f, a, b);
+                    assert_eq!(flux.to_bits(), plain.to_bits(), "f = {f}, θ = {a}, {b}");
+                }
+            }
+        }
+    }
     use crate::eos::{FluidEos, SolidEos, SolidEosKind};
 
     const P_REF: f64 = 101_325.0;
