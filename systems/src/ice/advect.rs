@@ -128,12 +128,9 @@ fn limited_unit(qm: f64, qc: f64, qp: f64) -> f64 {
 }
 
 /// [`limited`] for the packed quantities at once with the weights of the cell: the same
-/// branch-free arithmetic on an even number of lanes, which LLVM vectorises (`minpd`/`maxpd`,
-/// two lanes each). The mass slope `gm` is limited on its own first, since the weights
-/// depend on it; it is lane 0 of the result for an odd Q (lanes 1..Q are even), while for
-/// an even Q lane 0 goes through the lane arithmetic too, with unit weights (2, −2): that
-/// is [`limited_unit`] up to the sign of a zero slope, which the flux M_D + g_M s does not
-/// see (M_D > 0).
+/// branch-free arithmetic for each (LLVM vectorises it across pairs of cells of a row,
+/// `minpd`/`maxpd`). The mass slope `gm` is limited on its own first, since the weights
+/// depend on it, and is lane 0 of the result.
 #[inline(always)]
 fn limited_all<const Q: usize>(
     qm: &[f64; Q],
@@ -145,8 +142,7 @@ fn limited_all<const Q: usize>(
 ) -> [f64; Q] {
     let mut g = [0.0; Q];
     g[0] = gm;
-    for q in Q % 2..Q {
-        let (a2, nb2) = if q == 0 { (2.0, -2.0) } else { (a2, nb2) };
+    for q in 1..Q {
         g[q] = limited(qm[q], qc[q], qp[q], a2, nb2);
     }
     g
