@@ -148,6 +148,15 @@ fn limited_all<const Q: usize>(
     g
 }
 
+/// Does a cell's new state pass the advection's quick test: M > 0, 0 < T < ∞, |u|² < ∞
+/// (not finite if u is not, or if it overflows) and an outflow Courant number ≤ 1? With
+/// T > 0, T and |u|² are finite iff max(T, |u|²) < ∞ (a NaN |u|² is the max, a NaN T fails
+/// T > 0): two comparisons fewer than testing each.
+#[inline(always)]
+fn looks_healthy(m: f64, t: f64, u2: f64, out_c: f64) -> bool {
+    (m > 0.0) & (t > 0.0) & (max(t, u2) < f64::INFINITY) & (out_c <= 1.0)
+}
+
 /// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
 /// not need: a NaN state is caught by the health check after the step either way).
 #[inline(always)]
@@ -985,14 +994,8 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
                         w[d] = x;
                     }
                 }
-                // the health check scans only if something looks wrong (|u|² is not finite
-                // if u is not, or if it overflows: then it scans too)
-                let ok = (m > 0.0)
-                    & (t > 0.0)
-                    & (t < f64::INFINITY)
-                    & (u2 < f64::INFINITY)
-                    & (out_c <= 1.0);
-                ok_all &= ok;
+                // the health check scans only if something looks wrong
+                ok_all &= looks_healthy(m, t, u2, out_c);
             }
             if !ok_all {
                 flag.raise();
@@ -1003,5 +1006,49 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     });
     if prims.transverse {
         ctx.transverse.raise();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quick health test is the plain one, M > 0, T > 0, T < ∞, |u|² < ∞ and outflow
+    /// Courant number ≤ 1, for zeros, negatives, infinities and NaNs in every argument.
+    #[test]
+    fn quick_health_test_is_the_plain_one() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            2.0,
+            1e308,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut failed = 0;
+        for &m in &values {
+            for &t in &values {
+                for &u2 in &values {
+                    for &out_c in &values {
+                        let plain = m > 0.0
+                            && t > 0.0
+                            && t < f64::INFINITY
+                            && u2 < f64::INFINITY
+                            && out_c <= 1.0;
+                        assert_eq!(
+                            looks_healthy(m, t, u2, out_c),
+                            plain,
+                            "{m} {t} {u2} {out_c}"
+                        );
+                        failed += usize::from(!plain);
+                    }
+                }
+            }
+        }
+        assert!(failed > 0 && failed < values.len().pow(4));
     }
 }
