@@ -11,7 +11,8 @@
 //! (parallel), and each piece is swept row by row. A row's primitive quantities are packed
 //! (one `[f64; Q]` per storage cell, ghosts included) into a ring of rows of the piece when
 //! first needed, two leads ahead of the sweep (a lead is one row in 2D, one z-plane in 3D).
-//! Ahead of a row's fluxes, the limited gradients (every axis) of the rows one lead ahead are
+//! Ahead of a row's fluxes, the limited gradients (every axis; along y (z) only for a row
+//! outside the piece, which its rows read only as a neighbour) of the rows one lead ahead are
 //! formed from those packed rows into a ring of two leads of rows, so each row is packed
 //! and its gradients formed once, from values still in cache; no full-size packed, gradient
 //! or flux array exists. The x fluxes roll along the row (a cell's upper face is the next
