@@ -11,7 +11,8 @@
 //! (parallel), and each piece is swept row by row. A row's primitive quantities are packed
 //! (one `[f64; Q]` per storage cell, ghosts included) into a ring of rows of the piece when
 //! first needed, two leads ahead of the sweep (a lead is one row in 2D, one z-plane in 3D).
-//! Ahead of a row's fluxes, the limited gradients (every axis) of the rows one lead ahead are
+//! Ahead of a row's fluxes, the limited gradients (every axis; along y (z) only for a row
+//! outside the piece, which its rows read only as a neighbour) of the rows one lead ahead are
 //! formed from those packed rows into a ring of two leads of rows, so each row is packed
 //! and its gradients formed once, from values still in cache; no full-size packed, gradient
 //! or flux array exists. The x fluxes roll along the row (a cell's upper face is the next
@@ -128,12 +129,9 @@ fn limited_unit(qm: f64, qc: f64, qp: f64) -> f64 {
 }
 
 /// [`limited`] for the packed quantities at once with the weights of the cell: the same
-/// branch-free arithmetic on an even number of lanes, which LLVM vectorises (`minpd`/`maxpd`,
-/// two lanes each). The mass slope `gm` is limited on its own first, since the weights
-/// depend on it; it is lane 0 of the result for an odd Q (lanes 1..Q are even), while for
-/// an even Q lane 0 goes through the lane arithmetic too, with unit weights (2, −2): that
-/// is [`limited_unit`] up to the sign of a zero slope, which the flux M_D + g_M s does not
-/// see (M_D > 0).
+/// branch-free arithmetic for each (LLVM vectorises it across pairs of cells of a row,
+/// `minpd`/`maxpd`). The mass slope `gm` is limited on its own first, since the weights
+/// depend on it, and is lane 0 of the result.
 #[inline(always)]
 fn limited_all<const Q: usize>(
     qm: &[f64; Q],
@@ -145,11 +143,19 @@ fn limited_all<const Q: usize>(
 ) -> [f64; Q] {
     let mut g = [0.0; Q];
     g[0] = gm;
-    for q in Q % 2..Q {
-        let (a2, nb2) = if q == 0 { (2.0, -2.0) } else { (a2, nb2) };
+    for q in 1..Q {
         g[q] = limited(qm[q], qc[q], qp[q], a2, nb2);
     }
     g
+}
+
+/// Does a cell's new state pass the advection's quick test: M > 0, 0 < T < ∞, |u|² < ∞
+/// (not finite if u is not, or if it overflows) and an outflow Courant number ≤ 1? With
+/// T > 0, T and |u|² are finite iff max(T, |u|²) < ∞ (a NaN |u|² is the max, a NaN T fails
+/// T > 0): two comparisons fewer than testing each.
+#[inline(always)]
+fn looks_healthy(m: f64, t: f64, u2: f64, out_c: f64) -> bool {
+    (m > 0.0) & (t > 0.0) & (max(t, u2) < f64::INFINITY) & (out_c <= 1.0)
 }
 
 /// max by one comparison (a single `maxsd`; `f64::max` adds NaN handling the limiter does
@@ -373,11 +379,20 @@ struct GradRing<'a, const Q: usize> {
     /// The row each slot holds (`usize::MAX`: none).
     held: &'a mut [usize],
     row: usize,
+    /// The piece's cells: a row outside is only read as the y (z) neighbour of the piece's
+    /// rows, so its x gradients are not formed.
+    piece: std::ops::Range<usize>,
 }
 
 impl<'a, const Q: usize> GradRing<'a, Q> {
-    /// The ring of a piece's gradient rows `grad` and their `held` rows, holding no row.
-    fn of(grad: &'a mut [Vec<f64>; 3], held: &'a mut [usize], l: &Layout) -> Self {
+    /// The ring of the gradient rows `grad` and their `held` rows of the piece of cells
+    /// `piece`, holding no row.
+    fn of(
+        grad: &'a mut [Vec<f64>; 3],
+        held: &'a mut [usize],
+        l: &Layout,
+        piece: std::ops::Range<usize>,
+    ) -> Self {
         let row = l.row();
         held.fill(usize::MAX);
         let cells = held.len() * row;
@@ -391,6 +406,7 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
             grad: [view(a), view(b), view(c)],
             held,
             row,
+            piece,
         }
     }
 
@@ -408,7 +424,7 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
     }
 
     /// Make the ring hold the gradients of the row starting at `r`, every active axis for an
-    /// interior row; for a row of ghosts along y (z) of interior cells along the other axes,
+    /// interior row of the piece, those along y (z) for one outside it; for a row of ghosts along y (z) of interior cells along the other axes,
     /// the gradients along y (z) the ghost cells have: those of the opposite interior row
     /// across a periodic face, zero otherwise (first-order inflow from a ghost donor).
     fn hold<const DIM: usize>(&mut self, ctx: &MaterialPass, prims: &mut PrimRing<Q>, r: usize) {
@@ -428,6 +444,10 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
         let (j, k) = l.row_jk(r);
         if l.interior_row(j, k) {
             let rows = around::<Q>(ctx, prims, r, 1..DIM);
+            if !self.piece.contains(&r) {
+                row_gradients::<Q>(l, &rows, 1..DIM, &mut out);
+                return;
+            }
             row_gradients::<Q>(l, &rows, 0..DIM, &mut out);
             // the x ghosts of the row
             let n = l.n[0];
@@ -754,7 +774,7 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     let mut prims = PrimRing::<Q>::of(prim, prim_row, l);
     let flux_y = &mut flux_y.as_chunks_mut::<Q>().0[..if DIM >= 2 { row } else { 0 }];
     let flux_z = &mut flux_z.as_chunks_mut::<Q>().0[..if DIM == 3 { l.dims[1] * row } else { 0 }];
-    let mut ring = GradRing::<Q>::of(grad, grad_row, l);
+    let mut ring = GradRing::<Q>::of(grad, grad_row, l, off..off + mo.len());
     // Σ of the cell and its fluxes, and the outflow Courant number, per tile cell
     let mut sums = [[0.0; Q]; TILE];
     let mut outflow = [0.0; TILE];
@@ -975,14 +995,8 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
                         w[d] = x;
                     }
                 }
-                // the health check scans only if something looks wrong (|u|² is not finite
-                // if u is not, or if it overflows: then it scans too)
-                let ok = (m > 0.0)
-                    & (t > 0.0)
-                    & (t < f64::INFINITY)
-                    & (u2 < f64::INFINITY)
-                    & (out_c <= 1.0);
-                ok_all &= ok;
+                // the health check scans only if something looks wrong
+                ok_all &= looks_healthy(m, t, u2, out_c);
             }
             if !ok_all {
                 flag.raise();
@@ -993,5 +1007,49 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     });
     if prims.transverse {
         ctx.transverse.raise();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quick health test is the plain one, M > 0, T > 0, T < ∞, |u|² < ∞ and outflow
+    /// Courant number ≤ 1, for zeros, negatives, infinities and NaNs in every argument.
+    #[test]
+    fn quick_health_test_is_the_plain_one() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            2.0,
+            1e308,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut failed = 0;
+        for &m in &values {
+            for &t in &values {
+                for &u2 in &values {
+                    for &out_c in &values {
+                        let plain = m > 0.0
+                            && t > 0.0
+                            && t < f64::INFINITY
+                            && u2 < f64::INFINITY
+                            && out_c <= 1.0;
+                        assert_eq!(
+                            looks_healthy(m, t, u2, out_c),
+                            plain,
+                            "{m} {t} {u2} {out_c}"
+                        );
+                        failed += usize::from(!plain);
+                    }
+                }
+            }
+        }
+        assert!(failed > 0 && failed < values.len().pow(4));
     }
 }

@@ -36,7 +36,7 @@
 //!   [`crate::coupling`]) and gets only the pressure force; they get no energy source.
 
 use super::MAX_MATERIALS;
-use super::exchange::{Lanes, exchange_scalar, exchange_vec3};
+use super::exchange::{Lanes, TwoCoefficients, exchange_scalar, exchange_vec3};
 use super::fields::{
     FaceVelocity, HealthFlag, IceConfig, IceWork, LagrangianCells, Layout, ViscousSource,
 };
@@ -521,6 +521,9 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
         *rows = (&mut ml[..], &mut ul[..], &mut tl[..], &mut svl[..]);
     }
     let rho_micro = &fields.rho_micro;
+    // two materials: the exchange coefficients read once
+    let two = |k: &[f64]| (nm == 2 && !k.is_empty()).then(|| TwoCoefficients::of(k));
+    let (two_mom, two_heat) = (two(k_mom), two(k_heat));
     // tiles of the row: steps 8 + 9 of a tile first (into the output rows), then the
     // exchange and step 11, so that each loop's division chains overlap across cells
     let mut inv_m = [[0.0; N]; TILE];
@@ -577,6 +580,9 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             &del_press[base..base + n_t],
             &sum_kappa[base..base + n_t],
         );
+        // step 8's volume fluxes Σ_m θ_m,up U_f of the tile's lower and upper faces per axis
+        let mut vol_flux = [[[0.0; TILE]; 3]; 2];
+        tile_volume_fluxes::<N>(&tc, nm, dim, n_t, &mut vol_flux);
         let r0 = base - off;
         let mut out_t: [LagrangianRows; N] =
             std::array::from_fn(|_| (&mut [][..], &mut [][..], &mut [][..], &mut [][..]));
@@ -599,13 +605,7 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             }
             let (mut acc, mut div) = (0.0, 0.0);
             for d in 0..dim {
-                let (mut u_hi, mut u_lo) = (0.0, 0.0);
-                for m in 0..nm {
-                    let th = tc.vol_frac[m][ti];
-                    let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
-                    u_hi += upwind_flux(f_hi[ti], th, th_hi[ti]);
-                    u_lo += upwind_flux(f_lo[ti], th_lo[ti], th);
-                }
+                let (u_lo, u_hi) = (vol_flux[0][d][ti], vol_flux[1][d][ti]);
                 acc -= area[d] * (pf[d].1 * u_hi - pf[d].0 * u_lo);
                 div += area[d] * (u_hi - u_lo);
             }
@@ -697,7 +697,11 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 (u[m], t[m]) = (V::from_vec3(ul[ti]), tl[ti]);
             }
             // step 10
-            if !k_mom.is_empty() {
+            if let Some(two) = &two_mom {
+                let mut uu = [u[0], u[1]];
+                two.exchange([v[0], v[1]], [f[0], f[1]], [1.0; 2], dt, &mut uu);
+                [u[0], u[1]] = uu;
+            } else if !k_mom.is_empty() {
                 exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
             }
             // the rest of the pressure work less the cell's kinetic-energy change (the drag
@@ -712,7 +716,17 @@ fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                     t[m] += heat_per_mass * inv_cv[m];
                 }
             }
-            if !k_heat.is_empty() {
+            if let Some(two) = &two_heat {
+                let mut tt = [t[0], t[1]];
+                two.exchange(
+                    [v[0], v[1]],
+                    [f[0], f[1]],
+                    [inv_cv[0], inv_cv[1]],
+                    dt,
+                    &mut tt,
+                );
+                [t[0], t[1]] = tt;
+            } else if !k_heat.is_empty() {
                 exchange_scalar(
                     nm,
                     k_heat,
@@ -824,6 +838,33 @@ impl<'a, const N: usize> TileCells<'a, N> {
             }
         }
         t
+    }
+}
+
+/// Step 8's volume fluxes of the tile's cells: `out[0][d][ti]` = Σ_m θ_m,up U_f,m of cell
+/// ti's lower face along axis d, `out[1][d][ti]` of its upper face (upwind θ; summed over the
+/// materials in order from 0.0), each (axis, material) as one loop over the tile's cells
+/// (the upwind choice a select, so LLVM vectorises it).
+#[inline(always)]
+fn tile_volume_fluxes<const N: usize>(
+    tc: &TileCells<N>,
+    nm: usize,
+    dim: usize,
+    n_t: usize,
+    out: &mut [[[f64; TILE]; 3]; 2],
+) {
+    let [lo, hi] = out;
+    for d in 0..dim {
+        let (lo, hi) = (&mut lo[d][..n_t], &mut hi[d][..n_t]);
+        for m in 0..nm {
+            let ((f_lo, f_hi), (th_lo, th_hi)) = (tc.face_vel[m][d], tc.vol_frac_nb[m][d]);
+            let cells = tc.vol_frac[m][..n_t].iter().zip(th_lo.iter().zip(th_hi));
+            let faces = lo.iter_mut().zip(hi.iter_mut()).zip(f_lo.iter().zip(f_hi));
+            for (((u_lo, u_hi), (&f_lo, &f_hi)), (&th, (&th_lo, &th_hi))) in faces.zip(cells) {
+                *u_hi += upwind_flux(f_hi, th, th_hi);
+                *u_lo += upwind_flux(f_lo, th_lo, th);
+            }
+        }
     }
 }
 
