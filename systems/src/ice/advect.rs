@@ -213,6 +213,7 @@ impl<'a, const Q: usize> PrimRing<'a, Q> {
     }
 
     /// Make the ring hold the packed quantities of the row starting at `r`.
+    #[inline(always)]
     fn hold(&mut self, ctx: &MaterialPass, r: usize) {
         let s = self.slot(r);
         if self.held[s / self.row] == r {
@@ -341,6 +342,7 @@ struct Around<'a, const Q: usize> {
 /// packed quantities and neighbour rows) into `out[d]` (indexed by i): in tiles, 1/M_c of
 /// the tile's cells first (the divisions overlap), then the slopes along each axis with the
 /// cells, their neighbours and the slopes as zipped slices (no bounds checks).
+#[inline(always)]
 fn row_gradients<const Q: usize>(
     l: &Layout,
     rows: &Around<Q>,
@@ -427,6 +429,7 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
     /// interior row of the piece, those along y (z) for one outside it; for a row of ghosts along y (z) of interior cells along the other axes,
     /// the gradients along y (z) the ghost cells have: those of the opposite interior row
     /// across a periodic face, zero otherwise (first-order inflow from a ghost donor).
+    #[inline(always)]
     fn hold<const DIM: usize>(&mut self, ctx: &MaterialPass, prims: &mut PrimRing<Q>, r: usize) {
         let (l, bcs) = (ctx.l, ctx.bcs);
         let s = self.slot(r);
@@ -709,7 +712,8 @@ fn advect_material<const Q: usize, const DIM: usize, const SECOND: bool>(
         l.len(),
         l.row(),
         pieces,
-        &|off, (mo, uo, to, vo, speeds), piece: &mut AdvectionPiece| {
+        #[inline(always)]
+        |off, (mo, uo, to, vo, speeds), piece: &mut AdvectionPiece| {
             let out = PieceOut {
                 mass: mo,
                 vel: uo,
@@ -734,6 +738,7 @@ struct PieceOut<'a> {
 /// The flux sweep over the rows of one piece (first cell `off`), row by row: the gradients
 /// of the rows one lead ahead, the lower-face fluxes where the piece starts, then per tile of
 /// the row the cells' sums and their conversion to primitives.
+#[inline(always)]
 fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     ctx: &MaterialPass,
     sound_speed: &[f64],
@@ -779,232 +784,237 @@ fn advect_piece<const Q: usize, const DIM: usize, const SECOND: bool>(
     let mut sums = [[0.0; Q]; TILE];
     let mut outflow = [0.0; TILE];
     let range = l.interior_i();
-    l.rows(off, mo.len(), |start, j, k| {
-        if !l.interior_row(j, k) {
-            return;
-        }
-        // the lower-face fluxes along y (z) of this row were stored by the previous row
-        // (plane) if that one is interior and in this piece
-        let jk = [j, k];
-        let reuse =
-            [1, 2].map(|d| d < DIM && start >= off + stride[d] && l.inside(d, jk[d - 1] - 1));
-        if SECOND {
-            ring.hold::<DIM>(ctx, &mut prims, start);
-        }
-        let fz_row = if DIM == 3 {
-            j * row..(j + 1) * row
-        } else {
-            0..0
-        };
-        for d in 1..DIM {
-            if reuse[d - 1] {
-                continue;
+    l.rows(
+        off,
+        mo.len(),
+        #[inline(always)]
+        |start, j, k| {
+            if !l.interior_row(j, k) {
+                return;
             }
-            let s = stride[d];
+            // the lower-face fluxes along y (z) of this row were stored by the previous row
+            // (plane) if that one is interior and in this piece
+            let jk = [j, k];
+            let reuse =
+                [1, 2].map(|d| d < DIM && start >= off + stride[d] && l.inside(d, jk[d - 1] - 1));
             if SECOND {
-                ring.hold::<DIM>(ctx, &mut prims, start - s);
+                ring.hold::<DIM>(ctx, &mut prims, start);
             }
-            let buf = if d == 1 {
-                &mut flux_y[..]
+            let fz_row = if DIM == 3 {
+                j * row..(j + 1) * row
             } else {
-                &mut flux_z[fz_row.clone()]
+                0..0
             };
-            prims.hold(ctx, start - s);
-            prims.hold(ctx, start);
-            let (pm, pc) = (prims.at(start - s), prims.at(start));
-            let (gm, gc) = if SECOND {
-                (ring.at(d, start - s), ring.at(d, start))
-            } else {
-                (&[][..], &[][..])
-            };
-            for i in range.clone() {
-                let f = fvel[d][start + i] * courant[d];
-                buf[i] = face_flux::<Q, SECOND>(
-                    f,
-                    &pm[i],
-                    &pc[i],
-                    grad_at::<Q, SECOND>(gm, i, &zero),
-                    grad_at::<Q, SECOND>(gc, i, &zero),
-                );
-            }
-        }
-        if SECOND {
             for d in 1..DIM {
-                ring.hold::<DIM>(ctx, &mut prims, start + stride[d]);
-            }
-        }
-        prims.hold(ctx, start);
-        for d in 1..DIM {
-            prims.hold(ctx, start + stride[d]);
-        }
-        let pc = prims.at(start);
-        let up = [0, 1, 2].map(|d| {
-            if d > 0 && d < DIM {
-                prims.at(start + stride[d])
-            } else {
-                pc
-            }
-        });
-        let none: &[[f64; Q]] = &[];
-        let gc = [0, 1, 2].map(|d| {
-            if SECOND && d < DIM {
-                ring.at(d, start)
-            } else {
-                none
-            }
-        });
-        let gp = [0, 1, 2].map(|d| {
-            if SECOND && d > 0 && d < DIM {
-                ring.at(d, start + stride[d])
-            } else {
-                none
-            }
-        });
-        let [buf_y, buf_z] = [&mut flux_y[..], &mut flux_z[fz_row]];
-        // the row's largest c + |u_d| per axis (NaN skipped, as by the time step)
-        let mut w = [0.0f64; 3];
-        // x fluxes: the upper face of one cell is the lower face of the next
-        let first = range.start;
-        // Courant number of the lower x face
-        let mut cx_lo = fvel[0][start + first] * courant[0];
-        let mut f_x_lo = {
-            let (gl, gh) = (
-                grad_at::<Q, SECOND>(gc[0], first - 1, &zero),
-                grad_at::<Q, SECOND>(gc[0], first, &zero),
-            );
-            face_flux::<Q, SECOND>(cx_lo, &pc[first - 1], &pc[first], gl, gh)
-        };
-        // tiles of the row: the fluxes and sums of a tile first, then the conversions to
-        // primitives, whose divisions then overlap
-        let mut t0 = range.start;
-        while t0 < range.end {
-            let n = TILE.min(range.end - t0);
-            let base = start + t0;
-            // the tile's cells, neighbours, gradients, face velocities and stored fluxes as
-            // slices of the tile's length (no bounds checks in the loop)
-            let cut = |a, from| tile_of::<Q>(a, from, n);
-            let (q_t, q_right) = (&pc[t0..t0 + n], &pc[t0 + 1..t0 + 1 + n]);
-            let (gx_t, gx_right) = (cut(gc[0], t0), cut(gc[0], t0 + 1));
-            let own_t = &own_mass[base..base + n];
-            let fx_hi = &fvel[0][base + 1..base + 1 + n];
-            let up_t = [1, 2].map(|d| if d < DIM { cut(up[d], t0) } else { none });
-            let g_t = [1, 2].map(|d| cut(gc[d], t0));
-            let gp_t = [1, 2].map(|d| cut(gp[d], t0));
-            let f_lo_t = [1, 2].map(|d| {
-                if d < DIM {
-                    &fvel[d][base..base + n]
-                } else {
-                    &[][..]
+                if reuse[d - 1] {
+                    continue;
                 }
-            });
-            let f_hi_t = [1, 2].map(|d| {
-                if d < DIM {
-                    &fvel[d][base + stride[d]..base + stride[d] + n]
-                } else {
-                    &[][..]
+                let s = stride[d];
+                if SECOND {
+                    ring.hold::<DIM>(ctx, &mut prims, start - s);
                 }
-            });
-            let bufs = [
-                if DIM >= 2 {
-                    &mut buf_y[t0..t0 + n]
+                let buf = if d == 1 {
+                    &mut flux_y[..]
                 } else {
-                    &mut [][..]
-                },
-                if DIM == 3 {
-                    &mut buf_z[t0..t0 + n]
-                } else {
-                    &mut [][..]
-                },
-            ];
-            for ti in 0..n {
-                let qc = &q_t[ti];
-                // the cell's own M (the packed one may be its half-step value)
-                let m_c = own_t[ti];
-                let mut acc = [0.0; Q];
-                acc[0] = m_c;
-                for q in 1..Q {
-                    acc[q] = m_c * qc[q];
-                }
-                let cx_hi = fx_hi[ti] * courant[0];
-                let f_x_hi = {
-                    let (gl, gh) = (
-                        grad_at::<Q, SECOND>(gx_t, ti, &zero),
-                        grad_at::<Q, SECOND>(gx_right, ti, &zero),
-                    );
-                    face_flux::<Q, SECOND>(cx_hi, qc, &q_right[ti], gl, gh)
+                    &mut flux_z[fz_row.clone()]
                 };
-                // outflow Courant number of the cell (the health check's CFL test)
-                let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
-                cx_lo = cx_hi;
-                for q in 0..Q {
-                    acc[q] += f_x_lo[q] - f_x_hi[q];
+                prims.hold(ctx, start - s);
+                prims.hold(ctx, start);
+                let (pm, pc) = (prims.at(start - s), prims.at(start));
+                let (gm, gc) = if SECOND {
+                    (ring.at(d, start - s), ring.at(d, start))
+                } else {
+                    (&[][..], &[][..])
+                };
+                for i in range.clone() {
+                    let f = fvel[d][start + i] * courant[d];
+                    buf[i] = face_flux::<Q, SECOND>(
+                        f,
+                        &pm[i],
+                        &pc[i],
+                        grad_at::<Q, SECOND>(gm, i, &zero),
+                        grad_at::<Q, SECOND>(gc, i, &zero),
+                    );
                 }
-                f_x_lo = f_x_hi;
+            }
+            if SECOND {
                 for d in 1..DIM {
-                    let e = d - 1;
-                    let (c_lo, c_hi) = (f_lo_t[e][ti] * courant[d], f_hi_t[e][ti] * courant[d]);
-                    out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
-                    let f_lo = bufs[e][ti];
-                    let f_hi = {
+                    ring.hold::<DIM>(ctx, &mut prims, start + stride[d]);
+                }
+            }
+            prims.hold(ctx, start);
+            for d in 1..DIM {
+                prims.hold(ctx, start + stride[d]);
+            }
+            let pc = prims.at(start);
+            let up = [0, 1, 2].map(|d| {
+                if d > 0 && d < DIM {
+                    prims.at(start + stride[d])
+                } else {
+                    pc
+                }
+            });
+            let none: &[[f64; Q]] = &[];
+            let gc = [0, 1, 2].map(|d| {
+                if SECOND && d < DIM {
+                    ring.at(d, start)
+                } else {
+                    none
+                }
+            });
+            let gp = [0, 1, 2].map(|d| {
+                if SECOND && d > 0 && d < DIM {
+                    ring.at(d, start + stride[d])
+                } else {
+                    none
+                }
+            });
+            let [buf_y, buf_z] = [&mut flux_y[..], &mut flux_z[fz_row]];
+            // the row's largest c + |u_d| per axis (NaN skipped, as by the time step)
+            let mut w = [0.0f64; 3];
+            // x fluxes: the upper face of one cell is the lower face of the next
+            let first = range.start;
+            // Courant number of the lower x face
+            let mut cx_lo = fvel[0][start + first] * courant[0];
+            let mut f_x_lo = {
+                let (gl, gh) = (
+                    grad_at::<Q, SECOND>(gc[0], first - 1, &zero),
+                    grad_at::<Q, SECOND>(gc[0], first, &zero),
+                );
+                face_flux::<Q, SECOND>(cx_lo, &pc[first - 1], &pc[first], gl, gh)
+            };
+            // tiles of the row: the fluxes and sums of a tile first, then the conversions to
+            // primitives, whose divisions then overlap
+            let mut t0 = range.start;
+            while t0 < range.end {
+                let n = TILE.min(range.end - t0);
+                let base = start + t0;
+                // the tile's cells, neighbours, gradients, face velocities and stored fluxes as
+                // slices of the tile's length (no bounds checks in the loop)
+                let cut = |a, from| tile_of::<Q>(a, from, n);
+                let (q_t, q_right) = (&pc[t0..t0 + n], &pc[t0 + 1..t0 + 1 + n]);
+                let (gx_t, gx_right) = (cut(gc[0], t0), cut(gc[0], t0 + 1));
+                let own_t = &own_mass[base..base + n];
+                let fx_hi = &fvel[0][base + 1..base + 1 + n];
+                let up_t = [1, 2].map(|d| if d < DIM { cut(up[d], t0) } else { none });
+                let g_t = [1, 2].map(|d| cut(gc[d], t0));
+                let gp_t = [1, 2].map(|d| cut(gp[d], t0));
+                let f_lo_t = [1, 2].map(|d| {
+                    if d < DIM {
+                        &fvel[d][base..base + n]
+                    } else {
+                        &[][..]
+                    }
+                });
+                let f_hi_t = [1, 2].map(|d| {
+                    if d < DIM {
+                        &fvel[d][base + stride[d]..base + stride[d] + n]
+                    } else {
+                        &[][..]
+                    }
+                });
+                let bufs = [
+                    if DIM >= 2 {
+                        &mut buf_y[t0..t0 + n]
+                    } else {
+                        &mut [][..]
+                    },
+                    if DIM == 3 {
+                        &mut buf_z[t0..t0 + n]
+                    } else {
+                        &mut [][..]
+                    },
+                ];
+                for ti in 0..n {
+                    let qc = &q_t[ti];
+                    // the cell's own M (the packed one may be its half-step value)
+                    let m_c = own_t[ti];
+                    let mut acc = [0.0; Q];
+                    acc[0] = m_c;
+                    for q in 1..Q {
+                        acc[q] = m_c * qc[q];
+                    }
+                    let cx_hi = fx_hi[ti] * courant[0];
+                    let f_x_hi = {
                         let (gl, gh) = (
-                            grad_at::<Q, SECOND>(g_t[e], ti, &zero),
-                            grad_at::<Q, SECOND>(gp_t[e], ti, &zero),
+                            grad_at::<Q, SECOND>(gx_t, ti, &zero),
+                            grad_at::<Q, SECOND>(gx_right, ti, &zero),
                         );
-                        face_flux::<Q, SECOND>(c_hi, qc, &up_t[e][ti], gl, gh)
+                        face_flux::<Q, SECOND>(cx_hi, qc, &q_right[ti], gl, gh)
                     };
-                    bufs[e][ti] = f_hi;
+                    // outflow Courant number of the cell (the health check's CFL test)
+                    let mut out_c = max(cx_hi, 0.0) - min(cx_lo, 0.0);
+                    cx_lo = cx_hi;
                     for q in 0..Q {
-                        acc[q] += f_lo[q] - f_hi[q];
+                        acc[q] += f_x_lo[q] - f_x_hi[q];
                     }
-                }
-                (sums[ti], outflow[ti]) = (acc, out_c);
-            }
-            let mut ok_all = true;
-            let r0 = base - off;
-            let tile = sums[..n].iter().zip(&outflow[..n]);
-            let outs = mo[r0..r0 + n]
-                .iter_mut()
-                .zip(&mut uo[r0..r0 + n])
-                .zip(&mut to[r0..r0 + n])
-                .zip(&mut vo[r0..r0 + n])
-                .zip(&sound_speed[base..base + n]);
-            for ((acc, &out_c), ((((mo, uo), to), vo), &cs)) in tile.zip(outs) {
-                let m = acc[0];
-                let inv = 1.0 / m;
-                // components not carried are set to exactly zero
-                let mut mom = [0.0; 3];
-                mom[..Q - VEL].copy_from_slice(&acc[VEL..Q]);
-                let u = DVec3::from_array(mom) * inv;
-                let u2 = u.length_squared();
-                // Kinetic energy the momentum remap dissipates, returned as heat:
-                // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
-                let dissipated = acc[3] - 0.5 * m * u2;
-                let mut t = (acc[1] + dissipated * inv_cv) * inv;
-                let mut v = acc[2] * inv;
-                if let Some((eos, vol)) = density_energy {
-                    // e = e(1/v, T) is what M T and M v carried; the cell's one fluid fills
-                    // it: ρ = M/V, T = T(ρ, e)
-                    let e = eos.internal_energy(1.0 / v, t);
-                    v = vol * inv;
-                    t = eos.temperature(m / vol, e);
-                }
-                (*mo, *uo, *to, *vo) = (m, u, t, v);
-                for d in 0..3 {
-                    let x = cs + u[d].abs();
-                    if x > w[d] {
-                        w[d] = x;
+                    f_x_lo = f_x_hi;
+                    for d in 1..DIM {
+                        let e = d - 1;
+                        let (c_lo, c_hi) = (f_lo_t[e][ti] * courant[d], f_hi_t[e][ti] * courant[d]);
+                        out_c += max(c_hi, 0.0) - min(c_lo, 0.0);
+                        let f_lo = bufs[e][ti];
+                        let f_hi = {
+                            let (gl, gh) = (
+                                grad_at::<Q, SECOND>(g_t[e], ti, &zero),
+                                grad_at::<Q, SECOND>(gp_t[e], ti, &zero),
+                            );
+                            face_flux::<Q, SECOND>(c_hi, qc, &up_t[e][ti], gl, gh)
+                        };
+                        bufs[e][ti] = f_hi;
+                        for q in 0..Q {
+                            acc[q] += f_lo[q] - f_hi[q];
+                        }
                     }
+                    (sums[ti], outflow[ti]) = (acc, out_c);
                 }
-                // the health check scans only if something looks wrong
-                ok_all &= looks_healthy(m, t, u2, out_c);
+                let mut ok_all = true;
+                let r0 = base - off;
+                let tile = sums[..n].iter().zip(&outflow[..n]);
+                let outs = mo[r0..r0 + n]
+                    .iter_mut()
+                    .zip(&mut uo[r0..r0 + n])
+                    .zip(&mut to[r0..r0 + n])
+                    .zip(&mut vo[r0..r0 + n])
+                    .zip(&sound_speed[base..base + n]);
+                for ((acc, &out_c), ((((mo, uo), to), vo), &cs)) in tile.zip(outs) {
+                    let m = acc[0];
+                    let inv = 1.0 / m;
+                    // components not carried are set to exactly zero
+                    let mut mom = [0.0; 3];
+                    mom[..Q - VEL].copy_from_slice(&acc[VEL..Q]);
+                    let u = DVec3::from_array(mom) * inv;
+                    let u2 = u.length_squared();
+                    // Kinetic energy the momentum remap dissipates, returned as heat:
+                    // ΔK = (advected M·½|u|²) − ½ M_new |u_new|² (≥ 0 for donor cell).
+                    let dissipated = acc[3] - 0.5 * m * u2;
+                    let mut t = (acc[1] + dissipated * inv_cv) * inv;
+                    let mut v = acc[2] * inv;
+                    if let Some((eos, vol)) = density_energy {
+                        // e = e(1/v, T) is what M T and M v carried; the cell's one fluid fills
+                        // it: ρ = M/V, T = T(ρ, e)
+                        let e = eos.internal_energy(1.0 / v, t);
+                        v = vol * inv;
+                        t = eos.temperature(m / vol, e);
+                    }
+                    (*mo, *uo, *to, *vo) = (m, u, t, v);
+                    for d in 0..3 {
+                        let x = cs + u[d].abs();
+                        if x > w[d] {
+                            w[d] = x;
+                        }
+                    }
+                    // the health check scans only if something looks wrong
+                    ok_all &= looks_healthy(m, t, u2, out_c);
+                }
+                if !ok_all {
+                    flag.raise();
+                }
+                t0 += n;
             }
-            if !ok_all {
-                flag.raise();
-            }
-            t0 += n;
-        }
-        speeds[(start - off) / row] = w;
-    });
+            speeds[(start - off) / row] = w;
+        },
+    );
     if prims.transverse {
         ctx.transverse.raise();
     }

@@ -77,37 +77,43 @@ pub fn face_velocities(
             l.len(),
             l.row(),
             MIN_LEN,
-            &|off, (f0, f1, f2)| {
+            #[inline(always)]
+            |off, (f0, f1, f2)| {
                 let mut out: [&mut [f64]; 3] = [f0, f1, f2];
                 let len = out[0].len();
-                l.rows(off, len, |start, j, k| {
-                    for (d, o) in out.iter_mut().enumerate().take(l.dim) {
-                        let Some(range) = l.face_i(d, j, k) else {
-                            continue;
-                        };
-                        let s = l.stride[d];
-                        let (kdx, g) = (dt / l.dx[d], dt * grav[d]);
-                        for i in range {
-                            let hi = start + i;
-                            let lo = hi - s;
-                            let sp_vol_f = if mixture {
-                                mixture_face_sp_vol(th[lo], th[hi], mass[lo], mass[hi], vol)
-                            } else {
-                                harmonic(sv[lo], sv[hi])
+                l.rows(
+                    off,
+                    len,
+                    #[inline(always)]
+                    |start, j, k| {
+                        for (d, o) in out.iter_mut().enumerate().take(l.dim) {
+                            let Some(range) = l.face_i(d, j, k) else {
+                                continue;
                             };
-                            o[hi - off] = predicted_face_velocity(
-                                mass[lo],
-                                mass[hi],
-                                vel[lo][d],
-                                vel[hi][d],
-                                sp_vol_f,
-                                p[hi] - p[lo],
-                                kdx,
-                                g,
-                            );
+                            let s = l.stride[d];
+                            let (kdx, g) = (dt / l.dx[d], dt * grav[d]);
+                            for i in range {
+                                let hi = start + i;
+                                let lo = hi - s;
+                                let sp_vol_f = if mixture {
+                                    mixture_face_sp_vol(th[lo], th[hi], mass[lo], mass[hi], vol)
+                                } else {
+                                    harmonic(sv[lo], sv[hi])
+                                };
+                                o[hi - off] = predicted_face_velocity(
+                                    mass[lo],
+                                    mass[hi],
+                                    vel[lo][d],
+                                    vel[hi][d],
+                                    sp_vol_f,
+                                    p[hi] - p[lo],
+                                    kdx,
+                                    g,
+                                );
+                            }
                         }
-                    }
-                });
+                    },
+                );
             },
         );
     }
@@ -159,52 +165,59 @@ pub fn face_velocities_and_exchange(
         vol_frac: th,
         vol: l.vol,
     };
-    par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
-                                                   mut o: PerMat<(
-        &mut [f64],
-        &mut [f64],
-        &mut [f64],
-    )>| {
-        let len = o.get(0).0.len();
-        l.rows(off, len, |start, j, k| {
-            for d in 0..l.dim {
-                let Some(range) = l.face_i(d, j, k) else {
-                    continue;
-                };
-                // the axis-d face velocities of every material, picked once per row
-                let mut arr: [&mut [f64]; MAX_MATERIALS] = Default::default();
-                for (m, slot) in o.0.iter_mut().enumerate() {
-                    if let Some(t) = slot {
-                        arr[m] = match d {
-                            0 => &mut *t.0,
-                            1 => &mut *t.1,
-                            _ => &mut *t.2,
+    par_rows(
+        out,
+        l.len(),
+        l.row(),
+        MIN_LEN / 4,
+        #[inline(always)]
+        |off, mut o: PerMat<(&mut [f64], &mut [f64], &mut [f64])>| {
+            let len = o.get(0).0.len();
+            l.rows(
+                off,
+                len,
+                #[inline(always)]
+                |start, j, k| {
+                    for d in 0..l.dim {
+                        let Some(range) = l.face_i(d, j, k) else {
+                            continue;
                         };
+                        // the axis-d face velocities of every material, picked once per row
+                        let mut arr: [&mut [f64]; MAX_MATERIALS] = Default::default();
+                        for (m, slot) in o.0.iter_mut().enumerate() {
+                            if let Some(t) = slot {
+                                arr[m] = match d {
+                                    0 => &mut *t.0,
+                                    1 => &mut *t.1,
+                                    _ => &mut *t.2,
+                                };
+                            }
+                        }
+                        let row = FaceRow {
+                            first: start + range.start,
+                            end: start + range.end,
+                            off,
+                            stride: l.stride[d],
+                            kdx: dt / l.dx[d],
+                            g: dt * grav[d],
+                            dt,
+                        };
+                        // two materials (the common mixture) with the loops over materials unrolled,
+                        // the axis a constant
+                        let faces = match (n, d) {
+                            (2, 0) => exchange_faces::<2, 0>,
+                            (2, 1) => exchange_faces::<2, 1>,
+                            (2, _) => exchange_faces::<2, 2>,
+                            (_, 0) => exchange_faces::<0, 0>,
+                            (_, 1) => exchange_faces::<0, 1>,
+                            _ => exchange_faces::<0, 2>,
+                        };
+                        faces(&row, n, &cells, k_mom, &mut arr);
                     }
-                }
-                let row = FaceRow {
-                    first: start + range.start,
-                    end: start + range.end,
-                    off,
-                    stride: l.stride[d],
-                    kdx: dt / l.dx[d],
-                    g: dt * grav[d],
-                    dt,
-                };
-                // two materials (the common mixture) with the loops over materials unrolled,
-                // the axis a constant
-                let faces = match (n, d) {
-                    (2, 0) => exchange_faces::<2, 0>,
-                    (2, 1) => exchange_faces::<2, 1>,
-                    (2, _) => exchange_faces::<2, 2>,
-                    (_, 0) => exchange_faces::<0, 0>,
-                    (_, 1) => exchange_faces::<0, 1>,
-                    _ => exchange_faces::<0, 2>,
-                };
-                faces(&row, n, &cells, k_mom, &mut arr);
-            }
-        });
-    });
+                },
+            );
+        },
+    );
 }
 
 /// One row of faces along one axis for [`exchange_faces`].
@@ -237,6 +250,22 @@ struct FaceCells<'a> {
 /// first (lower- and upper-side cells), so the loop runs without bounds checks.
 #[inline(never)]
 fn exchange_faces<const N: usize, const AXIS: usize>(
+    row: &FaceRow,
+    n: usize,
+    cells: &FaceCells,
+    k_mom: &[f64],
+    arr: &mut [&mut [f64]; MAX_MATERIALS],
+) {
+    // chosen per row through a function pointer, so the wide path is entered here
+    mpmice_engine::cpu::wide(
+        #[inline(always)]
+        || exchange_faces_in::<N, AXIS>(row, n, cells, k_mom, arr),
+    )
+}
+
+/// [`exchange_faces`]' body.
+#[inline(always)]
+fn exchange_faces_in<const N: usize, const AXIS: usize>(
     row: &FaceRow,
     n: usize,
     cells: &FaceCells,

@@ -308,7 +308,7 @@ impl Layout {
     }
 
     /// Rows of the piece `[offset, offset + len)` (whole rows): calls `f(row_start, j, k)`.
-    #[inline]
+    #[inline(always)]
     pub fn rows(&self, offset: usize, len: usize, mut f: impl FnMut(usize, usize, usize)) {
         let sx = self.dims[0];
         let mut start = offset;

@@ -340,22 +340,31 @@ fn lagrangian_pass(p: LagrangianPass) {
     // unresolved axis, viscosity: then every row takes all three): they stay zero.
     let unresolved_sources = visc_any || (l.dim..3).any(|d| grav[d] != 0.0);
     let reduced = l.dim < 3 && !unresolved_sources;
-    par_rows(out, l.len(), l.row(), MIN_LEN / 4, &|off,
-                                                   mut o: PerMat<
-        LagrangianRows,
-    >| {
-        let len = o.get(0).0.len();
-        l.rows(off, len, |start, j, k| {
-            if !l.interior_row(j, k) {
-                return;
-            }
-            if reduced && unresolved_zero(ctx, start) {
-                rows_d(ctx, off, start, &mut o);
-            } else {
-                rows(ctx, off, start, &mut o);
-            }
-        });
-    });
+    par_rows(
+        out,
+        l.len(),
+        l.row(),
+        MIN_LEN / 4,
+        #[inline(always)]
+        |off, mut o: PerMat<LagrangianRows>| {
+            let len = o.get(0).0.len();
+            l.rows(
+                off,
+                len,
+                #[inline(always)]
+                |start, j, k| {
+                    if !l.interior_row(j, k) {
+                        return;
+                    }
+                    if reduced && unresolved_zero(ctx, start) {
+                        rows_d(ctx, off, start, &mut o);
+                    } else {
+                        rows(ctx, off, start, &mut o);
+                    }
+                },
+            );
+        },
+    );
     if !bad.take() {
         return;
     }
@@ -461,6 +470,21 @@ struct PassCtx<'a> {
 /// cells ([`TileCells`]), so that indexing inside a tile needs no bounds checks.
 #[inline(never)]
 fn pass_rows<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
+    ctx: &PassCtx,
+    off: usize,
+    start: usize,
+    o: &mut PerMat<LagrangianRows>,
+) {
+    // chosen per row through a function pointer, so the wide path is entered here
+    mpmice_engine::cpu::wide(
+        #[inline(always)]
+        || pass_rows_in::<N, DIM, PLAIN, V>(ctx, off, start, o),
+    )
+}
+
+/// [`pass_rows`]' body.
+#[inline(always)]
+fn pass_rows_in<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
     ctx: &PassCtx,
     off: usize,
     start: usize,

@@ -108,91 +108,91 @@ pub fn equilibrium_pressure(
         &mut sum_kappa[..],
         &mut sum_rho[..],
     );
-    par_rows(bundle, l.len(), l.row(), MIN_LEN / 4, &|off,
-                                                      (
-        mut o,
-        pe,
-        it,
-        sk,
-        sr,
-    )| {
-        if n > 1
-            && let Some(gas) = ideal
-        {
-            let piece = IdealPiece {
-                off,
-                vol,
-                gas,
-                mass: &mass,
-                temp: &temp,
-                flag: &flag,
-            };
-            // two gases (the common mixture) with the loops over materials unrolled
-            if n == 2 {
-                ideal_gas_piece::<2>(&piece, n, &mut o, pe, it, sk, sr);
-            } else {
-                ideal_gas_piece::<0>(&piece, n, &mut o, pe, it, sk, sr);
-            }
-            return;
-        }
-        for k in 0..pe.len() {
-            let c = off + k;
-            let mut m_c = [0.0; MAX_MATERIALS];
-            let mut t_c = [0.0; MAX_MATERIALS];
-            let mut v_c = [0.0; MAX_MATERIALS];
-            let mut rho_sum = 0.0;
-            for m in 0..n {
-                m_c[m] = mass[m][c];
-                t_c[m] = temp[m][c];
-                v_c[m] = o.get(m).0[k];
-                rho_sum += m_c[m] / vol;
-            }
-            let (press, rho, theta, iters) = if n == 1 {
-                let rho = m_c[0] / vol;
-                let (p, _) = eos[0].pressure(rho, t_c[0], p_ref);
-                let mut r = [0.0; MAX_MATERIALS];
-                let mut th = [0.0; MAX_MATERIALS];
-                r[0] = rho;
-                th[0] = 1.0;
-                (p, r, th, 0)
-            } else {
-                let cell = EquilibriumCell {
-                    eos: &eos[..n],
-                    mass: &m_c[..n],
-                    sp_vol: &v_c[..n],
-                    temp: &t_c[..n],
-                    cell_volume: vol,
-                    p_ref,
+    par_rows(
+        bundle,
+        l.len(),
+        l.row(),
+        MIN_LEN / 4,
+        #[inline(always)]
+        |off, (mut o, pe, it, sk, sr)| {
+            if n > 1
+                && let Some(gas) = ideal
+            {
+                let piece = IdealPiece {
+                    off,
+                    vol,
+                    gas,
+                    mass: &mass,
+                    temp: &temp,
+                    flag: &flag,
                 };
-                match equilibrate(&cell, press_old[c]) {
-                    Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
-                    Err(_) => {
-                        it[k] = FAILED;
-                        failed.raise();
-                        continue;
-                    }
+                // two gases (the common mixture) with the loops over materials unrolled
+                if n == 2 {
+                    ideal_gas_piece::<2>(&piece, n, &mut o, pe, it, sk, sr);
+                } else {
+                    ideal_gas_piece::<0>(&piece, n, &mut o, pe, it, sk, sr);
                 }
-            };
-            let mut skap = 0.0;
-            for m in 0..n {
-                let (sv, rm, vf, ss, ka) = o.get(m);
-                let c2 = eos[m].sound_speed_sq(rho[m], t_c[m]);
-                rm[k] = rho[m];
-                sv[k] = 1.0 / rho[m];
-                vf[k] = theta[m];
-                if !(-1e-10..=1.0 + 1e-10).contains(&theta[m]) {
-                    flag.raise();
-                }
-                ss[k] = c2.max(0.0).sqrt();
-                ka[k] = sv[k] / c2;
-                skap += theta[m] * ka[k];
+                return;
             }
-            pe[k] = press;
-            it[k] = iters;
-            sk[k] = skap;
-            sr[k] = rho_sum;
-        }
-    });
+            for k in 0..pe.len() {
+                let c = off + k;
+                let mut m_c = [0.0; MAX_MATERIALS];
+                let mut t_c = [0.0; MAX_MATERIALS];
+                let mut v_c = [0.0; MAX_MATERIALS];
+                let mut rho_sum = 0.0;
+                for m in 0..n {
+                    m_c[m] = mass[m][c];
+                    t_c[m] = temp[m][c];
+                    v_c[m] = o.get(m).0[k];
+                    rho_sum += m_c[m] / vol;
+                }
+                let (press, rho, theta, iters) = if n == 1 {
+                    let rho = m_c[0] / vol;
+                    let (p, _) = eos[0].pressure(rho, t_c[0], p_ref);
+                    let mut r = [0.0; MAX_MATERIALS];
+                    let mut th = [0.0; MAX_MATERIALS];
+                    r[0] = rho;
+                    th[0] = 1.0;
+                    (p, r, th, 0)
+                } else {
+                    let cell = EquilibriumCell {
+                        eos: &eos[..n],
+                        mass: &m_c[..n],
+                        sp_vol: &v_c[..n],
+                        temp: &t_c[..n],
+                        cell_volume: vol,
+                        p_ref,
+                    };
+                    match equilibrate(&cell, press_old[c]) {
+                        Ok(r) => (r.press, r.rho_micro, r.vol_frac, r.iterations),
+                        Err(_) => {
+                            it[k] = FAILED;
+                            failed.raise();
+                            continue;
+                        }
+                    }
+                };
+                let mut skap = 0.0;
+                for m in 0..n {
+                    let (sv, rm, vf, ss, ka) = o.get(m);
+                    let c2 = eos[m].sound_speed_sq(rho[m], t_c[m]);
+                    rm[k] = rho[m];
+                    sv[k] = 1.0 / rho[m];
+                    vf[k] = theta[m];
+                    if !(-1e-10..=1.0 + 1e-10).contains(&theta[m]) {
+                        flag.raise();
+                    }
+                    ss[k] = c2.max(0.0).sqrt();
+                    ka[k] = sv[k] / c2;
+                    skap += theta[m] * ka[k];
+                }
+                pe[k] = press;
+                it[k] = iters;
+                sk[k] = skap;
+                sr[k] = rho_sum;
+            }
+        },
+    );
     if !failed.take() {
         return;
     }
@@ -236,7 +236,7 @@ struct IdealPiece<'a> {
 /// 1/p and 1/TMV of the cell: v = RT/p, θ = M v/TMV, c² = γRT, κ = v/c² = 1/(γp) (only
 /// ρ = p/(RT) divides per material). `N` materials if non-zero
 /// (unrolled loops), else `n`.
-#[inline(never)]
+#[inline(always)]
 fn ideal_gas_piece<const N: usize>(
     piece: &IdealPiece,
     n: usize,
@@ -517,61 +517,67 @@ pub fn pressure_increment(
         l.len(),
         l.row(),
         MIN_LEN,
-        &|off, (p, dp)| {
+        #[inline(always)]
+        |off, (p, dp)| {
             let (mut n_clamped, mut n_roots) = (0u64, 0u64);
             let mut first = usize::MAX;
-            l.rows(off, p.len(), |start, j, k| {
-                let r = start - off;
-                let (p, dp) = (&mut p[r..r + l.row()], &mut dp[r..r + l.row()]);
-                let eq = &press_eq[start..start + l.row()];
-                let cells = if l.interior_row(j, k) {
-                    l.interior_i()
-                } else {
-                    0..0
-                };
-                // ghosts keep P = p_eq
-                for i in (0..cells.start).chain(cells.end..l.row()) {
-                    p[i] = eq[i];
-                    dp[i] = 0.0;
-                }
-                let mut outflow = [0.0; TILE];
-                let mut t0 = cells.start;
-                while t0 < cells.end {
-                    let nt = TILE.min(cells.end - t0);
-                    let outflow = &mut outflow[..nt];
-                    outflow.fill(0.0);
-                    faces.add_outflow(start + t0, outflow);
-                    let sk = &sum_kappa[start + t0..start + t0 + nt];
-                    let cells = (&mut p[t0..t0 + nt], &mut dp[t0..t0 + nt], &eq[t0..t0 + nt]);
-                    let tile = outflow
-                        .iter()
-                        .zip(sk)
-                        .zip(cells.0.iter_mut().zip(cells.1).zip(cells.2));
-                    for (i, ((&outflow, &sk), ((p, dp), &eq))) in tile.enumerate() {
-                        let c = start + t0 + i;
-                        let mut delta = -outflow / sk;
-                        let mut pc = eq + delta;
-                        if !(pc > PRESSURE_FLOOR)
-                            && let Some(root) = expansion.root(c, eq, outflow)
-                        {
-                            n_roots += 1;
-                            (pc, delta) = (root, root - eq);
-                            let secant = expansion.secant_kappa(c, eq, root);
-                            if let Ok(mut list) = secants.lock() {
-                                list.push((c, secant));
-                            }
-                        }
-                        if !(pc > PRESSURE_FLOOR) {
-                            flag.raise();
-                            n_clamped += 1;
-                            first = first.min(c);
-                        }
-                        *dp = delta;
-                        *p = pc.max(PRESSURE_FLOOR);
+            l.rows(
+                off,
+                p.len(),
+                #[inline(always)]
+                |start, j, k| {
+                    let r = start - off;
+                    let (p, dp) = (&mut p[r..r + l.row()], &mut dp[r..r + l.row()]);
+                    let eq = &press_eq[start..start + l.row()];
+                    let cells = if l.interior_row(j, k) {
+                        l.interior_i()
+                    } else {
+                        0..0
+                    };
+                    // ghosts keep P = p_eq
+                    for i in (0..cells.start).chain(cells.end..l.row()) {
+                        p[i] = eq[i];
+                        dp[i] = 0.0;
                     }
-                    t0 += nt;
-                }
-            });
+                    let mut outflow = [0.0; TILE];
+                    let mut t0 = cells.start;
+                    while t0 < cells.end {
+                        let nt = TILE.min(cells.end - t0);
+                        let outflow = &mut outflow[..nt];
+                        outflow.fill(0.0);
+                        faces.add_outflow(start + t0, outflow);
+                        let sk = &sum_kappa[start + t0..start + t0 + nt];
+                        let cells = (&mut p[t0..t0 + nt], &mut dp[t0..t0 + nt], &eq[t0..t0 + nt]);
+                        let tile = outflow
+                            .iter()
+                            .zip(sk)
+                            .zip(cells.0.iter_mut().zip(cells.1).zip(cells.2));
+                        for (i, ((&outflow, &sk), ((p, dp), &eq))) in tile.enumerate() {
+                            let c = start + t0 + i;
+                            let mut delta = -outflow / sk;
+                            let mut pc = eq + delta;
+                            if !(pc > PRESSURE_FLOOR)
+                                && let Some(root) = expansion.root(c, eq, outflow)
+                            {
+                                n_roots += 1;
+                                (pc, delta) = (root, root - eq);
+                                let secant = expansion.secant_kappa(c, eq, root);
+                                if let Ok(mut list) = secants.lock() {
+                                    list.push((c, secant));
+                                }
+                            }
+                            if !(pc > PRESSURE_FLOOR) {
+                                flag.raise();
+                                n_clamped += 1;
+                                first = first.min(c);
+                            }
+                            *dp = delta;
+                            *p = pc.max(PRESSURE_FLOOR);
+                        }
+                        t0 += nt;
+                    }
+                },
+            );
             if n_roots > 0 {
                 expansion_roots.fetch_add(n_roots, std::sync::atomic::Ordering::Relaxed);
             }
@@ -656,21 +662,27 @@ fn artificial_viscosity(l: &Layout, d: usize, v: &ViscosityCells, face_q: &mut [
         l.len(),
         l.row(),
         MIN_LEN,
-        &|off, out: &mut [f64]| {
-            l.rows(off, out.len(), |start, j, k| {
-                let Some(range) = l.face_i(d, j, k) else {
-                    return;
-                };
-                for i in range {
-                    let hi = start + i;
-                    let lo = hi - s;
-                    let du = mixture_velocity(v, hi, d) - mixture_velocity(v, lo, d);
-                    let w = 0.5 * du.min(0.0);
-                    let (ra, rb) = (v.sum_rho[lo], v.sum_rho[hi]);
-                    let rho_f = 2.0 * ra * rb / (ra + rb + 1e-300);
-                    out[hi - off] = v.c_q * rho_f * w * w;
-                }
-            });
+        #[inline(always)]
+        |off, out: &mut [f64]| {
+            l.rows(
+                off,
+                out.len(),
+                #[inline(always)]
+                |start, j, k| {
+                    let Some(range) = l.face_i(d, j, k) else {
+                        return;
+                    };
+                    for i in range {
+                        let hi = start + i;
+                        let lo = hi - s;
+                        let du = mixture_velocity(v, hi, d) - mixture_velocity(v, lo, d);
+                        let w = 0.5 * du.min(0.0);
+                        let (ra, rb) = (v.sum_rho[lo], v.sum_rho[hi]);
+                        let rho_f = 2.0 * ra * rb / (ra + rb + 1e-300);
+                        out[hi - off] = v.c_q * rho_f * w * w;
+                    }
+                },
+            );
         },
     );
 }
@@ -689,6 +701,7 @@ impl VolumeFluxes<'_> {
     /// Adds the net outflow Σ_m Σ_faces ±θ_m,up f of the consecutive cells from `c0` on to
     /// `out` (one per cell), material by material and axis by axis in that order, each as one
     /// loop over the cells (the upwind choice a select, so LLVM vectorises it).
+    #[inline(always)]
     fn add_outflow(&self, c0: usize, out: &mut [f64]) {
         let n = out.len();
         for m in 0..self.n {

@@ -126,12 +126,14 @@ pub fn by_index<'a, T>(
 
 /// Run `body(first_index, piece)` over pieces of `len` cells cut at multiples of `row`
 /// cells, in parallel; a piece is at least `min_len` cells unless it is the whole range.
-pub fn par_rows<S, F>(bundle: S, len: usize, row: usize, min_len: usize, body: &F)
+/// Each piece runs through [`mpmice_engine::cpu::wide`]: pass `body` as an
+/// `#[inline(always)]` closure so that it is compiled into the wide path.
+pub fn par_rows<S, F>(bundle: S, len: usize, row: usize, min_len: usize, body: F)
 where
     S: Split,
     F: Fn(usize, S) + Sync,
 {
-    rec(bundle, 0, len, row.max(1), min_len.max(1), body);
+    rec(bundle, 0, len, row.max(1), min_len.max(1), &body);
 }
 
 fn rec<S, F>(bundle: S, offset: usize, len: usize, row: usize, min_len: usize, body: &F)
@@ -141,7 +143,10 @@ where
 {
     let rows = len / row;
     if len < 2 * min_len || rows < 2 {
-        body(offset, bundle);
+        mpmice_engine::cpu::wide(
+            #[inline(always)]
+            || body(offset, bundle),
+        );
         return;
     }
     let mid = (rows / 2) * row;
@@ -154,8 +159,9 @@ where
 
 /// Run `body(first_index, piece, work)` over `work.len()` pieces of whole rows, in parallel,
 /// each with its own work item: of the R = `len`/`row` rows, piece p holds rows
-/// [p R/P, (p + 1) R/P) (P = `work.len()` ≤ R, so no piece is empty).
-pub fn par_pieces<S, W, F>(bundle: S, len: usize, row: usize, work: &mut [W], body: &F)
+/// [p R/P, (p + 1) R/P) (P = `work.len()` ≤ R, so no piece is empty). Each piece runs
+/// through [`mpmice_engine::cpu::wide`], as in [`par_rows`].
+pub fn par_pieces<S, W, F>(bundle: S, len: usize, row: usize, work: &mut [W], body: F)
 where
     S: Split,
     W: Send,
@@ -167,7 +173,7 @@ where
         count: work.len(),
         row,
     };
-    rec_pieces(bundle, 0, work, &cut, body);
+    rec_pieces(bundle, 0, work, &cut, &body);
 }
 
 /// Where the pieces of [`par_pieces`] start.
@@ -192,7 +198,10 @@ where
 {
     match work.len() {
         0 => {}
-        1 => body(cut.start(first), bundle, &mut work[0]),
+        1 => mpmice_engine::cpu::wide(
+            #[inline(always)]
+            || body(cut.start(first), bundle, &mut work[0]),
+        ),
         n => {
             let half = n / 2;
             let mid = cut.start(first + half) - cut.start(first);
@@ -217,7 +226,7 @@ mod tests {
         let mut pm: PerMat<&mut [usize]> = PerMat::new();
         pm.0[0] = Some(&mut a);
         pm.0[1] = Some(&mut b);
-        par_rows(pm, 1000, 10, 50, &|off, mut p: PerMat<&mut [usize]>| {
+        par_rows(pm, 1000, 10, 50, |off, mut p: PerMat<&mut [usize]>| {
             for m in 0..2 {
                 for (k, x) in p.get(m).iter_mut().enumerate() {
                     *x += off + k + m;
@@ -238,7 +247,8 @@ mod tests {
             row * rows,
             row,
             &mut work,
-            &|off, p: &mut [usize], w| {
+            #[inline(always)]
+            |off, p: &mut [usize], w| {
                 w.push(off);
                 for (k, x) in p.iter_mut().enumerate() {
                     *x = off + k;
