@@ -100,6 +100,21 @@ pub fn equilibrate_with_stats(
     Result<EquilibriumResult, EquilibriumFailure>,
     EquilibriumStats,
 ) {
+    mpmice_engine::cpu::wide(
+        #[inline(always)]
+        || equilibrate_in(cell, p_guess),
+    )
+}
+
+/// [`equilibrate_with_stats`]' body.
+#[inline(always)]
+fn equilibrate_in(
+    cell: &EquilibriumCell,
+    p_guess: f64,
+) -> (
+    Result<EquilibriumResult, EquilibriumFailure>,
+    EquilibriumStats,
+) {
     let mut stats = EquilibriumStats::default();
     let fail = |message: String, iterations: u32, last_press: f64| EquilibriumFailure {
         message,
@@ -296,6 +311,7 @@ fn normalised_densities(cell: &EquilibriumCell) -> Result<[f64; MAX_MATERIALS], 
 /// Σθ(p), d ln Σθ/d ln p = −p Σ_m θ_m/(ρ_m ∂p_m/∂ρ) / Σθ, or `None` if an EOS has no valid
 /// density at p.
 #[allow(clippy::needless_range_loop)] // per-material parallel arrays
+#[inline(always)]
 fn evaluate(cell: &EquilibriumCell, rho_hat: &[f64; MAX_MATERIALS], p: f64) -> Option<Evaluation> {
     let n = cell.eos.len();
     let mut ev = Evaluation {

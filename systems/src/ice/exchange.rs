@@ -111,6 +111,7 @@ struct Factor<const N: usize> {
 }
 
 /// β_rs = Δt v_r θ_s K_rs scale_r, or `None` if nothing couples.
+#[inline(always)]
 fn coupling<const N: usize>(
     k: &[f64],
     sp_vol: &[f64],
@@ -296,9 +297,27 @@ impl TwoCoefficients {
     }
 }
 
-/// Exchange among exactly N materials (N ≥ 3; two use [`solve_two`]).
+/// Exchange among exactly N materials (N ≥ 3; two use [`solve_two`]), on the wide path.
 #[inline(never)]
 fn exchange_n<const N: usize, T>(
+    k: &[f64],
+    sp_vol: &[f64],
+    vol_frac: &[f64],
+    scale: Option<&[f64]>,
+    dt: f64,
+    q: &mut [T],
+) where
+    T: Copy + Add<Output = T> + Mul<f64, Output = T>,
+{
+    mpmice_engine::cpu::wide(
+        #[inline(always)]
+        || exchange_n_in::<N, T>(k, sp_vol, vol_frac, scale, dt, q),
+    )
+}
+
+/// [`exchange_n`]'s body.
+#[inline(always)]
+fn exchange_n_in<const N: usize, T>(
     k: &[f64],
     sp_vol: &[f64],
     vol_frac: &[f64],
