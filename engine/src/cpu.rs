@@ -7,15 +7,17 @@
 //! `mul_add` is fused, and that is correctly rounded on both paths), never reassociates a sum,
 //! and a vector lane rounds as a scalar does; libm calls (`powf`, `exp`, `ln`) are the same
 //! functions on both paths. What changes is the instruction count: 3-operand AVX forms, 256-bit
-//! lanes where LLVM vectorises, BMI address arithmetic. `bench-block` (2D linear, n = 128):
-//! 707 → 584 instructions per particle-step for a binary built wholly for v3, which is what
-//! this module gives the kernels it wraps (`docs/performance.md`).
+//! lanes where LLVM vectorises, BMI address arithmetic. Instructions per unit-step, baseline →
+//! v3 path (`docs/performance.md`): `bench-block` 706 → 576 (a binary built wholly for v3:
+//! 584), `bench-gas` 2014 → 1575, the 24-cell cylinder 6.48 M → 5.83 M per step.
 //!
 //! How: [`wide`] calls its closure from a function with `#[target_feature(enable = …)]`. The
 //! closure and the `#[inline(always)]` kernels it calls are inlined into that function, and
 //! so compiled with its features; anything not inlined (a `#[inline(never)]` helper, a libm
 //! call) runs as baseline code, which is correct on any x86-64. The check is a cached atomic
-//! load per call: call it per chunk, piece or slab, not per element.
+//! load per call: call it per chunk, piece, slab or row (per cell only where a cell's work is
+//! hundreds of instructions, as in step 2's equilibration), not per element. A body chosen
+//! through a function pointer is not inlined, so such a function enters the wide path itself.
 //!
 //! `MPMICE_CPU=baseline` in the environment (read once) forces the baseline path, for
 //! comparisons and for the test that both paths give the same bits.
