@@ -257,6 +257,7 @@ fn ideal_gas_pressure(cell: &EquilibriumCell, rho_hat: &[f64; MAX_MATERIALS]) ->
 }
 
 /// Check the cell and return ρ̂_m = M_m/TMV with TMV = Σ M_m v_m.
+#[inline(always)]
 fn normalised_densities(cell: &EquilibriumCell) -> Result<[f64; MAX_MATERIALS], String> {
     let n = cell.eos.len();
     if n == 0 || n > MAX_MATERIALS {
