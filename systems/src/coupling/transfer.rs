@@ -16,7 +16,7 @@ use crate::ice::bc::for_face;
 use crate::ice::fields::{LagrangianCells, Layout};
 use crate::mpm::MpmScratch;
 use crate::mpm::forces::constrain_updated_velocity;
-use crate::mpm::shape::Stencil;
+use crate::mpm::shape::{ShapeGeom, Stencil};
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 use mpmice_engine::components::{CellFields, NodeFields, Particles, SharedCells};
@@ -153,12 +153,25 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
     mut q: Query<(&mut Particles, &MpmScratch)>,
 ) {
     let grid = &grid.0;
+    cells_to_nodes::<D>(grid, &shared.press, &mut node_press.0);
+    cfg.periodic.sync(&mut node_press.0);
+    let node_press = &node_press.0[..];
+    let p_ref = cfg.p_ref;
+    for (mut p, scratch) in &mut q {
+        let Particles { x, pressure, .. } = &mut *p;
+        nodes_to_particles::<D, N>(&scratch.geom, x, node_press, pressure, |pp, at| {
+            *pp = at - p_ref;
+        });
+    }
+}
+
+/// ⟨q⟩_i = 2^−D Σ_{c ∋ i} q_c on every node: the flat average of the 2^D cells around it
+/// (ghost cells included), one node row per task.
+fn cells_to_nodes<const D: usize>(grid: &Grid, cells: &[f64], nodes: &mut [f64]) {
     let cell_dims = grid.cell_dims();
     let node_dims = grid.node_dims();
-    let press = &shared.press[..];
     let scale = 0.5f64.powi(D as i32);
-    node_press
-        .0
+    nodes
         .par_chunks_mut(node_dims[0])
         .enumerate()
         .with_min_len((MIN_LEN / node_dims[0]).max(1))
@@ -169,35 +182,38 @@ pub fn pressure_to_particles<const D: usize, const N: usize>(
                     let (j, k) = (r % node_dims[1], r / node_dims[1]);
                     for (i, out) in row.iter_mut().enumerate() {
                         let mut sum = 0.0;
-                        for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += press[c]);
+                        for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += cells[c]);
                         *out = scale * sum;
                     }
                 },
             )
         });
-    cfg.periodic.sync(&mut node_press.0);
-    let node_press = &node_press.0[..];
-    let p_ref = cfg.p_ref;
-    for (mut p, scratch) in &mut q {
-        let geom = scratch.geom;
-        let Particles { x, pressure, .. } = &mut *p;
-        pressure
-            .par_iter_mut()
-            .zip(x.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|(pp, x)| {
-                mpmice_engine::cpu::wide(
-                    #[inline(always)]
-                    || {
-                        let s = Stencil::<N>::new::<D>(*x, &geom);
+}
+
+/// `set(out_p, Σ_i S_ip q_i)` at every particle p at `x_p`, with the MPM shape functions.
+fn nodes_to_particles<const D: usize, const N: usize>(
+    geom: &ShapeGeom,
+    x: &[DVec3],
+    nodes: &[f64],
+    out: &mut [f64],
+    set: impl Fn(&mut f64, f64) + Sync,
+) {
+    out.par_chunks_mut(MIN_LEN)
+        .zip(x.par_chunks(MIN_LEN))
+        .for_each(|(out, x)| {
+            mpmice_engine::cpu::wide(
+                #[inline(always)]
+                || {
+                    for (o, x) in out.iter_mut().zip(x) {
+                        let s = Stencil::<N>::new::<D>(*x, geom);
                         let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
                         let mut acc = 0.0;
-                        s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_press[base + o]);
-                        *pp = acc - p_ref;
-                    },
-                )
-            });
-    }
+                        s.for_each::<D>(geom.strides, |o, w, _| acc += w * nodes[base + o]);
+                        set(o, acc);
+                    }
+                },
+            )
+        });
 }
 
 /// Step 8, after the MPM grid update: the solid's Lagrangian cell velocity before the cell
@@ -507,9 +523,6 @@ pub fn heat_to_particles<const D: usize, const N: usize>(
         return;
     }
     let inv_dt = 1.0 / dt;
-    let cell_dims = grid.cell_dims();
-    let node_dims = grid.node_dims();
-    let scale = 0.5f64.powi(D as i32);
     for (lag, cf, mut heat, mut p, scratch) in &mut q {
         let SolidHeat {
             cell_rate,
@@ -526,38 +539,12 @@ pub fn heat_to_particles<const D: usize, const N: usize>(
             },
         );
         fill_scalar_ghosts(&l, &bcs.0, cell_rate);
-        let cell_rate = &cell_rate[..];
-        node_rate
-            .par_chunks_mut(node_dims[0])
-            .enumerate()
-            .with_min_len((MIN_LEN / node_dims[0]).max(1))
-            .for_each(|(r, row)| {
-                let (j, k) = (r % node_dims[1], r / node_dims[1]);
-                for (i, out) in row.iter_mut().enumerate() {
-                    let mut sum = 0.0;
-                    for_cells_of_node::<D>(grid, cell_dims, [i, j, k], |c| sum += cell_rate[c]);
-                    *out = scale * sum;
-                }
-            });
+        cells_to_nodes::<D>(grid, cell_rate, node_rate);
         scratch.periodic.sync(node_rate);
-        let node_rate = &node_rate[..];
-        let geom = scratch.geom;
         let Particles { x, temp, .. } = &mut *p;
-        temp.par_iter_mut()
-            .zip(x.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|(tp, x)| {
-                mpmice_engine::cpu::wide(
-                    #[inline(always)]
-                    || {
-                        let s = Stencil::<N>::new::<D>(*x, &geom);
-                        let base: usize = (0..D).map(|d| s.base[d] * geom.strides[d]).sum();
-                        let mut acc = 0.0;
-                        s.for_each::<D>(geom.strides, |o, w, _| acc += w * node_rate[base + o]);
-                        *tp += dt * acc;
-                    },
-                )
-            });
+        nodes_to_particles::<D, N>(&scratch.geom, x, node_rate, temp, |tp, rate| {
+            *tp += dt * rate;
+        });
     }
 }
 

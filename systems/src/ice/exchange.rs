@@ -311,25 +311,12 @@ fn exchange_n<const N: usize, T>(
 {
     mpmice_engine::cpu::wide(
         #[inline(always)]
-        || exchange_n_in::<N, T>(k, sp_vol, vol_frac, scale, dt, q),
+        || {
+            if let Some(beta) = coupling::<N>(k, sp_vol, vol_frac, scale, dt) {
+                solve(&factor(beta), &mut q[..N]);
+            }
+        },
     )
-}
-
-/// [`exchange_n`]'s body.
-#[inline(always)]
-fn exchange_n_in<const N: usize, T>(
-    k: &[f64],
-    sp_vol: &[f64],
-    vol_frac: &[f64],
-    scale: Option<&[f64]>,
-    dt: f64,
-    q: &mut [T],
-) where
-    T: Copy + Add<Output = T> + Mul<f64, Output = T>,
-{
-    if let Some(beta) = coupling::<N>(k, sp_vol, vol_frac, scale, dt) {
-        solve(&factor(beta), &mut q[..N]);
-    }
 }
 
 /// Fixed-size dispatch on the number of materials (the two-material case inlines into the
