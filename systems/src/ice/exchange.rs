@@ -278,20 +278,16 @@ impl TwoCoefficients {
         (b > 0.0 || c > 0.0).then_some((b, c))
     }
 
-    /// The exchange of two materials' q (a scalar or a velocity; `scale` as for
-    /// [`exchange_scalar`]): the same arithmetic as [`exchange_scalar`] and [`exchange_vec3`].
+    /// The exchange of the first two materials' q (a scalar or a velocity; `scale` as for
+    /// [`exchange_scalar`]; each slice holds at least two): the same arithmetic as
+    /// [`exchange_scalar`] and [`exchange_vec3`].
     #[inline(always)]
-    pub fn exchange<T>(
-        &self,
-        sp_vol: [f64; 2],
-        vol_frac: [f64; 2],
-        scale: [f64; 2],
-        dt: f64,
-        q: &mut [T; 2],
-    ) where
+    pub fn exchange<T>(&self, sp_vol: &[f64], vol_frac: &[f64], scale: &[f64], dt: f64, q: &mut [T])
+    where
         T: Copy + Add<Output = T> + Mul<f64, Output = T>,
     {
-        if let Some((b, c)) = self.coupling(sp_vol, vol_frac, scale, dt) {
+        let two = |a: &[f64]| [a[0], a[1]];
+        if let Some((b, c)) = self.coupling(two(sp_vol), two(vol_frac), two(scale), dt) {
             solve_two(b, c, q);
         }
     }
@@ -745,7 +741,7 @@ mod tests {
                 let want = plain(&k, SP_VOL, th, sc, dt, q0);
                 coupled += usize::from(want != q0);
                 let mut q = q0;
-                two.exchange(SP_VOL, th, sc, dt, &mut q);
+                two.exchange(&SP_VOL, &th, &sc, dt, &mut q);
                 assert_eq!(
                     bits(q),
                     bits(want),
@@ -761,7 +757,7 @@ mod tests {
             }
             // a velocity: the same matrix for each component
             let mut u = [DVec3::splat(q0[0]), DVec3::splat(q0[1])];
-            two.exchange(SP_VOL, th, [1.0; 2], dt, &mut u);
+            two.exchange(&SP_VOL, &th, &[1.0; 2], dt, &mut u);
             let want = plain(&k, SP_VOL, th, [1.0; 2], dt, q0);
             assert_eq!(
                 bits([u[0].y, u[1].y]),

@@ -332,9 +332,7 @@ fn exchange_faces_in<const N: usize, const AXIS: usize>(
             tf[m] = 0.5 * (t_lo[m][i] + t_hi[m][i]);
         }
         if let Some(two) = &two {
-            let mut uu = [u[0], u[1]];
-            two.exchange([vh[0], vh[1]], [tf[0], tf[1]], [1.0; 2], dt, &mut uu);
-            [u[0], u[1]] = uu;
+            two.exchange(&vh, &tf, &ones, dt, &mut u);
         } else {
             exchange_scalar(
                 nm,

@@ -722,9 +722,7 @@ fn pass_rows_in<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
             }
             // step 10
             if let Some(two) = &two_mom {
-                let mut uu = [u[0], u[1]];
-                two.exchange([v[0], v[1]], [f[0], f[1]], [1.0; 2], dt, &mut uu);
-                [u[0], u[1]] = uu;
+                two.exchange(&v, &f, &[1.0; 2], dt, &mut u);
             } else if !k_mom.is_empty() {
                 exchange_vec3(nm, k_mom, &v[..nm], &f[..nm], dt, &mut u[..nm]);
             }
@@ -741,15 +739,7 @@ fn pass_rows_in<const N: usize, const DIM: usize, const PLAIN: bool, V: Lanes>(
                 }
             }
             if let Some(two) = &two_heat {
-                let mut tt = [t[0], t[1]];
-                two.exchange(
-                    [v[0], v[1]],
-                    [f[0], f[1]],
-                    [inv_cv[0], inv_cv[1]],
-                    dt,
-                    &mut tt,
-                );
-                [t[0], t[1]] = tt;
+                two.exchange(&v, &f, &inv_cv, dt, &mut t);
             } else if !k_heat.is_empty() {
                 exchange_scalar(
                     nm,
