@@ -9,7 +9,7 @@
 //! functions on both paths. What changes is the instruction count: 3-operand AVX forms, 256-bit
 //! lanes where LLVM vectorises, BMI address arithmetic. Instructions per unit-step, baseline →
 //! v3 path (`docs/performance.md`): `bench-block` 706 → 576 (a binary built wholly for v3:
-//! 584), `bench-gas` 2014 → 1575, the 24-cell cylinder 6.48 M → 5.79 M per step.
+//! 584), `bench-gas` 2014 → 1580.
 //!
 //! How: [`wide`] calls its closure from a function with `#[target_feature(enable = …)]`. The
 //! closure and the `#[inline(always)]` kernels it calls are inlined into that function, and
