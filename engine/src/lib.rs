@@ -18,6 +18,7 @@
 
 pub mod components;
 pub mod cpu;
+pub mod dist;
 pub mod effects;
 pub mod error;
 pub mod grid;
