@@ -29,7 +29,7 @@ impl SceneError {
 pub struct SceneErrors(pub Vec<SceneError>);
 
 /// A failure during a run: which step, which material, which cell or particle, which invariant.
-#[derive(Debug, Clone, Error, PartialEq)]
+#[derive(Debug, Clone, Error, PartialEq, serde::Serialize, serde::Deserialize)]
 #[error("timestep {step_index} (t = {time:.6e} s), in step set `{set}`: {message}")]
 pub struct RunFailure {
     /// Timestep number (0-based) at which the failure was detected.

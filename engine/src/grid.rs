@@ -29,6 +29,12 @@ pub struct Grid {
     pub dx: DVec3,
     /// Interior cells per axis (1 on inactive axes).
     pub cells: [usize; 3],
+    /// Global index of the first interior cell per axis: 0 for a whole grid; for one rank's
+    /// block of a distributed run, where the block starts. `lower` stays the global origin, so
+    /// positions come from global indices (`lower + (offset + i − ½)·Δx`) with the bits of
+    /// the whole grid.
+    #[serde(default)]
+    pub offset: [usize; 3],
 }
 
 impl Grid {
@@ -44,7 +50,19 @@ impl Grid {
             lower,
             dx,
             cells,
+            offset: [0; 3],
         }
+    }
+
+    /// The local grid of `block` of the whole grid `whole`: its cells, with `whole`'s origin
+    /// and spacing and the block's offset.
+    pub fn block_of(whole: &Grid, block: &crate::dist::Block) -> Self {
+        let mut g = whole.clone();
+        for d in 0..whole.dim {
+            g.cells[d] = block.hi[d] - block.lo[d];
+            g.offset[d] = block.lo[d];
+        }
+        g
     }
 
     /// Is axis `d` active (resolved by the grid)?
@@ -149,7 +167,7 @@ impl Grid {
         let mut p = DVec3::ZERO;
         for d in 0..3 {
             p[d] = if self.active(d) {
-                self.lower[d] + (ijk[d] as f64 - 0.5) * self.dx[d]
+                self.lower[d] + ((ijk[d] + self.offset[d]) as f64 - 0.5) * self.dx[d]
             } else {
                 self.lower[d] + 0.5 * self.dx[d]
             };
@@ -163,7 +181,7 @@ impl Grid {
         let mut p = DVec3::ZERO;
         for d in 0..3 {
             p[d] = if self.active(d) {
-                self.lower[d] + (ijk[d] as f64 - 1.0) * self.dx[d]
+                self.lower[d] + ((ijk[d] + self.offset[d]) as f64 - 1.0) * self.dx[d]
             } else {
                 self.lower[d] + 0.5 * self.dx[d]
             };
@@ -183,7 +201,7 @@ impl Grid {
         if !self.active(d) {
             return 0;
         }
-        ((x - self.lower[d]) / self.dx[d]).floor() as isize + 1
+        ((x - self.lower[d]) / self.dx[d]).floor() as isize + 1 - self.offset[d] as isize
     }
 
     /// Is point `p` inside the physical domain (closed on the lower, open on the upper side)?

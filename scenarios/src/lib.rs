@@ -15,6 +15,7 @@
 pub mod analysis;
 pub mod builtin;
 pub mod cli;
+pub mod distributed;
 pub mod exact;
 pub mod invariants;
 pub mod memory;

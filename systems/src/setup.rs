@@ -35,11 +35,80 @@ pub fn build_builder_on(
     models: &ModelRegistry,
     force_path: ForcePath,
 ) -> Result<SimBuilder, SceneErrors> {
+    build_builder_ranked(scene, models, force_path, None)
+}
+
+/// One rank of a distributed run of `scene` (see [`mpmice_engine::dist`]): the world of the
+/// rank's block, with the exchange systems of its rank faces and the reductions that give
+/// every rank the 1-rank time step and failure.
+pub fn build_rank(
+    scene: &Scene,
+    models: &ModelRegistry,
+    rank: mpmice_engine::dist::Rank,
+    threads: usize,
+) -> Result<Simulation, SceneErrors> {
+    distributable(scene, &rank.decomposition)?;
+    let block = rank.decomposition.block(rank.comm.rank());
+    let local = scene.on_block(block);
+    let b = build_builder_ranked(&local, models, ForcePath::for_scene(scene), Some(rank))?;
+    let (mut world, schedule, listing) = b.build();
+    crate::ice::halo::exchange_initial(&mut world);
+    Ok(Simulation::new(world, schedule, listing, threads))
+}
+
+/// What a distributed run supports today: fluid-only scenes (MPM and the coupling on ranks
+/// are not implemented yet), and no cut along the gravity axis of a single fluid in
+/// hydrostatic balance (its set-up marches each whole column).
+pub fn distributable(
+    scene: &Scene,
+    decomposition: &mpmice_engine::dist::Decomposition,
+) -> Result<(), SceneErrors> {
+    let fail = |field: &str, msg: String| Err(SceneErrors(vec![SceneError::new(field, msg)]));
+    if decomposition.size() == 1 {
+        return Ok(());
+    }
+    if let Some(m) = scene.materials.iter().find(|m| m.model.is_some()) {
+        return fail(
+            "materials",
+            format!(
+                "solid material `{}`: runs on several ranks support fluid-only (ICE) scenes so far; run solids and coupled scenes on one rank",
+                m.name
+            ),
+        );
+    }
+    let n_fluids = scene.materials.iter().filter(|m| m.eos.is_some()).count();
+    if scene.effects.contains(&Effect::Gravity) && n_fluids == 1 {
+        for d in 0..3 {
+            if scene.gravity[d] != 0.0 && decomposition.ranks[d] > 1 {
+                return fail(
+                    "ranks",
+                    format!(
+                        "a single fluid under gravity along {} starts in hydrostatic balance over whole columns: do not cut that axis (ranks along it must be 1, got {})",
+                        ["x", "y", "z"][d],
+                        decomposition.ranks[d]
+                    ),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn build_builder_ranked(
+    scene: &Scene,
+    models: &ModelRegistry,
+    force_path: ForcePath,
+    rank: Option<mpmice_engine::dist::Rank>,
+) -> Result<SimBuilder, SceneErrors> {
     models.validate(scene)?;
     let coupled = crate::coupling::is_coupled(scene);
     let grid = scene.grid();
     let effects = scene.effect_set();
     let mut b = SimBuilder::new(effects.clone());
+    let ranked = rank.is_some();
+    if let Some(rank) = rank {
+        b.world.insert_resource(rank);
+    }
     let gravity = if effects.has(Effect::Gravity) {
         DVec3::from_array(scene.gravity)
     } else {
@@ -144,7 +213,13 @@ pub fn build_builder_on(
     if coupled {
         crate::coupling::schedule(&mut b, scene);
     }
+    if ranked {
+        b.add(Step::TimeStep, Part::Finish, crate::core::reduce_time_step);
+    }
     b.add(Step::TimeStep, Part::Finish, crate::core::choose_time_step);
+    if ranked {
+        b.add(Step::Diagnostics, Part::Finish, crate::core::reduce_failure);
+    }
     b.add(Step::Diagnostics, Part::Finish, crate::core::advance_clock);
     Ok(b)
 }

@@ -60,11 +60,14 @@ impl Comm for SelfComm {
     }
 }
 
+/// Queued messages per (source, destination, tag).
+type Mailboxes = HashMap<(usize, usize, Tag), VecDeque<Vec<u8>>>;
+
 /// Mailboxes shared by the ranks of one process: messages queued per (source, destination,
 /// tag), delivered in the order sent.
 #[derive(Default)]
 struct Post {
-    boxes: Mutex<HashMap<(usize, usize, Tag), VecDeque<Vec<u8>>>>,
+    boxes: Mutex<Mailboxes>,
     arrived: Condvar,
 }
 

@@ -169,7 +169,7 @@ pub fn balanced_ranks(n: usize, global: [usize; 3], dim: usize, keep: [bool; 3])
     let mut m = n;
     let mut f = 2;
     while m > 1 {
-        while m % f == 0 {
+        while m.is_multiple_of(f) {
             factors.push(f);
             m /= f;
         }

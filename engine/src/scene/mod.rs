@@ -115,6 +115,11 @@ pub struct Scene {
     /// its `type` key selects the analysis).
     #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
     pub analysis: toml::Table,
+    /// The block of the grid one rank of a distributed run builds (never in a scene file):
+    /// [`Scene::grid`] is then that block's local grid, and the block's rank faces carry
+    /// [`FaceBc::Neighbor`] (see [`Scene::on_block`]).
+    #[serde(skip)]
+    pub block: Option<crate::dist::Block>,
 }
 
 fn format_version() -> u32 {
@@ -257,6 +262,10 @@ pub enum FaceBc {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         density: Option<f64>,
     },
+    /// A rank face of a distributed run: the ghost cells hold the neighbour rank's cells,
+    /// filled by exchange; no boundary condition touches them (never in a scene file).
+    #[serde(skip)]
+    Neighbor,
 }
 
 /// One material.
@@ -690,6 +699,7 @@ impl Scene {
             output: OutputSpec::default(),
             loads: Vec::new(),
             analysis: toml::Table::new(),
+            block: None,
         }
     }
 
@@ -750,6 +760,15 @@ impl Scene {
 
     /// The grid implied by domain, dimension and resolution.
     pub fn grid(&self) -> Grid {
+        let whole = self.whole_grid();
+        match &self.block {
+            None => whole,
+            Some(b) => Grid::block_of(&whole, b),
+        }
+    }
+
+    /// The grid of the whole domain (for one rank of a distributed run too).
+    pub fn whole_grid(&self) -> Grid {
         let mut cells = [1usize; 3];
         let mut dx = DVec3::ONE;
         let lower = DVec3::from_array(self.domain.lower);
@@ -766,6 +785,28 @@ impl Scene {
             }
         }
         Grid::new(self.dimension, lower, dx, cells)
+    }
+
+    /// This scene as one rank of a distributed run builds it: its grid is `block` of the
+    /// whole grid, and the block's rank faces are [`FaceBc::Neighbor`].
+    pub fn on_block(&self, block: crate::dist::Block) -> Scene {
+        let mut s = self.clone();
+        let b = &mut s.domain.boundaries;
+        let faces = [
+            &mut b.x_lower,
+            &mut b.x_upper,
+            &mut b.y_lower,
+            &mut b.y_upper,
+            &mut b.z_lower,
+            &mut b.z_upper,
+        ];
+        for (f, rank_face) in faces.into_iter().zip(block.rank_face) {
+            if rank_face {
+                *f = FaceBc::Neighbor;
+            }
+        }
+        s.block = Some(block);
+        s
     }
 }
 

@@ -54,6 +54,7 @@ use super::fields::{
     AdvectionPiece, AdvectionScratch, FaceVelocity, HealthFlag, IceConfig, LagrangianCells, Layout,
     NQ,
 };
+use super::halo::RankFaceDonors;
 use super::split::{PerRow, par_pieces};
 use crate::eos::FluidEos;
 use bevy_ecs::prelude::*;
@@ -226,6 +227,37 @@ impl<'a, const Q: usize> PrimRing<'a, Q> {
             for (i, p) in out.iter_mut().enumerate() {
                 p[0] *= h.density_factor(ctx.l, r + i);
             }
+            if let Some(donors) = ctx.donors {
+                for_rank_face_ghosts(ctx.l, donors, r, |i| {
+                    out[i][0] = ctx.lag.mass[r + i] * donors.factor[r + i];
+                });
+            }
+        }
+    }
+}
+
+/// Calls `f(i)` for the cells `r + i` of the row starting at `r` that are ghost cells across a
+/// rank face and donors of a flux into the block: the x ghosts of an interior row, and the
+/// interior cells of a ghost row along y (z) of interior cells along the other axes.
+#[inline]
+fn for_rank_face_ghosts(l: &Layout, donors: &RankFaceDonors, r: usize, mut f: impl FnMut(usize)) {
+    let (j, k) = l.row_jk(r);
+    if l.interior_row(j, k) {
+        if donors.rank_face[0] {
+            f(0);
+        }
+        if donors.rank_face[1] {
+            f(l.n[0] + 1);
+        }
+        return;
+    }
+    let (d, x) = if l.inside(1, j) { (2, k) } else { (1, j) };
+    if !l.inside(3 - d, if d == 2 { j } else { k }) {
+        return;
+    }
+    if donors.rank_face[2 * d + usize::from(x > 0)] {
+        for i in l.interior_i() {
+            f(i);
         }
     }
 }
@@ -242,17 +274,57 @@ impl HalfStep<'_> {
     /// is the boundary's, with no Lagrangian phase).
     #[inline(always)]
     fn density_factor(&self, l: &Layout, c: usize) -> f64 {
-        let i = c % l.row();
-        let (j, k) = l.row_jk(c - i);
-        if !(l.interior_row(j, k) && l.inside(0, i)) {
-            return 1.0;
-        }
-        let mut change = 0.0;
-        for d in 0..l.dim {
-            change += self.courant[d] * (self.fvel[d][c + l.stride[d]] - self.fvel[d][c]);
-        }
-        1.0 / (1.0 + 0.5 * change)
+        density_factor(l, self.fvel, self.courant, c)
     }
+}
+
+/// 1/(1 + ½ Σ_d Δt (u_d+ − u_d−)/Δx_d) of an interior cell `c` (`courant` = Δt/Δx per axis);
+/// 1 for a ghost (its state is the boundary's, with no Lagrangian phase).
+#[inline(always)]
+pub fn density_factor(l: &Layout, fvel: &[Vec<f64>; 3], courant: [f64; 3], c: usize) -> f64 {
+    let i = c % l.row();
+    let (j, k) = l.row_jk(c - i);
+    if !(l.interior_row(j, k) && l.inside(0, i)) {
+        return 1.0;
+    }
+    let mut change = 0.0;
+    for d in 0..l.dim {
+        change += courant[d] * (fvel[d][c + l.stride[d]] - fvel[d][c]);
+    }
+    1.0 / (1.0 + 0.5 * change)
+}
+
+/// The limited slope along axis `d` of the packed quantities of cell `c` (a cell next to a
+/// rank face), as the flux pass forms it: the three cells packed from the Lagrangian state,
+/// a single fluid's donor mass scaled by the half-step density factor (`factor` holds those
+/// of the ghost cells across rank faces, 1 elsewhere).
+pub fn packed_slope(
+    l: &Layout,
+    lag: &LagrangianCells,
+    fvel: &[Vec<f64>; 3],
+    courant: [f64; 3],
+    factor: &[f64],
+    single: bool,
+    d: usize,
+    c: usize,
+) -> [f64; NQ] {
+    let packed = |c: usize| {
+        let mut q = [[0.0; NQ]];
+        pack_row::<NQ>(lag, c, &mut q);
+        if single {
+            let i = c % l.row();
+            let (j, k) = l.row_jk(c - i);
+            q[0][0] *= if l.interior_row(j, k) && l.inside(0, i) {
+                density_factor(l, fvel, courant, c)
+            } else {
+                factor[c]
+            };
+        }
+        q[0]
+    };
+    let s = l.stride[d];
+    let (qm, qc, qp) = (packed(c - s), packed(c), packed(c + s));
+    cell_gradient::<NQ>(&qm, &qc, &qp, 1.0 / qc[0])
 }
 
 /// Rows from a cell to its upper neighbour along the last active axis (the distance the
@@ -458,6 +530,13 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
             let gx = &mut *out[0];
             gx[0] = if periodic(0) { gx[n] } else { [0.0; Q] };
             gx[n + 1] = if periodic(1) { gx[1] } else { [0.0; Q] };
+            if let Some(donors) = ctx.donors {
+                for (slot, i) in [(0, 0), (1, n + 1)] {
+                    if donors.rank_face[slot] {
+                        gx[i] = prefix(&donors.slope[0][r + i]);
+                    }
+                }
+            }
             return;
         }
         let (d, x) = if l.inside(1, j) { (2, k) } else { (1, j) };
@@ -467,10 +546,20 @@ impl<'a, const Q: usize> GradRing<'a, Q> {
             let across = r + partner * l.stride[d] - x * l.stride[d];
             let rows = around::<Q>(ctx, prims, across, d..d + 1);
             row_gradients::<Q>(l, &rows, d..d + 1, &mut out);
+        } else if let Some(donors) = ctx.donors.filter(|dn| dn.rank_face[2 * d + upper]) {
+            for i in l.interior_i() {
+                out[d][i] = prefix(&donors.slope[d][r + i]);
+            }
         } else {
             out[d][l.interior_i()].fill([0.0; Q]);
         }
     }
+}
+
+/// The first `Q` of the packed quantities' slopes.
+#[inline(always)]
+fn prefix<const Q: usize>(g: &[f64; NQ]) -> [f64; Q] {
+    std::array::from_fn(|q| g[q])
 }
 
 /// The packed row starting at `r` and its neighbour rows along `axes` (y, z), held.
@@ -549,6 +638,16 @@ fn face_flux<const Q: usize, const SECOND: bool>(
     out
 }
 
+/// What step 12 reads and writes of each fluid (the rank-face donors on several ranks only).
+type FluidAdvectionItem = (
+    &'static FluidEos,
+    &'static FaceVelocity,
+    &'static LagrangianCells,
+    &'static mut CellFields,
+    &'static mut AdvectionScratch,
+    Option<&'static RankFaceDonors>,
+);
+
 /// Step 12 for every fluid material.
 pub fn advect_fluids(
     cfg: Res<IceConfig>,
@@ -556,41 +655,14 @@ pub fn advect_fluids(
     clock: Res<SimClock>,
     bcs: Res<Boundaries>,
     flag: Res<HealthFlag>,
-    mut q: Query<(
-        &FluidEos,
-        &FaceVelocity,
-        &mut LagrangianCells,
-        &mut CellFields,
-        &mut AdvectionScratch,
-    )>,
+    mut q: Query<FluidAdvectionItem>,
 ) {
     let flag = &*flag;
     let l = Layout::new(&grid.0);
     let dt = clock.dt;
     let courant = [0, 1, 2].map(|d| dt / l.dx[d]);
-    for (eos, fv, mut lag, mut cf, mut scratch) in q.iter_mut() {
+    for (eos, fv, lag, mut cf, mut scratch, donors) in q.iter_mut() {
         let inv_cv = 1.0 / eos.cv();
-        {
-            let LagrangianCells {
-                mass,
-                vel,
-                temp,
-                sp_vol,
-            } = &mut *lag;
-            fill_state_ghosts(
-                &l,
-                &bcs.0,
-                eos,
-                cfg.gravity,
-                StateMut {
-                    mass,
-                    vel,
-                    temp,
-                    sp_vol,
-                    vol_frac: &cf.vol_frac,
-                },
-            );
-        }
         let second = cfg.order == 2;
         let scratch = &mut *scratch;
         if scratch.pieces.is_empty() || (second && scratch.pieces[0].grad[0].is_empty()) {
@@ -612,11 +684,12 @@ pub fn advect_fluids(
             flag: if planned < NQ { &first_flag } else { flag },
             transverse: &transverse,
             fvel: &fv.vel,
-            lag: &lag,
+            lag,
             half_step: (cfg.n_mat == 1).then_some(HalfStep {
                 fvel: &fv.vel,
                 courant,
             }),
+            donors,
         };
         let cells = &mut *cf;
         advect_carried(&ctx, planned, second, scratch, cells);
@@ -629,6 +702,39 @@ pub fn advect_fluids(
         fill_state_ghosts(&l, &bcs.0, eos, cfg.gravity, StateMut::of(&mut cf));
         // the tick the writes above gave the cell fields (this system's run)
         scratch.speed_tick = Some(cf.last_changed());
+    }
+}
+
+/// Step 12, first: the ghost cells of the Lagrangian state every fluid's donor-cell fluxes
+/// read, from the boundary conditions (before [`advect_fluids`]; rank faces are filled by
+/// exchange after this).
+pub fn lagrangian_ghosts(
+    cfg: Res<IceConfig>,
+    grid: Res<GridRes>,
+    bcs: Res<Boundaries>,
+    mut q: Query<(&FluidEos, &mut LagrangianCells, &CellFields)>,
+) {
+    let l = Layout::new(&grid.0);
+    for (eos, mut lag, cf) in q.iter_mut() {
+        let LagrangianCells {
+            mass,
+            vel,
+            temp,
+            sp_vol,
+        } = &mut *lag;
+        fill_state_ghosts(
+            &l,
+            &bcs.0,
+            eos,
+            cfg.gravity,
+            StateMut {
+                mass,
+                vel,
+                temp,
+                sp_vol,
+                vol_frac: &cf.vol_frac,
+            },
+        );
     }
 }
 
@@ -675,6 +781,8 @@ struct MaterialPass<'a> {
     lag: &'a LagrangianCells,
     /// A single material's half-step donor density (see the module doc).
     half_step: Option<HalfStep<'a>>,
+    /// What the owners of the ghost cells across rank faces sent of them (several ranks).
+    donors: Option<&'a RankFaceDonors>,
 }
 
 /// Step 12 for one material carrying the first `Q` packed quantities (the others are

@@ -106,6 +106,8 @@ pub fn fill_state_ghosts(
             let bc = &bcs[2 * d + usize::from(upper)];
             let hydro = gravity[d] != 0.0 && l.n[d] >= 2;
             for_face(l, d, upper, |gc, ic, i2, pc| match bc {
+                // filled by exchange with the rank that owns the cells
+                FaceBc::Neighbor => {}
                 FaceBc::Periodic => {
                     mass[gc] = mass[pc];
                     vel[gc] = vel[pc];
@@ -200,6 +202,7 @@ pub fn pressure_ghosts(
         for upper in [false, true] {
             let bc = &bcs[2 * d + usize::from(upper)];
             for_face(l, d, upper, |gc, ic, _, pc| match bc {
+                FaceBc::Neighbor => {}
                 FaceBc::Periodic => {
                     press[gc] = press[pc];
                     del_press[gc] = del_press[pc];
@@ -224,7 +227,11 @@ pub fn pressure_ghosts(
 pub fn copy_scalar_ghosts(l: &Layout, bcs: &[FaceBc; 6], a: &mut [f64]) {
     for d in 0..l.dim {
         for upper in [false, true] {
-            let periodic = bcs[2 * d + usize::from(upper)] == FaceBc::Periodic;
+            let bc = &bcs[2 * d + usize::from(upper)];
+            if *bc == FaceBc::Neighbor {
+                continue;
+            }
+            let periodic = *bc == FaceBc::Periodic;
             for_face(l, d, upper, |gc, ic, _, pc| {
                 a[gc] = if periodic { a[pc] } else { a[ic] }
             });

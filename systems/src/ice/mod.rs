@@ -57,6 +57,7 @@ pub mod equilibrium;
 pub mod exchange;
 pub mod face;
 pub mod fields;
+pub mod halo;
 pub mod lagrangian;
 pub mod pressure;
 pub mod split;
@@ -236,7 +237,34 @@ pub fn schedule(b: &mut SimBuilder, scene: &Scene) {
             lagrangian::sources_and_specific_volume,
         );
     }
+    let ranked = b.world.contains_resource::<mpmice_engine::dist::Rank>();
+    if ranked {
+        // rank faces (several ranks): E2 after step 5's own pressure ghosts
+        b.add(
+            Step::PressureIncrement,
+            Part::Fluid,
+            halo::exchange_pressure,
+        );
+        let mut q = b
+            .world
+            .query_filtered::<Entity, bevy_ecs::query::With<FluidEos>>();
+        let fluids: Vec<Entity> = q.iter(&b.world).collect();
+        for e in fluids {
+            b.world
+                .entity_mut(e)
+                .insert(halo::RankFaceDonors::default());
+        }
+    }
+    b.add(Step::AdvectFluids, Part::Fluid, advect::lagrangian_ghosts);
+    if ranked {
+        // E3 and E4: what the donor ghosts of rank faces hold, from their owners
+        b.add(Step::AdvectFluids, Part::Fluid, halo::exchange_lagrangian);
+        b.add(Step::AdvectFluids, Part::Fluid, halo::exchange_donors);
+    }
     b.add(Step::AdvectFluids, Part::Fluid, advect::advect_fluids);
+    if ranked {
+        b.add(Step::AdvectFluids, Part::Fluid, halo::exchange_state);
+    }
     b.add(
         Step::Diagnostics,
         Part::Fluid,

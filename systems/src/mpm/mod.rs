@@ -172,7 +172,7 @@ pub fn node_constraints(
                 NodeBc::Value(DVec3::from_array(*v))
             }
             FaceBc::Dirichlet { velocity: None, .. } | FaceBc::ZeroGradient => continue,
-            FaceBc::Periodic => continue,
+            FaceBc::Periodic | FaceBc::Neighbor => continue,
         };
         out.push(NodeConstraint {
             axis: face.axis,

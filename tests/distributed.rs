@@ -1,0 +1,167 @@
+//! A scene on several ranks (ranks as threads, `ThreadComm`) gives the 1-rank state bit for
+//! bit: the gathered checkpoint of the N-rank run is byte-equal to the 1-rank checkpoint, on
+//! 1D, 2D and 3D rank grids, with even and uneven cuts, across periodic wraps and physical
+//! faces, at both advection orders.
+
+use mpmice_engine::components::{CellFields, Material, SharedCells};
+use mpmice_engine::dist::Decomposition;
+use mpmice_engine::io::checkpoint;
+use mpmice_engine::resources::GridRes;
+use mpmice_engine::scene::Scene;
+use mpmice_engine::sim::Simulation;
+use mpmice_scenarios::builtin;
+use mpmice_scenarios::distributed::{decompose, run_threads, step_to_end};
+use mpmice_systems::models::ModelRegistry;
+
+fn scene(name: &str, sets: &[&str]) -> Scene {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    (builtin::find(name).expect("built-in").make)()
+        .with_overrides(&sets)
+        .expect("overrides")
+}
+
+/// The 1-rank run after `steps` steps (2 threads).
+fn one_rank(scene: &Scene, steps: u64) -> Simulation {
+    let mut sim = mpmice_systems::setup::build(scene, 2).expect("builds");
+    assert!(
+        step_to_end(&mut sim, Some(steps)).is_none(),
+        "1-rank run fails"
+    );
+    sim
+}
+
+/// The gathered state of the run on `dec` (1 thread per rank).
+fn on_ranks(scene: &Scene, dec: &Decomposition, steps: u64) -> Simulation {
+    let (whole, stop) =
+        run_threads(scene, &ModelRegistry::default(), dec, 1, Some(steps)).expect("builds");
+    assert!(stop.is_none(), "distributed run fails: {stop:?}");
+    whole
+}
+
+/// The first cell field (material, column, storage cell) where two runs differ, if any.
+fn first_difference(a: &mut Simulation, b: &mut Simulation) -> Option<String> {
+    let grid = a.world.resource::<GridRes>().0.clone();
+    let cols = |w: &mut bevy_ecs::world::World| -> Vec<(usize, Vec<Vec<u64>>)> {
+        let mut q = w.query::<(&Material, &CellFields)>();
+        let mut v: Vec<_> = q
+            .iter(w)
+            .map(|(m, c)| {
+                let s = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                let vel: Vec<f64> = c.vel.iter().flat_map(|v| v.to_array()).collect();
+                (
+                    m.index,
+                    vec![
+                        s(&c.mass),
+                        s(&vel),
+                        s(&c.temp),
+                        s(&c.sp_vol),
+                        s(&c.vol_frac),
+                        s(&c.rho_micro),
+                        s(&c.sound_speed),
+                        s(&c.kappa),
+                    ],
+                )
+            })
+            .collect();
+        v.sort_by_key(|(i, _)| *i);
+        let sh = w.resource::<SharedCells>();
+        let s = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        v.push((
+            usize::MAX,
+            vec![s(&sh.press_eq), s(&sh.press), s(&sh.del_press)],
+        ));
+        v
+    };
+    let names = [
+        "mass",
+        "vel",
+        "temp",
+        "sp_vol",
+        "vol_frac",
+        "rho_micro",
+        "sound_speed",
+        "kappa",
+    ];
+    for ((m, ca), (_, cb)) in cols(&mut a.world).iter().zip(cols(&mut b.world).iter()) {
+        for (k, (x, y)) in ca.iter().zip(cb).enumerate() {
+            let lanes = x.len() / grid.num_cells();
+            let differs = |i: &usize| x[*i] != y[*i];
+            let interior = |i: &usize| grid.is_interior_cell(grid.cell_ijk(*i / lanes));
+            let first = (0..x.len()).filter(differs).find(interior);
+            if let Some(i) = first.or_else(|| (0..x.len()).find(differs)) {
+                let name = if *m == usize::MAX {
+                    ["press_eq", "press", "del_press"][k]
+                } else {
+                    names[k]
+                };
+                return Some(format!(
+                    "material {m} {name} at cell {:?}: {} vs {}",
+                    grid.cell_ijk(i / lanes),
+                    f64::from_bits(x[i]),
+                    f64::from_bits(y[i])
+                ));
+            }
+        }
+    }
+    None
+}
+
+fn assert_bitwise(name: &str, sets: &[&str], steps: u64, grids: &[[usize; 3]]) {
+    let s = scene(name, sets);
+    let mut reference = one_rank(&s, steps);
+    let reference_bytes = checkpoint::encode(&mut reference.world, "", &[]).expect("encodes");
+    for ranks in grids {
+        let n = ranks.iter().product();
+        let dec = decompose(&s, n, Some(*ranks)).expect("decomposes");
+        let mut got = on_ranks(&s, &dec, steps);
+        let bytes = checkpoint::encode(&mut got.world, "", &[]).expect("encodes");
+        assert!(
+            bytes == reference_bytes,
+            "{name} {sets:?} on ranks {ranks:?} differs from 1 rank after {steps} steps: {}",
+            first_difference(&mut reference, &mut got).unwrap_or("in the clock".into())
+        );
+    }
+}
+
+#[test]
+fn shock_tubes_on_2_3_and_4_ranks_equal_one_rank() {
+    assert_bitwise(
+        "sod",
+        &["resolution=64"],
+        60,
+        &[[2, 1, 1], [3, 1, 1], [4, 1, 1]],
+    );
+    assert_bitwise("air-helium", &["resolution=48"], 40, &[[3, 1, 1]]);
+    assert_bitwise(
+        "sod",
+        &["resolution=40", "advection_order=1"],
+        40,
+        &[[3, 1, 1]],
+    );
+}
+
+#[test]
+fn periodic_advection_across_the_wrap_equals_one_rank() {
+    assert_bitwise("advect", &["resolution=24"], 30, &[[2, 1, 1], [3, 1, 1]]);
+}
+
+#[test]
+fn two_gas_2d_and_3d_benches_on_rank_grids_equal_one_rank() {
+    assert_bitwise(
+        "bench-gas",
+        &["resolution=24"],
+        20,
+        &[[2, 2, 1], [3, 1, 1], [1, 3, 1]],
+    );
+    assert_bitwise("bench-gas-3d", &["resolution=12"], 8, &[[1, 2, 2]]);
+}
+
+#[test]
+fn a_hydrostatic_column_cut_across_gravity_equals_one_rank() {
+    assert_bitwise(
+        "hydrostatic",
+        &["resolution=48"],
+        30,
+        &[[2, 1, 1], [3, 1, 1]],
+    );
+}
