@@ -170,7 +170,7 @@ def ice_halo(case, n):
         return 0.0, 0, 0
     face = 6 * n * n
     if ICE_HALO_BYTES_PER_GHOST_CELL is not None:
-        f64 = face * ICE_HALO_BYTES_PER_GHOST_CELL / 8 * case.fluids / 2
+        f64 = face * ICE_HALO_BYTES_PER_GHOST_CELL / 8  # every ICE case here has 2 fluids
     else:
         f64 = face * ice_halo_f64(case.fluids)
     rounds = ICE_ROUNDS
@@ -566,8 +566,8 @@ def print_strong(rates):
         cells = []
         for p in RANKS:
             n, t, share, e = strong_point(case, big_n, p, c_mat, c_p)
-            cells.append(f"n = {n:.0f}, {1e3 * t:.3g} ms, comm {100 * share:.0f} %, "
-                         f"**E {e:.2f}**")
+            step = f"{t:.3g} s" if t >= 1 else f"{1e3 * t:.3g} ms"
+            cells.append(f"n = {n:.0f}, {step}, comm {100 * share:.0f} %, **E {e:.2f}**")
         print(f"| {name} | " + " | ".join(cells) + " |")
     print()
 
@@ -655,14 +655,22 @@ def print_cylinder(rates):
         print(f"| {res}^2 | {total_p} | {filled} ({100 * filled / res**2:.0f} %) "
               f"| {1e3 * model:.2f} ms | {meas} | {share if share else '—'} |")
     print()
-    methods = [
-        ("uniform blocks", "uniform", False),
-        ("prefix sums of the cost weights (design stage 4)", "prefix", False),
-        ("prefix sums of Uintah's 1 + 1.25 n_p", "prefix", True),
-        ("rectilinear, refined (alternating bottleneck passes)", "refined", False),
-        ("jagged: per-slab prefix sums (not a Cartesian rank grid)", "jagged", False),
-        ("Hilbert curve of granules, contiguous chunks (not Cartesian)", "curve", False),
+    methods = [  # (name in the tables, what it is, partition, cut by Uintah's weights)
+        ("uniform", "uniform blocks", "uniform", False),
+        ("prefix", "per-axis prefix sums of the cost weights (the design's stage 4)",
+         "prefix", False),
+        ("prefix-Uintah", "per-axis prefix sums of Uintah's weights 1 + 1.25 n_p", "prefix",
+         True),
+        ("refined", "rectilinear cuts refined by alternating bottleneck passes over x and y",
+         "refined", False),
+        ("jagged", "x slabs by prefix sums, each cut along y by its own (not a Cartesian "
+         "rank grid)", "jagged", False),
+        ("Hilbert", "granules along a Hilbert curve in contiguous chunks of least "
+         "bottleneck (not a Cartesian rank grid)", "curve", False),
     ]
+    for short, long, _, _ in methods:
+        print(f"* **{short}**: {long}")
+    print()
     verdict = []
     grids = " | ".join(f"{res}^2, {px * py}" for res in CYL_RESOLUTIONS
                        for px, py in CYL_RANK_GRIDS)
@@ -673,7 +681,7 @@ def print_cylinder(rates):
         print("|---|---:|" + "---:|" * (len(CYL_RESOLUTIONS) * len(CYL_RANK_GRIDS)))
         loads = {r: Loads(cell_costs(fields[r], c_cell, c_part)) for r in CYL_RESOLUTIONS}
         uintah = {r: Loads(cell_costs(fields[r], *UINTAH_WEIGHTS)) for r in CYL_RESOLUTIONS}
-        for name, method, by_uintah in methods:
+        for name, _, method, by_uintah in methods:
             for g in CYL_GRANULES:
                 es = []
                 for res in CYL_RESOLUTIONS:
@@ -682,14 +690,25 @@ def print_cylinder(rates):
                         e = partition_efficiency(method, loads[res], w, res, px, py, g)
                         es.append(e)
                         if px * py == LB_TARGET[0]:
-                            verdict.append((label, res, name, g, e))
+                            verdict.append((label, res, name, method, g, e))
                 print(f"| {name} | {g} | " + " | ".join(f"{e:.2f}" for e in es) + " |")
         print()
     ranks, target = LB_TARGET
-    print(f"Target E >= {target} at {ranks} ranks reached by (weights; cells; cuts; multiple):")
-    for label, res, name, g, e in verdict:
-        if e >= target:
-            print(f"* {label}; {res}^2; {name}; {g}: E = {e:.3f}")
+    print(f"At {ranks} ranks, against the target E >= {target}:\n")
+    print("| loads from | cells | on multiples of | best rectilinear rank grid "
+          "| best other | E >= target by |")
+    print("|---|---:|---:|---|---|---|")
+    cartesian = {"uniform", "prefix", "refined"}
+    for label, _, _, _ in weights:
+        for res in CYL_RESOLUTIONS:
+            for g in CYL_GRANULES:
+                rows = [(e, name, method) for lab, r, name, method, gg, e in verdict
+                        if lab == label and r == res and gg == g]
+                rect = max((e, n) for e, n, m in rows if m in cartesian)
+                other = max((e, n) for e, n, m in rows if m not in cartesian)
+                ok = [n for e, n, _ in rows if e >= target]
+                print(f"| {label} | {res}^2 | {g} | {rect[0]:.3f} ({rect[1]}) "
+                      f"| {other[0]:.3f} ({other[1]}) | {', '.join(ok) if ok else 'none'} |")
     print()
 
 
