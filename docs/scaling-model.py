@@ -8,7 +8,8 @@ pressurized cylinder under rank cuts.  Pure Python 3 (standard library only).
 
 What is measured and what is predicted:
   * MEASURED (inputs, below): per-core compute rates from `mpmice bench --threads 1` on the
-    2-vCPU development machine, and the cylinder's 1-core step time.
+    2-vCPU development machine; the cylinder's 1-core step time and its callgrind
+    instruction counts at two solid sizes.
   * ASSUMED (inputs, below): the network, the pack rate, the halo f64 counts of the design
     note (table 1.2; not yet counted by an implementation), the migration fraction.
   * PREDICTED (output): weak and strong efficiencies, halo bytes, the cylinder's
@@ -231,39 +232,39 @@ def strong_point(case, big_n, p, c_mat, c_p, **net):
 # ----------------------------------------------------------------------------------------
 # the cylinder: particles per cell from the seeding rule, cuts, load-balance efficiency
 # ----------------------------------------------------------------------------------------
-def in_annulus(x, y):
+def in_annulus(x, y, radii):
     r = math.hypot(x, y)
-    return CYL_RADII[0] <= r < CYL_RADII[1]
+    return radii[0] <= r < radii[1]
 
 
-def box_in_annulus(lo, hi):
+def box_in_annulus(lo, hi, radii):
     """True / False if the box lies inside / outside the annulus, None if a circle cuts it."""
     near = math.hypot(max(lo[0], 0.0), max(lo[1], 0.0))  # the box lies in x, y >= 0
     far = math.hypot(hi[0], hi[1])
-    if far <= CYL_RADII[0] or near >= CYL_RADII[1]:
+    if far <= radii[0] or near >= radii[1]:
         return False
-    if near >= CYL_RADII[0] and far <= CYL_RADII[1]:
+    if near >= radii[0] and far <= radii[1]:
         return True
     return None
 
 
-def sub_cell_has_particle(cx, cy, h):
+def sub_cell_has_particle(cx, cy, h, radii):
     """The clipped fill rule (systems/src/seeding.rs): a sub-cell of centre (cx, cy) and
     half-size h holds a particle if it lies inside (uncut) or any of its CYL_SAMPLES^2
     samples does (cut)."""
-    whole = box_in_annulus((cx - h, cy - h), (cx + h, cy + h))
+    whole = box_in_annulus((cx - h, cy - h), (cx + h, cy + h), radii)
     if whole is not None:
         return whole
     m = CYL_SAMPLES
     for a in range(m):
         y = cy - h + (a + 0.5) / m * 2 * h
         for b in range(m):
-            if in_annulus(cx - h + (b + 0.5) / m * 2 * h, y):
+            if in_annulus(cx - h + (b + 0.5) / m * 2 * h, y, radii):
                 return True
     return False
 
 
-def cylinder_particles(res):
+def cylinder_particles(res, radii=CYL_RADII):
     """Particles per cell [j][i] of the cylinder's steel at `res` cells per axis (a particle
     sits inside its sub-cell, so in the sub-cell's cell)."""
     dx = CYL_EXTENT / res
@@ -272,14 +273,14 @@ def cylinder_particles(res):
     for j in range(res):
         for i in range(res):
             lo, hi = (i * dx, j * dx), ((i + 1) * dx, (j + 1) * dx)
-            whole = box_in_annulus(lo, hi)
+            whole = box_in_annulus(lo, hi, radii)
             if whole is not None:
                 counts[j][i] = CYL_PPC**2 if whole else 0
                 continue
             for sj in range(CYL_PPC):
                 for si in range(CYL_PPC):
                     cx, cy = lo[0] + (si + 0.5) * sub, lo[1] + (sj + 0.5) * sub
-                    counts[j][i] += sub_cell_has_particle(cx, cy, 0.5 * sub)
+                    counts[j][i] += sub_cell_has_particle(cx, cy, 0.5 * sub, radii)
     return counts
 
 
@@ -594,12 +595,7 @@ def print_sensitivity(rates):
 
 
 def cylinder_particle_count(res, outer_radius):
-    global CYL_RADII
-    saved, CYL_RADII = CYL_RADII, (CYL_RADII[0], outer_radius)
-    try:
-        return sum(map(sum, cylinder_particles(res)))
-    finally:
-        CYL_RADII = saved
+    return sum(map(sum, cylinder_particles(res, (CYL_RADII[0], outer_radius))))
 
 
 def callgrind_cell_and_particle():
