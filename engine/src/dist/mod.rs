@@ -5,6 +5,8 @@
 
 pub mod comm;
 pub mod decomp;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 
 pub use comm::{Comm, SelfComm, Tag, ThreadComm};
 pub use decomp::{Block, Decomposition, balanced_ranks};
