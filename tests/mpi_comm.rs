@@ -77,6 +77,11 @@ fn report(r: usize, n: usize, got: &Received) -> String {
     );
     let gathered = got.gather.as_deref().map_or("none".into(), describe_all);
     let _ = writeln!(s, "gather: {gathered}");
+    let gathered = got
+        .gather_empty
+        .as_deref()
+        .map_or("none".into(), describe_all);
+    let _ = writeln!(s, "gather of nothing: {gathered}");
     s
 }
 
@@ -88,6 +93,7 @@ struct Received {
     all_gather: Vec<Vec<u8>>,
     all_gather_empty: Vec<Vec<u8>>,
     gather: Option<Vec<Vec<u8>>>,
+    gather_empty: Option<Vec<Vec<u8>>>,
 }
 
 /// What rank `r` of `n` must receive, from the messages the others send.
@@ -101,6 +107,7 @@ fn expected(r: usize, n: usize) -> Received {
         all_gather: (0..n).map(|k| message(k, 4)).collect(),
         all_gather_empty: vec![Vec::new(); n],
         gather: (r == 0).then(|| (0..n).map(|k| message(k, 8)).collect()),
+        gather_empty: (r == 0).then(|| vec![Vec::new(); n]),
     }
 }
 
@@ -124,6 +131,7 @@ fn exchange(comm: &dyn Comm) -> Received {
             all_gather: comm.all_gather(&message(r, 4)),
             all_gather_empty: comm.all_gather(&[]),
             gather: comm.gather(&message(r, 8)),
+            gather_empty: comm.gather(&[]),
         })
         .join()
         .expect("collectives thread")
