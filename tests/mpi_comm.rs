@@ -1,10 +1,11 @@
 //! MPI carries the messages of a distributed run (`--features mpi`): `mpirun` starts this test
-//! binary on 2 and 4 ranks, each rank running one of the `rank_*` programs below (ignored when
-//! the suite runs, started by name), which write what they received to a file per rank. The
-//! tests compare those files with what the other ranks sent: ring shifts both ways and an open
-//! chain through `sendrecv`, two messages in flight on one tag, and `all_gather` and `gather`
-//! of lengths that differ per rank, including 0 bytes and messages past the eager limit.
-//! A rank that panics must end the job (`MPI_Abort`) instead of leaving the others waiting.
+//! binary on 2 and 4 ranks (and it runs alone as a 1-rank world), each rank running one of the
+//! `rank_*` programs below (ignored when the suite runs, started by name), which write what
+//! they received to a file per rank. The tests compare those files with what the other ranks
+//! sent: ring shifts both ways and an open chain through `sendrecv`, two messages in flight on
+//! one tag, and `all_gather` and `gather` of lengths that differ per rank, including 0 bytes
+//! and messages past the eager limit. A rank that panics must end the job (`MPI_Abort`)
+//! instead of leaving the others waiting.
 
 use mpmice_engine::dist::Comm;
 use mpmice_engine::dist::mpi as dist_mpi;
@@ -143,10 +144,17 @@ fn out_dir() -> PathBuf {
 }
 
 #[test]
-#[ignore = "one rank of the job that `mpi_carries_..._on_2_and_4_ranks` starts with mpirun"]
+#[ignore = "one rank of the job that `mpi_carries_..._on_1_2_and_4_ranks` starts with mpirun"]
 fn rank_exchanges() {
     let (session, comm) = dist_mpi::init().expect("MPI starts at thread level Serialized");
     dist_mpi::abort_on_panic();
+    assert!(
+        matches!(
+            dist_mpi::init(),
+            Err(dist_mpi::MpiInitError::AlreadyInitialized)
+        ),
+        "a second init is refused"
+    );
     let got = exchange(comm.as_ref());
     let (r, n) = (comm.rank(), comm.size());
     std::fs::write(out_dir().join(format!("rank{r}.txt")), report(r, n, &got)).expect("write");
@@ -167,41 +175,51 @@ fn rank_panics_while_the_others_wait() {
     std::fs::write(out_dir().join("passed-the-barrier"), "").expect("write");
 }
 
-/// A finished `mpirun` job: its status and what it printed.
+/// A finished job: its status and what it printed.
 struct Job {
     status: ExitStatus,
     output: String,
 }
 
-/// Run the rank program `program` of this binary on `np` ranks with output in `dir`.
+/// Run the rank program `program` of this binary on `np` ranks with output in `dir`: under
+/// `mpirun`, or for `np` = 1 started directly (an MPI singleton, as `mpmice run` without
+/// `mpirun`).
 fn mpirun(np: usize, program: &str, dir: &Path) -> Job {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).expect("job directory");
-    let log = dir.join("mpirun.log");
-    let file = std::fs::File::create(&log).expect("job log");
     let this = std::env::current_exe().expect("test binary");
-    let mut child = Command::new("mpirun")
-        .args([
+    let mut job = if np == 1 {
+        Command::new(this)
+    } else {
+        let mut mpirun = Command::new("mpirun");
+        let np = np.to_string();
+        mpirun.args([
             "-np",
-            &np.to_string(),
+            &np,
             "--oversubscribe",
             "--bind-to",
             "none",
-        ])
-        .args(["-x", OUT_DIR])
-        .arg(this)
-        .args([
-            program,
-            "--exact",
-            "--ignored",
-            "--nocapture",
-            "--test-threads=1",
-        ])
+            "-x",
+            OUT_DIR,
+        ]);
+        mpirun.arg(this);
+        mpirun
+    };
+    job.args([program, "--exact", "--ignored", "--nocapture"])
+        .arg("--test-threads=1")
         .env(OUT_DIR, dir)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         // Ranks waiting for a message yield the core (4 ranks on 2 cores).
-        .env("OMPI_MCA_mpi_yield_when_idle", "1")
+        .env("OMPI_MCA_mpi_yield_when_idle", "1");
+    wait_for(job, &format!("-np {np} {program}"), dir)
+}
+
+/// Run `job` with its output in `dir/job.log`, killing it if it outlives [`JOB_DEADLINE`].
+fn wait_for(mut job: Command, name: &str, dir: &Path) -> Job {
+    let log = dir.join("job.log");
+    let file = std::fs::File::create(&log).expect("job log");
+    let mut child = job
         .stdin(Stdio::null())
         .stdout(file.try_clone().expect("job log"))
         .stderr(file)
@@ -209,7 +227,7 @@ fn mpirun(np: usize, program: &str, dir: &Path) -> Job {
         .expect("mpirun on PATH (Open MPI: apt-get install openmpi-bin libopenmpi-dev)");
     let start = Instant::now();
     let status = loop {
-        if let Some(status) = child.try_wait().expect("wait for mpirun") {
+        if let Some(status) = child.try_wait().expect("wait for the job") {
             break status;
         }
         if start.elapsed() > JOB_DEADLINE {
@@ -221,7 +239,7 @@ fn mpirun(np: usize, program: &str, dir: &Path) -> Job {
             let _ = child.kill();
             let _ = child.wait();
             panic!(
-                "mpirun -np {np} {program} hung for {JOB_DEADLINE:?}:\n{}",
+                "{name} hung for {JOB_DEADLINE:?}:\n{}",
                 std::fs::read_to_string(&log).unwrap_or_default()
             );
         }
@@ -236,8 +254,8 @@ fn job_dir(name: &str) -> PathBuf {
 }
 
 #[test]
-fn mpi_carries_ring_shifts_and_collectives_of_every_length_on_2_and_4_ranks() {
-    for np in [2, 4] {
+fn mpi_carries_ring_shifts_and_collectives_of_every_length_on_1_2_and_4_ranks() {
+    for np in [1, 2, 4] {
         let dir = job_dir(&format!("exchanges-np{np}"));
         let job = mpirun(np, "rank_exchanges", &dir);
         assert!(
