@@ -17,15 +17,22 @@
 //! never from two threads at once and never inside a parallel loop. [`MpiComm`] also takes a
 //! lock around every call, so that two threads sharing it still call MPI one at a time.
 //!
+//! # Use
+//!
+//! `main` calls [`init`], then [`abort_on_panic`], keeps the [`MpiSession`] until the run is
+//! over and drops it before `std::process::exit` (which runs no destructors; a rank that exits
+//! without `MPI_Finalize` makes `mpirun` end the job as failed).
+//!
 //! # Failures
 //!
 //! A rank that meets an error must not leave the others waiting for its next message. The
 //! run driver all-gathers every rank's status after each step, so all ranks stop together at
 //! the first failure and report it. What cannot reach that point (a panic, a length MPI
-//! cannot count) ends the whole job with [`abort`] (`MPI_Abort`): [`abort_on_panic`] installs a
-//! panic hook that does so after printing the panic. MPI's own errors (a tag above
-//! `MPI_TAG_UB`, at least 32767 by the standard and 2³¹ − 1 in Open MPI; a dead peer) are fatal
-//! to the job under MPI's default error handler.
+//! cannot count) ends the whole job with [`abort`] (`MPI_Abort`). Without [`abort_on_panic`]'s
+//! hook a panic would unwind through the session guard into `MPI_Finalize`, which waits for
+//! the ranks still blocked in the exchange the panicking rank never joins: the job would hang.
+//! MPI's own errors (a tag above `MPI_TAG_UB`, at least 32767 by the standard and 2³¹ − 1 in
+//! Open MPI; a dead peer) are fatal to the job under MPI's default error handler.
 
 use super::comm::{Comm, Tag};
 use mpi::Count;
@@ -43,7 +50,7 @@ pub enum MpiInitError {
     /// `MPI_Init_thread` had already been called in this process.
     #[error("MPI is already initialised in this process")]
     AlreadyInitialized,
-    /// The library grants less than `MPI_THREAD_SERIALIZED` (MPI was finalised again).
+    /// The library grants less than `MPI_THREAD_SERIALIZED` (MPI is finalised again).
     #[error("the MPI library grants thread level {0:?}; mpmice needs Serialized")]
     ThreadLevel(Threading),
 }
@@ -89,6 +96,8 @@ pub fn abort(code: i32) -> ! {
 
 /// Make a panic on any thread of this rank print its message and then [`abort`] the job with
 /// status 101 (a panicking Rust process's status), instead of leaving the other ranks blocked.
+/// The hook may call `MPI_Abort` while another thread of this rank is inside MPI, which
+/// `Serialized` does not strictly allow; the job ends either way.
 pub fn abort_on_panic() {
     let print = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
