@@ -165,3 +165,69 @@ fn a_hydrostatic_column_cut_across_gravity_equals_one_rank() {
         &[[2, 1, 1], [3, 1, 1]],
     );
 }
+
+/// `mpmice run` with its arguments in a fresh output directory `dir`; (exit code, stderr).
+fn mpmice(dir: &std::path::Path, args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mpmice"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("mpmice runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// `mpmice run --ranks 3` (ranks as threads) writes the 1-rank run's checkpoint, frames and
+/// exact-solution error; a bad rank grid and a scene with solids get clear messages.
+#[test]
+fn the_cli_on_ranks_writes_what_one_rank_writes() {
+    let dir = std::env::temp_dir().join(format!("mpmice-ranks-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |out: &str, extra: &[&str]| {
+        let ck = format!("{out}.ck");
+        let mut args = vec![
+            "run",
+            "sod",
+            "--set",
+            "resolution=90",
+            "--quiet",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(&["--checkpoint", &ck]);
+        args.extend_from_slice(extra);
+        let (code, err) = mpmice(&dir, &args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+    };
+    run("one", &["--threads", "2"]);
+    run("three", &["--ranks", "3"]);
+    let read = |p: &str| std::fs::read(dir.join(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
+    assert!(read("one.ck") == read("three.ck"), "checkpoints differ");
+    assert!(
+        read("one/cells_00005.vti") == read("three/cells_00005.vti"),
+        "frames differ"
+    );
+    let metrics = |p: &str| {
+        let s: serde_json::Value = serde_json::from_slice(&read(p)).unwrap();
+        (s["metrics"].clone(), s["ranks"].clone())
+    };
+    let (m1, r1) = metrics("one/summary.json");
+    let (m3, r3) = metrics("three/summary.json");
+    assert_eq!(m1, m3);
+    assert!(m1["l1_density"].as_f64().unwrap() > 0.0);
+    assert_eq!((r1, r3), (serde_json::Value::Null, serde_json::json!(3)));
+
+    let (code, err) = mpmice(&dir, &["run", "sod", "--ranks", "2x0", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("rank grid"), "{err}");
+    let (code, err) = mpmice(&dir, &["run", "sod", "--ranks", "500", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("ranks along x must be in 1..="), "{err}");
+    let (code, err) = mpmice(&dir, &["run", "vibrating-bar", "--ranks", "2", "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("fluid-only"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

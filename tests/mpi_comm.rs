@@ -300,3 +300,66 @@ fn the_collectives_see_empty_and_rendezvous_sized_messages() {
         }
     }
 }
+
+/// `mpmice run` with `args` in `dir` on `np` ranks under mpirun (`np` = 1: started directly).
+fn mpmice_on(np: usize, args: &[&str], dir: &Path) -> Job {
+    let bin = env!("CARGO_BIN_EXE_mpmice");
+    let mut job = if np == 1 {
+        Command::new(bin)
+    } else {
+        let mut m = Command::new("mpirun");
+        m.args([
+            "-np",
+            &np.to_string(),
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+            bin,
+        ]);
+        m
+    };
+    job.args(args)
+        .current_dir(dir)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_mpi_yield_when_idle", "1");
+    wait_for(job, &format!("-np {np} mpmice {args:?}"), dir)
+}
+
+/// `mpirun -np 2` and `-np 4` of `mpmice run` write the checkpoint of the 1-rank run byte for
+/// byte: a shock tube cut in 2, and the two-gas 2D bench on a 2×2 rank grid.
+#[test]
+fn mpmice_run_under_mpirun_gives_the_one_rank_checkpoint() {
+    let dir = job_dir("mpmice-run");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("job directory");
+    let cases: [(&str, &[&str], usize); 2] = [
+        ("sod", &["--set", "resolution=120"], 2),
+        (
+            "bench-gas",
+            &["--set", "resolution=32", "--max-steps", "15"],
+            4,
+        ),
+    ];
+    for (scene, sets, np) in cases {
+        let mut ckpts = Vec::new();
+        for n in [1, np] {
+            let out = format!("{scene}-np{n}");
+            let ck = format!("{out}.ck");
+            let mut args = vec!["run", scene, "--quiet", "--threads", "1", "--out", &out];
+            args.extend_from_slice(sets);
+            args.extend_from_slice(&["--checkpoint", &ck]);
+            let job = mpmice_on(n, &args, &dir);
+            assert!(
+                job.status.success(),
+                "{scene} on {n} ranks:\n{}",
+                job.output
+            );
+            ckpts.push(std::fs::read(dir.join(&ck)).expect("checkpoint"));
+        }
+        assert!(
+            ckpts[0] == ckpts[1],
+            "{scene}: the checkpoint of {np} ranks differs from 1 rank's"
+        );
+    }
+}

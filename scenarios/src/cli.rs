@@ -75,6 +75,11 @@ enum Command {
         /// Stop after N steps.
         #[arg(long, value_name = "N")]
         max_steps: Option<u64>,
+        /// Run on several ranks, as threads of this process: a count (`4`: a balanced rank
+        /// grid) or a rank grid (`2x2x1`); `--threads` is then per rank (default 1). Fluid-only
+        /// scenes; the result is the 1-rank result bit for bit.
+        #[arg(long, value_name = "N|PxQxR")]
+        ranks: Option<RankSpec>,
     },
     /// Print the scheduled systems of one step, in run order, grouped by step.
     Schedule {
@@ -233,6 +238,7 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
             force,
             restart,
             max_steps,
+            ranks,
         } => {
             let s = match scene_with(&scene, &[]) {
                 Ok(s) => s,
@@ -253,24 +259,38 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
                 ..Default::default()
             };
             crate::signals::install();
-            match runner::run(&s, &opts) {
-                Ok(summary) => {
-                    let metrics = serde_json::to_string(&summary.metrics).unwrap_or_default();
-                    eprintln!(
-                        "{}: {} steps, t = {:.4e} s, {:.2} s wall, {} threads; metrics {metrics}; status {}",
-                        summary.scenario,
-                        summary.steps,
-                        summary.sim_time,
-                        summary.wall_seconds,
-                        summary.threads,
-                        summary.status
-                    );
-                    if let Some(c) = &summary.checkpoint {
-                        eprintln!("wrote checkpoint {c}");
+            // under mpirun (built with the `mpi` feature): this process is one rank
+            #[cfg(feature = "mpi")]
+            if let Some(rank) = mpi_rank() {
+                let (session, comm) = match rank {
+                    Ok(r) => r,
+                    Err(e) => {
+                        eprintln!("error: MPI: {e}");
+                        return 2;
                     }
-                    eprintln!("wrote {}", out.join("summary.json").display());
-                    run_exit_code(&summary)
-                }
+                };
+                let root = comm.rank() == 0;
+                let grid = ranks.and_then(|r| r.grid);
+                let code = match runner::run_on_ranks(&s, &opts, comm, grid) {
+                    Ok(Some(summary)) => report_run(&summary, &out),
+                    Ok(None) => 0,
+                    Err(e) => {
+                        if root {
+                            eprintln!("error: {e}");
+                        }
+                        e.exit_code()
+                    }
+                };
+                // MPI_Finalize before the process exits
+                drop(session);
+                return code;
+            }
+            let result = match ranks {
+                None => runner::run(&s, &opts),
+                Some(spec) => run_on_thread_ranks(&s, opts, spec),
+            };
+            match result {
+                Ok(summary) => report_run(&summary, &out),
                 Err(e) => {
                     eprintln!("error: {e}");
                     e.exit_code()
@@ -440,4 +460,122 @@ pub fn bench(scene: &Scene, steps: u64, warmup: u64, threads: usize) -> Result<S
         "step_share": runner::step_shares(&sim),
     });
     Ok(serde_json::to_string_pretty(&json).unwrap())
+}
+
+/// `--ranks`: a rank count or a rank grid `PxQxR`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RankSpec {
+    /// Number of ranks.
+    pub count: usize,
+    /// The rank grid, if given.
+    pub grid: Option<[usize; 3]>,
+}
+
+impl std::str::FromStr for RankSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}`: give a rank count (4) or a rank grid (2x2x1), each ≥ 1");
+        let parts: Vec<usize> = s
+            .split('x')
+            .map(|p| p.trim().parse::<usize>().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
+        if parts.is_empty() || parts.len() > 3 || parts.contains(&0) {
+            return Err(bad());
+        }
+        let count = parts.iter().product();
+        let grid = (parts.len() > 1).then(|| {
+            let mut g = [1; 3];
+            g[..parts.len()].copy_from_slice(&parts);
+            g
+        });
+        Ok(Self { count, grid })
+    }
+}
+
+/// `mpmice run --ranks`: the ranks as threads of this process (one rayon worker each unless
+/// `--threads` says otherwise); rank 0's summary.
+fn run_on_thread_ranks(
+    scene: &mpmice_engine::scene::Scene,
+    mut opts: RunOptions,
+    spec: RankSpec,
+) -> Result<runner::Summary, runner::RunError> {
+    if opts.threads == 0 {
+        opts.threads = 1;
+    }
+    let comms = mpmice_engine::dist::ThreadComm::world(spec.count);
+    let opts = &opts;
+    let results: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = comms
+            .into_iter()
+            .map(|c| {
+                s.spawn(move || {
+                    let comm: std::sync::Arc<dyn mpmice_engine::dist::Comm> =
+                        std::sync::Arc::new(c);
+                    runner::run_on_ranks(scene, opts, comm, spec.grid)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join()).collect()
+    });
+    let mut summary = None;
+    for r in results {
+        match r {
+            Ok(Ok(Some(s))) => summary = Some(s),
+            Ok(Ok(None)) => {}
+            Ok(Err(e)) => return Err(e),
+            Err(_) => {
+                return Err(runner::RunError::Io(std::io::Error::other(
+                    "a rank thread panicked",
+                )));
+            }
+        }
+    }
+    summary.ok_or_else(|| runner::RunError::Io(std::io::Error::other("rank 0 returned no summary")))
+}
+
+/// The closing lines of `mpmice run` and its exit code.
+fn report_run(summary: &runner::Summary, out: &std::path::Path) -> i32 {
+    let metrics = serde_json::to_string(&summary.metrics).unwrap_or_default();
+    let ranks = summary
+        .ranks
+        .map(|r| format!("{r} ranks × "))
+        .unwrap_or_default();
+    eprintln!(
+        "{}: {} steps, t = {:.4e} s, {:.2} s wall, {ranks}{} threads; metrics {metrics}; status {}",
+        summary.scenario,
+        summary.steps,
+        summary.sim_time,
+        summary.wall_seconds,
+        summary.threads,
+        summary.status
+    );
+    if let Some(c) = &summary.checkpoint {
+        eprintln!("wrote checkpoint {c}");
+    }
+    eprintln!("wrote {}", out.join("summary.json").display());
+    run_exit_code(summary)
+}
+
+/// This process's MPI rank when `mpirun` (Open MPI, or a PMI launcher) started it with more
+/// than one rank: the session guard (dropped before the process exits) and the world.
+/// What `mpi_rank` starts: the session guard and the world communicator.
+#[cfg(feature = "mpi")]
+type MpiRank = (
+    mpmice_engine::dist::mpi::MpiSession,
+    std::sync::Arc<dyn mpmice_engine::dist::Comm>,
+);
+
+#[cfg(feature = "mpi")]
+fn mpi_rank() -> Option<Result<MpiRank, mpmice_engine::dist::mpi::MpiInitError>> {
+    let size = ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"]
+        .iter()
+        .find_map(|k| std::env::var(k).ok()?.parse::<usize>().ok())?;
+    if size < 2 {
+        return None;
+    }
+    let r = mpmice_engine::dist::mpi::init();
+    if r.is_ok() {
+        mpmice_engine::dist::mpi::abort_on_panic();
+    }
+    Some(r)
 }

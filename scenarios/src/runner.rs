@@ -18,6 +18,7 @@ use crate::watch::{InvariantWatch, Violation};
 use bevy_ecs::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use mpmice_engine::components::SharedCells;
+use mpmice_engine::dist::Comm;
 use mpmice_engine::error::{RunFailure, SceneError, SceneErrors};
 use mpmice_engine::io::checkpoint;
 use mpmice_engine::io::vtk::PvdEntry;
@@ -29,6 +30,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value, json};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use thiserror::Error;
@@ -119,8 +121,11 @@ pub struct Summary {
     /// Peak resident memory of the process when the run ended (MiB; Linux `VmHWM`, null
     /// where the OS does not report it).
     pub peak_memory_mb: Option<f64>,
-    /// Worker threads.
+    /// Worker threads (per rank on several ranks).
     pub threads: usize,
+    /// Ranks of a distributed run (absent on one rank).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ranks: Option<usize>,
     /// Instruction set of the hot loops (`x86-64` or `x86-64-v3`, see `mpmice_engine::cpu`;
     /// the results are the same bits with either).
     pub cpu: String,
@@ -303,6 +308,130 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     finished?;
     written?;
     Ok(summary)
+}
+
+/// Run `scene` as one rank of a distributed run over `comm` (every rank calls this, with the
+/// same arguments): each rank steps its block ([`crate::distributed`]); rank 0 keeps the
+/// whole-grid world for the output, gathers the ranks' cells into it whenever the output
+/// needs the state (a frame, a checkpoint, an analysis or invariant watch that observes every
+/// step, the end), and writes what a 1-rank run writes, the same bits. Returns the summary on
+/// rank 0, `None` on the others. `ranks`: the rank grid (`None`: balanced).
+pub fn run_on_ranks(
+    scene: &Scene,
+    opts: &RunOptions,
+    comm: Arc<dyn Comm>,
+    ranks: Option<[usize; 3]>,
+) -> Result<Option<Summary>, RunError> {
+    let scene = scene.with_overrides(&opts.overrides)?;
+    opts.models.validate(&scene)?;
+    if opts.restart.is_some() {
+        return Err(RunError::Input(
+            "--restart with --ranks: a run on several ranks cannot restart yet (restart it on one rank: the checkpoint is the 1-rank one)".into(),
+        ));
+    }
+    let dec = crate::distributed::decompose(&scene, comm.size(), ranks)?;
+    let root = comm.rank() == 0;
+    let rank = mpmice_engine::dist::Rank::new(comm.clone(), dec);
+    let mut mine = mpmice_systems::setup::build_rank(&scene, &opts.models, rank, opts.threads)?;
+    // rank 0's output side; every rank learns whether it could start
+    let mut whole = None;
+    let set_up = || -> Result<_, RunError> {
+        let analysis = analysis::make(&scene)?;
+        let mut sim = mpmice_systems::setup::build_with(&scene, &opts.models, opts.threads)?;
+        mpmice_systems::setup::check_fixed_time_step(&scene, &opts.models)?;
+        let checkpoint_path = prepare_output(&scene, opts)?;
+        let mut run = RunLoop::new(&scene, &mut sim, opts, None, analysis, checkpoint_path)?;
+        run.start(&mut sim, &scene, false)?;
+        Ok((sim, run))
+    };
+    let mut start_error = None;
+    if root {
+        match set_up() {
+            Ok(w) => whole = Some(w),
+            Err(e) => start_error = Some(e),
+        }
+    }
+    if !decided(&*comm, start_error.is_none()) {
+        return match start_error {
+            Some(e) => Err(e),
+            None => Ok(None),
+        };
+    }
+    let t0 = Instant::now();
+    let start_step = mine.clock().step;
+    let mut stop = None;
+    let result = loop {
+        let go = whole.as_ref().is_none_or(|(_, run)| {
+            let c = mine.clock();
+            let more = c.time < c.end_time * (1.0 - 1e-12)
+                && run.error.is_none()
+                && run.violation.is_none();
+            if more && opts.max_steps.is_some_and(|m| c.step - start_step >= m) {
+                stop = Some(EarlyStop::MaxSteps);
+            } else if more && crate::signals::received().is_some() {
+                stop = Some(EarlyStop::Signal);
+            }
+            more && stop.is_none()
+        });
+        if !decided(&*comm, go) {
+            break Ok(());
+        }
+        if let Err(f) = mine.step() {
+            break Err(f);
+        }
+        let need = whole
+            .as_ref()
+            .is_none_or(|(_, run)| run.needs_state(mine.clock()));
+        if decided(&*comm, need) {
+            crate::distributed::gather_into(
+                &mut mine.world,
+                whole.as_mut().map(|(s, _)| &mut s.world),
+            );
+        }
+        if let Some((sim, run)) = whole.as_mut() {
+            let limited_by = mine.world.resource::<TimeStepControl>().limited_by.clone();
+            sim.world.resource_mut::<TimeStepControl>().limited_by = limited_by;
+            *sim.world.resource_mut::<SimClock>() = mine.clock().clone();
+            let observed = if need {
+                run.after_step(&mut sim.world)
+            } else {
+                run.observe_step(&sim.world)
+            };
+            if let Err(e) = observed {
+                run.error = Some(e);
+            }
+        }
+    };
+    crate::distributed::gather_into(&mut mine.world, whole.as_mut().map(|(s, _)| &mut s.world));
+    let Some((mut sim, mut run)) = whole else {
+        return Ok(None);
+    };
+    run.wall = t0.elapsed().as_secs_f64();
+    if let Some(b) = &run.bar {
+        b.finish_and_clear();
+    }
+    let finished = match run.error.take() {
+        Some(e) => Err(e),
+        None => run.finish(&mut sim, &result, stop, opts.checkpoint.is_some()),
+    };
+    let status = match &finished {
+        Ok(status) => status.clone(),
+        Err(e) => format!("failed: output: {e}"),
+    };
+    let mut summary = run.summary(&mut sim, &scene, &status);
+    // the schedule each rank ran (with its exchange systems) and the timings of rank 0's
+    summary.schedule = mine.listing.iter().map(|s| s.name.clone()).collect();
+    summary.threads = mine.threads();
+    summary.ranks = Some(comm.size());
+    let written = run.write_summary(&summary);
+    finished?;
+    written?;
+    Ok(Some(summary))
+}
+
+/// Rank 0's decision `mine` (true/false), the same on every rank afterwards.
+fn decided(comm: &dyn Comm, mine: bool) -> bool {
+    comm.all_gather(&[u8::from(mine)])[0] == [1]
 }
 
 /// Step until the end time, `max_steps` more steps, a signal, an output error or a failure.
@@ -546,6 +675,37 @@ impl RunLoop {
         }
     }
 
+    /// Does what follows the step just taken read the state: an analysis or invariant watch
+    /// that observes every step, or a frame or checkpoint due?
+    fn needs_state(&self, c: &SimClock) -> bool {
+        let finished = c.time >= self.end * (1.0 - 1e-12);
+        let frame =
+            c.time >= self.state.next_frame * (1.0 - 1e-9) || (finished && self.frames == 0);
+        let checkpoint = match self.every {
+            Some(CheckpointEvery::Steps(n)) => c.step.is_multiple_of(n),
+            Some(CheckpointEvery::Time(t)) => {
+                c.time >= self.state.next_checkpoint_time * (1.0 - 1e-9) && t > 0.0
+            }
+            None => false,
+        };
+        self.analysis
+            .as_ref()
+            .is_some_and(|a| a.observes_every_step())
+            || self.watch.is_some()
+            || frame
+            || checkpoint
+    }
+
+    /// After a step whose state was not gathered ([`RunLoop::needs_state`] false): the
+    /// time-step statistics and the progress report only (`w` holds the clock and Δt's cause).
+    fn observe_step(&mut self, w: &World) -> std::io::Result<()> {
+        let c = w.resource::<SimClock>().clone();
+        let limited_by = &w.resource::<TimeStepControl>().limited_by;
+        self.state.time_step.observe(&c, limited_by);
+        report_progress(&self.bar, &mut self.last_log, &c, self.end);
+        Ok(())
+    }
+
     /// Observe, write the frame and checkpoint due after a step, report progress.
     fn after_step(&mut self, w: &mut World) -> std::io::Result<()> {
         if let Some(a) = self.analysis.as_mut() {
@@ -696,6 +856,7 @@ impl RunLoop {
             wall_seconds: self.wall,
             peak_memory_mb: crate::memory::peak_memory().map(|b| b as f64 / (1024.0 * 1024.0)),
             threads: sim.threads(),
+            ranks: None,
             cpu: mpmice_engine::cpu::level().name().to_string(),
             cells: sim.world.resource::<GridRes>().0.num_interior_cells(),
             particles: sim.particle_count(),

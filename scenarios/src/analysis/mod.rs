@@ -24,6 +24,11 @@ pub trait Analysis: Send {
     /// Observe the state (called once before the first step and after every step; cheap
     /// unless a sample is due).
     fn observe(&mut self, world: &World);
+    /// Does [`Analysis::observe`] read the state after every step? (A distributed run
+    /// gathers the state for it only if so.)
+    fn observes_every_step(&self) -> bool {
+        true
+    }
     /// Final metrics (name → number or object).
     fn finish(&mut self, world: &World) -> Map<String, Value>;
     /// Write the analysis' own files (profiles, plots) into the run's output directory,

@@ -296,6 +296,9 @@ impl RiemannTube {
 
 impl Analysis for RiemannTube {
     fn observe(&mut self, _world: &World) {}
+    fn observes_every_step(&self) -> bool {
+        false
+    }
 
     /// Nothing observed before the end: the state is empty.
     fn save_state(&self) -> Option<Vec<u8>> {
