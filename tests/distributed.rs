@@ -229,5 +229,29 @@ fn the_cli_on_ranks_writes_what_one_rank_writes() {
     let (code, err) = mpmice(&dir, &["run", "vibrating-bar", "--ranks", "2", "--quiet"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("fluid-only"), "{err}");
+    // the 1-rank schedule holds no exchange and no reduction; rank 0's holds each of them
+    let listing = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mpmice"))
+            .args(args)
+            .output()
+            .expect("mpmice runs");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let one = listing(&["schedule", "bench-gas"]);
+    let four = listing(&["schedule", "bench-gas", "--ranks", "2x2"]);
+    for system in [
+        "reduce_time_step",
+        "exchange_pressure",
+        "exchange_lagrangian",
+        "exchange_donors",
+        "exchange_state",
+        "reduce_failure",
+    ] {
+        assert!(!one.contains(system), "1 rank schedules {system}");
+        assert!(
+            four.contains(system),
+            "4 ranks do not schedule {system}:\n{four}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

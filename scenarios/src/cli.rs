@@ -88,6 +88,10 @@ enum Command {
         /// Override a field (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+        /// The schedule of rank 0 of a run on these ranks (`4` or `2x2x1`): with its exchange
+        /// and reduction systems.
+        #[arg(long, value_name = "N|PxQxR")]
+        ranks: Option<RankSpec>,
     },
     /// Accuracy against cost: run a scene at several resolutions, tabulate and plot an error
     /// metric against resolution and wall-clock time, fit the order of accuracy.
@@ -183,12 +187,20 @@ pub fn main_with(args: impl IntoIterator<Item = String>) -> i32 {
             }
             Err(e) => fail_input(&e),
         },
-        Command::Schedule { scene, sets } => {
+        Command::Schedule { scene, sets, ranks } => {
             let s = match scene_with(&scene, &sets) {
                 Ok(s) => s,
                 Err(e) => return fail_input(&e),
             };
-            match mpmice_systems::setup::build_builder(&s, &Default::default()) {
+            let built = match ranks {
+                None => mpmice_systems::setup::build_builder(&s, &Default::default()),
+                Some(spec) => {
+                    crate::distributed::decompose(&s, spec.count, spec.grid).and_then(|dec| {
+                        mpmice_systems::setup::rank_builder(&s, &Default::default(), dec)
+                    })
+                }
+            };
+            match built {
                 Ok(b) => {
                     out!(
                         "# {} — effects: {}",

@@ -126,6 +126,10 @@ pub struct Summary {
     /// Ranks of a distributed run (absent on one rank).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ranks: Option<usize>,
+    /// A distributed run's ghost-layer exchanges per step: bytes and messages sent, by the
+    /// busiest rank and by all ranks (absent on one rank).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub halo: Option<Value>,
     /// Instruction set of the hot loops (`x86-64` or `x86-64-v3`, see `mpmice_engine::cpu`;
     /// the results are the same bits with either).
     pub cpu: String,
@@ -403,6 +407,7 @@ pub fn run_on_ranks(
         }
     };
     crate::distributed::gather_into(&mut mine.world, whole.as_mut().map(|(s, _)| &mut s.world));
+    let halo = halo_report(&mine, start_step);
     let Some((mut sim, mut run)) = whole else {
         return Ok(None);
     };
@@ -423,10 +428,38 @@ pub fn run_on_ranks(
     summary.schedule = mine.listing.iter().map(|s| s.name.clone()).collect();
     summary.threads = mine.threads();
     summary.ranks = Some(comm.size());
+    summary.halo = Some(halo);
     let written = run.write_summary(&summary);
     finished?;
     written?;
     Ok(Some(summary))
+}
+
+/// The ghost-layer traffic per step of every rank (collective), as summary.json reports it.
+fn halo_report(sim: &mpmice_engine::sim::Simulation, start_step: u64) -> Value {
+    let rank = sim.world.resource::<mpmice_engine::dist::Rank>();
+    let steps = (sim.clock().step - start_step).max(1) as f64;
+    let (bytes, messages) = rank.traffic.totals();
+    let mut mine = bytes.to_le_bytes().to_vec();
+    mine.extend_from_slice(&messages.to_le_bytes());
+    let all: Vec<(u64, u64)> = rank
+        .comm
+        .all_gather(&mine)
+        .iter()
+        .map(|b| {
+            let word =
+                |i: usize| u64::from_le_bytes(b[8 * i..8 * i + 8].try_into().unwrap_or([0; 8]));
+            (word(0), word(1))
+        })
+        .collect();
+    let max = all.iter().copied().max().unwrap_or((0, 0));
+    let sum: (u64, u64) = all.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    json!({
+        "bytes_per_step_busiest_rank": max.0 as f64 / steps,
+        "messages_per_step_busiest_rank": max.1 as f64 / steps,
+        "bytes_per_step_all_ranks": sum.0 as f64 / steps,
+        "messages_per_step_all_ranks": sum.1 as f64 / steps,
+    })
 }
 
 /// Rank 0's decision `mine` (true/false), the same on every rank afterwards.
@@ -857,6 +890,7 @@ impl RunLoop {
             peak_memory_mb: crate::memory::peak_memory().map(|b| b as f64 / (1024.0 * 1024.0)),
             threads: sim.threads(),
             ranks: None,
+            halo: None,
             cpu: mpmice_engine::cpu::level().name().to_string(),
             cells: sim.world.resource::<GridRes>().0.num_interior_cells(),
             particles: sim.particle_count(),

@@ -56,6 +56,25 @@ pub fn build_rank(
     Ok(Simulation::new(world, schedule, listing, threads))
 }
 
+/// The world and schedule of rank 0 of `scene` on `decomposition` (for `mpmice schedule`;
+/// nothing is exchanged).
+pub fn rank_builder(
+    scene: &Scene,
+    models: &ModelRegistry,
+    decomposition: mpmice_engine::dist::Decomposition,
+) -> Result<SimBuilder, SceneErrors> {
+    distributable(scene, &decomposition)?;
+    let comm = mpmice_engine::dist::ThreadComm::world(decomposition.size()).swap_remove(0);
+    let rank = mpmice_engine::dist::Rank::new(std::sync::Arc::new(comm), decomposition);
+    let block = rank.decomposition.block(0);
+    build_builder_ranked(
+        &scene.on_block(block),
+        models,
+        ForcePath::for_scene(scene),
+        Some(rank),
+    )
+}
+
 /// What a distributed run supports today: fluid-only scenes (MPM and the coupling on ranks
 /// are not implemented yet), and no cut along the gravity axis of a single fluid in
 /// hydrostatic balance (its set-up marches each whole column).

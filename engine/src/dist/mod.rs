@@ -25,6 +25,32 @@ pub struct Rank {
     pub decomposition: Decomposition,
     /// Neighbour rank across each block face (x−, x+, y−, y+, z−, z+).
     pub neighbors: [Option<usize>; 6],
+    /// What this rank's exchanges have sent.
+    pub traffic: Arc<Traffic>,
+}
+
+/// Bytes and messages a rank's ghost-layer exchanges have sent (the collectives not counted).
+#[derive(Debug, Default)]
+pub struct Traffic {
+    /// Bytes sent.
+    pub bytes: std::sync::atomic::AtomicU64,
+    /// Messages sent.
+    pub messages: std::sync::atomic::AtomicU64,
+}
+
+impl Traffic {
+    /// Count one message of `bytes` bytes.
+    pub fn sent(&self, bytes: usize) {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.bytes.fetch_add(bytes as u64, Relaxed);
+        self.messages.fetch_add(1, Relaxed);
+    }
+
+    /// (bytes, messages) so far.
+    pub fn totals(&self) -> (u64, u64) {
+        use std::sync::atomic::Ordering::Relaxed;
+        (self.bytes.load(Relaxed), self.messages.load(Relaxed))
+    }
 }
 
 impl Rank {
@@ -36,6 +62,7 @@ impl Rank {
             comm,
             decomposition,
             neighbors,
+            traffic: Arc::default(),
         }
     }
 }

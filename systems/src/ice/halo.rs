@@ -108,6 +108,9 @@ pub fn exchange_axis(rank: &Rank, l: &Layout, d: usize, tag: Tag, cols: &mut [Co
                 }
             }
             let got = rank.comm.sendrecv(to, &buf, from, 2 * tag + dir);
+            if to.is_some() {
+                rank.traffic.sent(buf.len());
+            }
             if from.is_some() {
                 unpack(l, d, recv, cols, &got);
             }
