@@ -74,10 +74,9 @@ ICE_BENCH_MATERIALS = 2
 # ----------------------------------------------------------------------------------------
 # INPUTS: halo f64 counts per ghost cell and step (design note table 1.2), 3D
 # ----------------------------------------------------------------------------------------
-# >>> HALO-BYTES: these are the design's counts, not bytes an implementation has counted.
-# >>> When the decomposition lands, set ICE_HALO_BYTES_PER_GHOST_CELL to the bytes per
-# >>> face ghost cell and step that it reports for 2 fluids at 2nd order (None: design).
-ICE_HALO_BYTES_PER_GHOST_CELL = None
+# >>> HALO-BYTES: measured by the ICE decomposition (summary.json "halo"; docs/scaling.md §2).
+# >>> Bytes per face ghost cell and step for 2 fluids at 2nd order (None: the design's count).
+ICE_HALO_BYTES_PER_GHOST_CELL = 320  # measured: 40 f64 (E1 12, E2 2, E3 12, E4 14), bench-gas 1024² on 2 ranks
 
 
 def ice_halo_f64(fluids, order=2):
