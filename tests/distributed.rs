@@ -107,17 +107,21 @@ fn first_difference(a: &mut Simulation, b: &mut Simulation) -> Option<String> {
 }
 
 fn assert_bitwise(name: &str, sets: &[&str], steps: u64, grids: &[[usize; 3]]) {
-    let s = scene(name, sets);
-    let mut reference = one_rank(&s, steps);
+    assert_scene_bitwise(&scene(name, sets), steps, grids);
+}
+
+fn assert_scene_bitwise(s: &Scene, steps: u64, grids: &[[usize; 3]]) {
+    let (name, sets) = (&s.name, "");
+    let mut reference = one_rank(s, steps);
     let reference_bytes = checkpoint::encode(&mut reference.world, "", &[]).expect("encodes");
     for ranks in grids {
         let n = ranks.iter().product();
-        let dec = decompose(&s, n, Some(*ranks)).expect("decomposes");
-        let mut got = on_ranks(&s, &dec, steps);
+        let dec = decompose(s, n, Some(*ranks)).expect("decomposes");
+        let mut got = on_ranks(s, &dec, steps);
         let bytes = checkpoint::encode(&mut got.world, "", &[]).expect("encodes");
         assert!(
             bytes == reference_bytes,
-            "{name} {sets:?} on ranks {ranks:?} differs from 1 rank after {steps} steps: {}",
+            "{name} {sets} on ranks {ranks:?} differs from 1 rank after {steps} steps: {}",
             first_difference(&mut reference, &mut got).unwrap_or("in the clock".into())
         );
     }
@@ -143,6 +147,47 @@ fn shock_tubes_on_2_3_and_4_ranks_equal_one_rank() {
 #[test]
 fn periodic_advection_across_the_wrap_equals_one_rank() {
     assert_bitwise("advect", &["resolution=24"], 30, &[[2, 1, 1], [3, 1, 1]]);
+}
+
+/// One gas in a periodic box with a pressure and velocity pulse across the wrap: a single
+/// fluid's donor ghosts carry the half-step density factor of their owner inside the domain,
+/// and across the periodic wrap none (as the periodic ghost of one rank), in 1D and 2D.
+#[test]
+fn a_single_gas_pulse_across_the_periodic_wrap_equals_one_rank() {
+    let toml = |dim: usize| {
+        format!(
+            r#"
+format_version = 1
+name = "periodic-pulse-{dim}d"
+dimension = {dim}
+resolution = 24
+end_time = 1.0
+effects = ["fluid_flow"]
+[domain]
+lower = [0.0, 0.0, 0.0]
+upper = [1.0, {y}, 0.0]
+[domain.boundaries]
+x_lower = {{ type = "periodic" }}
+x_upper = {{ type = "periodic" }}
+y_lower = {{ type = "periodic" }}
+y_upper = {{ type = "periodic" }}
+[[materials]]
+name = "air"
+density = 1.18
+specific_heat = 716.0
+eos = {{ type = "ideal_gas", gamma = 1.4 }}
+regions = [
+  {{ shape = {{ type = "everywhere" }}, velocity = [30.0, 20.0, 0.0], temperature = 300.0, pressure = 101325.0 }},
+  {{ shape = {{ type = "box", lower = [0.0, 0.0, -1.0], upper = [0.15, 0.2, 1.0] }}, velocity = [-60.0, 40.0, 0.0], temperature = 300.0, pressure = 202650.0 }},
+]
+"#,
+            y = if dim == 2 { 1.0 } else { 0.0 }
+        )
+    };
+    let one_d = Scene::from_toml(&toml(1)).expect("1D scene");
+    assert_scene_bitwise(&one_d, 40, &[[2, 1, 1], [3, 1, 1]]);
+    let two_d = Scene::from_toml(&toml(2)).expect("2D scene");
+    assert_scene_bitwise(&two_d, 25, &[[2, 2, 1], [1, 3, 1]]);
 }
 
 #[test]

@@ -342,6 +342,23 @@ pub fn exchange_donors(
                 tags::FACTORS,
                 &mut [Column::scalar(&mut donors.factor)],
             );
+            // across a periodic wrap the ghost is a boundary ghost on one rank, whose donor
+            // mass the flux pass does not scale: keep the 1-rank value 1 there
+            let block = rank.decomposition.block(rank.comm.rank());
+            for d in 0..l.dim {
+                for (upper, ghost) in [(false, 0), (true, l.n[d] + 1)] {
+                    let at_domain_face = if upper {
+                        block.hi[d] == block.global[d]
+                    } else {
+                        block.lo[d] == 0
+                    };
+                    if at_domain_face && donors.rank_face[2 * d + usize::from(upper)] {
+                        for c in layer(&l, d, ghost) {
+                            donors.factor[c] = 1.0;
+                        }
+                    }
+                }
+            }
         }
         if second {
             for d in 0..l.dim {
