@@ -24,6 +24,12 @@
 //! zero otherwise), so the two cells of every face see bitwise the same flux whatever the
 //! cut, and results do not depend on the thread count.
 //!
+//! On several ranks ([`super::halo`]), a ghost across a rank face is a cell of the
+//! neighbour: its Lagrangian state arrives by exchange before this pass, and what its owner
+//! alone can form, its limited slope along the face normal and (one fluid) its half-step
+//! density factor, arrives in [`RankFaceDonors`]; the pass uses them where one rank would
+//! have formed them itself, so the fluxes through rank faces are the 1-rank fluxes.
+//!
 //! * First order: donor-cell values, F_M = f M_D, F_q = f M_D q_D.
 //! * Second order (VanderHeyden–Kashiwa type, "compatible fluxes"): mass first, with the
 //!   limited central gradient g_M of M; slab mass M_s = M_D + g_M s, s = ±(1 − |f|)/2 the

@@ -89,35 +89,33 @@ pub fn exchange(rank: &Rank, l: &Layout, tag: Tag, cols: &mut [Column]) {
 
 /// [`exchange`] along axis `d` only.
 pub fn exchange_axis(rank: &Rank, l: &Layout, d: usize, tag: Tag, cols: &mut [Column]) {
+    let (down, up) = (rank.neighbors[2 * d], rank.neighbors[2 * d + 1]);
+    if down.is_none() && up.is_none() {
+        return;
+    }
+    let n = l.n[d];
     let mut buf = Vec::new();
-    {
-        let (down, up) = (rank.neighbors[2 * d], rank.neighbors[2 * d + 1]);
-        if down.is_none() && up.is_none() {
-            return;
-        }
-        let n = l.n[d];
-        // (layer sent, neighbour it goes to, layer received, neighbour it comes from)
-        for (send, to, recv, from, dir) in [(n, up, 0, down, 0), (1, down, n + 1, up, 1)] {
-            buf.clear();
-            if to.is_some() {
-                for col in cols.iter() {
-                    for c in layer(l, d, send) {
-                        let v = &col.data[c * col.lanes..(c + 1) * col.lanes];
-                        buf.extend(v.iter().flat_map(|x| x.to_le_bytes()));
-                    }
+    // (layer sent, neighbour it goes to, layer received, neighbour it comes from, direction)
+    for (send, to, recv, from, dir) in [(n, up, 0, down, 0), (1, down, n + 1, up, 1)] {
+        buf.clear();
+        if to.is_some() {
+            for col in cols.iter() {
+                for c in layer(l, d, send) {
+                    let v = &col.data[c * col.lanes..(c + 1) * col.lanes];
+                    buf.extend(v.iter().flat_map(|x| x.to_le_bytes()));
                 }
             }
-            let got = rank.comm.sendrecv(to, &buf, from, 2 * tag + dir);
-            if to.is_some() {
-                rank.traffic.sent(buf.len());
-            }
-            if from.is_some() {
-                unpack(l, d, recv, cols, &got);
-            }
+            rank.traffic.sent(buf.len());
+        }
+        let got = rank.comm.sendrecv(to, &buf, from, 2 * tag + dir);
+        if from.is_some() {
+            unpack(l, d, recv, cols, &got);
         }
     }
 }
 
+/// Write the received layer `s` along `d` of every column (a short message leaves NaN, which
+/// the health checks then name).
 fn unpack(l: &Layout, d: usize, s: usize, cols: &mut [Column], got: &[u8]) {
     let mut words = got
         .chunks_exact(8)
