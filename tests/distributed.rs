@@ -300,3 +300,33 @@ fn the_cli_on_ranks_writes_what_one_rank_writes() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A set-up error in one block only (a cell of the right state below the pressure floor)
+/// reaches every rank before the first exchange: the run on 2 ranks returns the error, naming
+/// the rank, instead of leaving rank 0 waiting for a rank that stopped.
+#[test]
+fn a_set_up_error_in_one_block_stops_every_rank() {
+    let mut s = scene("sod", &["resolution=40"]);
+    s.materials[0].regions[1].pressure = Some(1e-13);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let dec = decompose(&s, 2, Some([2, 1, 1])).expect("decomposes");
+    for comm in mpmice_engine::dist::ThreadComm::world(2) {
+        let (s, dec, tx) = (s.clone(), dec.clone(), tx.clone());
+        std::thread::spawn(move || {
+            let comm: std::sync::Arc<dyn mpmice_engine::dist::Comm> = std::sync::Arc::new(comm);
+            let rank = mpmice_engine::dist::Rank::new(comm, dec);
+            let built = mpmice_systems::setup::build_rank(&s, &ModelRegistry::default(), rank, 1);
+            let _ = tx.send(built.map(|_| ()).map_err(|e| e.to_string()));
+        });
+    }
+    for _ in 0..2 {
+        let got = rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .expect("every rank returned (none waits forever)");
+        let text = got.expect_err("the bad cell is refused on every rank");
+        assert!(
+            text.contains("(rank 1)") && text.contains("pressure floor"),
+            "{text}"
+        );
+    }
+}

@@ -50,8 +50,31 @@ pub fn build_rank(
     distributable(scene, &rank.decomposition)?;
     let block = rank.decomposition.block(rank.comm.rank());
     let local = scene.on_block(block);
-    let b = build_builder_ranked(&local, models, ForcePath::for_scene(scene), Some(rank))?;
-    let (mut world, schedule, listing) = b.build();
+    let comm = rank.comm.clone();
+    let built = build_builder_ranked(&local, models, ForcePath::for_scene(scene), Some(rank));
+    // a cell the set-up refuses lies in one block: every rank learns it before the first
+    // exchange, so none waits for a rank that stopped
+    let mine = match &built {
+        Ok(_) => Vec::new(),
+        Err(e) => {
+            e.0.iter()
+                .flat_map(|f| [f.field.as_str(), f.message.as_str()])
+                .collect::<Vec<_>>()
+                .join("\0")
+                .into_bytes()
+        }
+    };
+    let all = comm.all_gather(&mine);
+    if let Some((r, bytes)) = all.iter().enumerate().find(|(_, b)| !b.is_empty()) {
+        let text = String::from_utf8_lossy(bytes);
+        let parts: Vec<&str> = text.split('\0').collect();
+        let errors = parts
+            .chunks(2)
+            .map(|p| SceneError::new(p[0], format!("(rank {r}) {}", p.get(1).unwrap_or(&""))))
+            .collect();
+        return Err(SceneErrors(errors));
+    }
+    let (mut world, schedule, listing) = built?.build();
     crate::ice::halo::exchange_initial(&mut world);
     Ok(Simulation::new(world, schedule, listing, threads))
 }
