@@ -295,23 +295,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary, RunError> {
     let t0 = Instant::now();
     let (result, stop) = step_loop(&mut sim, &mut run, opts.max_steps);
     run.wall = t0.elapsed().as_secs_f64();
-    if let Some(b) = &run.bar {
-        b.finish_and_clear();
-    }
-    let finished = match run.error.take() {
-        Some(e) => Err(e),
-        None => run.finish(&mut sim, &result, stop, opts.checkpoint.is_some()),
-    };
-    let status = match &finished {
-        Ok(status) => status.clone(),
-        Err(e) => format!("failed: output: {e}"),
-    };
-    let summary = run.summary(&mut sim, &scene, &status);
-    // an output error still leaves a summary that says so, if it can be written
-    let written = run.write_summary(&summary);
-    finished?;
-    written?;
-    Ok(summary)
+    run.conclude(&mut sim, &scene, &result, stop, opts, |_| {})
 }
 
 /// Run `scene` as one rank of a distributed run over `comm` (every rank calls this, with the
@@ -412,26 +396,13 @@ pub fn run_on_ranks(
         return Ok(None);
     };
     run.wall = t0.elapsed().as_secs_f64();
-    if let Some(b) = &run.bar {
-        b.finish_and_clear();
-    }
-    let finished = match run.error.take() {
-        Some(e) => Err(e),
-        None => run.finish(&mut sim, &result, stop, opts.checkpoint.is_some()),
-    };
-    let status = match &finished {
-        Ok(status) => status.clone(),
-        Err(e) => format!("failed: output: {e}"),
-    };
-    let mut summary = run.summary(&mut sim, &scene, &status);
-    // the schedule each rank ran (with its exchange systems) and the timings of rank 0's
-    summary.schedule = mine.listing.iter().map(|s| s.name.clone()).collect();
-    summary.threads = mine.threads();
-    summary.ranks = Some(comm.size());
-    summary.halo = Some(halo);
-    let written = run.write_summary(&summary);
-    finished?;
-    written?;
+    let summary = run.conclude(&mut sim, &scene, &result, stop, opts, |summary| {
+        // the schedule a rank ran (with its exchange systems), and its threads
+        summary.schedule = mine.listing.iter().map(|s| s.name.clone()).collect();
+        summary.threads = mine.threads();
+        summary.ranks = Some(comm.size());
+        summary.halo = Some(halo);
+    })?;
     Ok(Some(summary))
 }
 
@@ -706,6 +677,37 @@ impl RunLoop {
         {
             self.violation = Some(v);
         }
+    }
+
+    /// End a run: the final frame and checkpoint (or the failure's), the summary (`amend`
+    /// adds what only the caller knows) and `summary.json`. An output error still leaves a
+    /// summary that says so, if it can be written.
+    fn conclude(
+        &mut self,
+        sim: &mut mpmice_engine::sim::Simulation,
+        scene: &Scene,
+        result: &Result<(), RunFailure>,
+        stop: Option<EarlyStop>,
+        opts: &RunOptions,
+        amend: impl FnOnce(&mut Summary),
+    ) -> Result<Summary, RunError> {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        let finished = match self.error.take() {
+            Some(e) => Err(e),
+            None => self.finish(sim, result, stop, opts.checkpoint.is_some()),
+        };
+        let status = match &finished {
+            Ok(status) => status.clone(),
+            Err(e) => format!("failed: output: {e}"),
+        };
+        let mut summary = self.summary(sim, scene, &status);
+        amend(&mut summary);
+        let written = self.write_summary(&summary);
+        finished?;
+        written?;
+        Ok(summary)
     }
 
     /// Does what follows the step just taken read the state: an analysis or invariant watch
